@@ -115,6 +115,30 @@ def _cmd_optimize(args) -> int:
     return 0
 
 
+def _cmd_sim(args) -> int:
+    try:
+        from et_isolation_nodes.sim import run_sim
+    except ImportError as exc:
+        raise ConfigError(f"the ROS 2 stack is not installed ({exc}); run make setup") from None
+    report = run_sim(args.config, args.filters, args.duration, args.fs, args.seed, args.bag, mode=args.mode,
+                     processes=args.processes, window=args.window, allow_network=args.allow_network)
+    if args.json:
+        print(json.dumps(report, indent=1))
+    else:
+        print(f"etiso sim: {report['commands']}/{report['samples']} samples at {report['fs_hz']:g} Hz "
+              f"({report['mode']}, {'processes' if report['processes'] else 'composed'}): "
+              f"{report['sim_s']:.1f} sim-s in {report['wall_s']:.2f} wall-s = {report['speed_sim_per_wall']:.2f}x real time")
+        if report["mode"] == "realtime":
+            lat = report["latency_ms"]
+            print(f"  missed deadlines {report['missed_deadlines']}; cycle latency median {lat['median']:.3f} ms, "
+                  f"p99 {lat['p99']:.3f} ms, max {lat['max']:.3f} ms")
+        print(f"  controller: {report['status']}")
+        print(f"  bag: {args.bag}")
+    if report.get("error"):
+        print(f"etiso sim: error: {report['error']}", file=sys.stderr)
+    return int(report.get("exit_code", 0))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="etiso", description="Einstein Telescope active seismic isolation tools")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -146,10 +170,30 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", help="write the ASD as JSON here")
     g.add_argument("--force", action="store_true")
     g.set_defaults(func=_cmd_ground_asd)
+
+    r = sub.add_parser("sim", help="run the ROS 2 node graph with the exported filters and record a bag")
+    r.add_argument("config", help="omnisens, brs_t360 or a YAML path")
+    r.add_argument("--filters", required=True, help="filters.json from etiso optimize")
+    r.add_argument("--duration", type=float, required=True, help="sim time, s")
+    r.add_argument("--fs", type=float, default=1024.0)
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--bag", required=True, help="bag folder to create (must not exist)")
+    r.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    r.add_argument("--processes", action="store_true", help="one process per node (default: composed)")
+    r.add_argument("--window", type=int, default=1, help="lockstep: samples granted ahead of the last command")
+    r.add_argument("--allow-network", action="store_true",
+                   help="let DDS discovery leave this machine (default: localhost only)")
+    r.add_argument("--json", action="store_true")
+    r.set_defaults(func=_cmd_sim)
     return parser
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["node"]:  # etiso node NAME --ros-args ...: handed to the node untouched
+        from et_isolation_nodes.sim import node_entry
+
+        return node_entry(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -61,15 +61,17 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         bar.update(1)
 
     res = synthesise(gp_design, orders, gamma, starts=starts, jobs=jobs, seed=seed, margin=sp.stability_margin,
-                     max_iter=sp.max_iter, progress=progress)
+                     max_iter=sp.max_iter, progress=progress, sampled=(gp, fs))
     if bar is not None:
         bar.close()
     costs = [r.cost for r in res.starts]
     if res.best is None:
         reached = min((r.hinf_theta for r in res.starts if np.isfinite(r.hinf_theta) and r.abscissa < -sp.stability_margin),
                       default=float("inf"))
-        raise DesignRejected(f"no start met ||T_z1||_inf < gamma_theta = {gamma:g} with a stable loop; "
-                             f"the best H-infinity norm reached on a stable loop is {reached:.4g}")
+        sampled_out = sum(np.isfinite(r.discrete_radius) and r.discrete_radius >= 1.0 for r in res.starts)
+        raise DesignRejected(f"no start met ||T_z1||_inf < gamma_theta = {gamma:g} with a loop stable in continuous "
+                             f"time and sampled at {fs:g} Hz; the best H-infinity norm reached on a stable loop is "
+                             f"{reached:.4g}; {sampled_out} start(s) met it but went unstable when sampled")
     best = res.best
     filters_scaled = [flt.ss().real() for flt in res.filters]
     dcheck = discrete_check(gp, filters_scaled, fs)
@@ -97,6 +99,7 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         "feasible_starts": sum(r.feasible for r in res.starts),
         "costs_per_start": [c if np.isfinite(c) else None for c in costs],
         "feasible_per_start": [r.feasible for r in res.starts],
+        "sampled_radius_per_start": [r.discrete_radius if np.isfinite(r.discrete_radius) else None for r in res.starts],
         "cost_spread": _spread([r.cost for r in res.starts if r.feasible]),
         "best_start": best.index,
         "seed": seed,

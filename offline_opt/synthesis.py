@@ -141,6 +141,7 @@ class StartResult:
     nfev: int
     message: str
     wall_s: float
+    discrete_radius: float = float("nan")  #: spectral radius of the sampled loop (nan: not checked)
 
     @property
     def cost(self) -> float:
@@ -225,9 +226,9 @@ def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_i
 _WORKER: dict = {}
 
 
-def _init_worker(gp, orders, gamma, margin, max_iter, seed):
+def _init_worker(gp, orders, gamma, margin, max_iter, seed, sampled=None):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    _WORKER.update(gp=gp, orders=orders, gamma=gamma, margin=margin, max_iter=max_iter, seed=seed)
+    _WORKER.update(gp=gp, orders=orders, gamma=gamma, margin=margin, max_iter=max_iter, seed=seed, sampled=sampled)
 
 
 def _problem_for(gp, orders, gamma, margin, filters):
@@ -243,7 +244,18 @@ def _run_start(index: int) -> StartResult:
         problem = _problem_for(w["gp"], w["orders"], w["gamma"], w["margin"], filters)
         if problem.abscissa(problem.pack()) < -w["margin"] or index == 0:
             break
-    return optimise_start(problem, problem.pack(), index, w["max_iter"])
+    result = optimise_start(problem, problem.pack(), index, w["max_iter"])
+    if result.feasible and w.get("sampled") is not None:
+        # A start only counts if its filters also hold the loop when sampled at the node rate.
+        from .discrete import discrete_check
+
+        check_gp, fs = w["sampled"]
+        for flt, th in zip(problem.filters, problem.split(result.theta)):
+            flt.params = th
+        radius = discrete_check(check_gp, [flt.ss().real() for flt in problem.filters], fs,
+                                margins=False)["spectral_radius"]
+        result = dataclasses.replace(result, discrete_radius=radius, feasible=bool(radius < 1.0))
+    return result
 
 
 @dataclasses.dataclass
@@ -257,10 +269,15 @@ class SynthesisResult:
 
 
 def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int = 30, jobs: int = 1,
-               seed: int = 0, margin: float = 3e-4, max_iter: int = 100, progress=None) -> SynthesisResult:
-    """Run ``starts`` seeded local optimisations on ``jobs`` processes; keep the best feasible one."""
+               seed: int = 0, margin: float = 3e-4, max_iter: int = 100, progress=None,
+               sampled: tuple[GeneralizedPlant, float] | None = None) -> SynthesisResult:
+    """Run ``starts`` seeded local optimisations on ``jobs`` processes; keep the best feasible one.
+
+    ``sampled = (plant, fs)``: a start is feasible only if its filters also
+    keep ``plant`` stable when sampled at fs with a one-sample delay.
+    """
     t0 = time.perf_counter()
-    args = (gp, orders, gamma, margin, max_iter, seed)
+    args = (gp, orders, gamma, margin, max_iter, seed, sampled)
     results: list[StartResult] = []
     if jobs <= 1:
         _init_worker(*args)

@@ -41,3 +41,33 @@ def env():
     e = dict(os.environ)
     e["PYTHONPATH"] = str(ROOT) + os.pathsep + e.get("PYTHONPATH", "")
     return e
+
+
+@pytest.fixture(scope="session")
+def nominal_filters(tmp_path_factory):
+    """filters.json of each configuration's nominal (start 0) design at 1024 Hz: name -> path."""
+    import json
+
+    from offline_opt.nominal import nominal_filters_document
+
+    d = tmp_path_factory.mktemp("filters")
+    out = {}
+    for name in ("omnisens", "brs_t360"):
+        path = d / f"{name}.json"
+        path.write_text(json.dumps(nominal_filters_document(name, 1024.0)))
+        out[name] = path
+    return out
+
+
+@pytest.fixture()
+def ros_env(env):
+    """A ROS environment of its own: localhost discovery and a domain id no other test run shares."""
+    pytest.importorskip("rclpy", reason="the ros extra is not installed")
+    e = dict(env)
+    e["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    e["ROS_DOMAIN_ID"] = str(1 + (os.getpid() + ros_env.counter) % 100)
+    ros_env.counter += 1
+    return e
+
+
+ros_env.counter = 0

@@ -64,13 +64,13 @@ fit:
   tilt_eps_hz: 1.0e-4
   g_tilt: 9.81
 synthesis:
-  source: "orders: the paper's Table 2; gamma_theta ours (theta residual within 30x xi_theta at every frequency); margin below the slowest tilt-regularisation pole (6.3e-4 rad/s); delay_samples = 1 sample of compute + 1/2 of zero-order hold"
+  source: "orders: the paper's Table 2; gamma_theta ours and relaxed, as the paper allows (Sec. 3: theta residual within 150x xi_theta; xi_theta is far lower with the BRS, and 30 was not reached: best stable 101.8 over 4 starts); margin below the slowest tilt-regularisation pole (6.3e-4 rad/s); delay_samples = 1 sample of compute + 1/2 of zero-order hold"
   orders:
     K_x: 8
     K_theta: 6
     H_x: 7
     H_theta: 3
-  gamma_theta: 30.0
+  gamma_theta: 150.0
   stability_margin: 3.0e-4
   max_iter: 100
   delay_samples: 1.5

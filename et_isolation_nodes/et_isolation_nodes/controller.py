@@ -1,0 +1,139 @@
+"""controller: blending plus feedback running the exported filters, as a lifecycle node.
+
+* configure: loads and validates ``filters`` (filters.json: finite, at this
+  node's ``fs``, stable, size-capped) and builds the hot path
+  (:class:`offline_opt.controller_core.ControllerCore`);
+* activate: resets the filters and ramps the gain in over ``ramp_s``;
+* update(): one sample, once the HoQI and both inertial channels of that
+  index are in; publishes the force and torque on /controller/command.
+
+Inputs: /sensors/hoqi (x, theta) and the configuration's inertial topics
+(/sensors/omnisens, or /sensors/t360 and /sensors/brs), in instrument units
+divided by ``calibration`` = [x_disp, theta_disp, x_inertial, theta_inertial].
+A non-finite sample holds the last command and is counted; ``stale_limit``
+bad or missing samples in a row put it in the safe state (zero output).  A
+sample index that jumps, repeats or goes back is counted.  When /sim/step
+grants an index ``missing_after`` samples past one still incomplete, that
+sample is declared missing.  Status goes out on /controller/status every
+``status_every`` samples.  With ``autostart`` it configures and activates
+itself.
+"""
+from __future__ import annotations
+
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+
+from . import common
+
+
+class Controller(LifecycleNode):
+    DEFAULTS = {"filters": "", "sensors": "omnisens", "fs": 1024.0, "force_limit_n": 1000.0,
+                "torque_limit_nm": 1000.0, "ramp_s": 0.0, "stale_limit": 10, "missing_after": 2,
+                "calibration": [1.0, 1.0, 1.0, 1.0], "status_every": 1024, "autostart": True}
+
+    def __init__(self, params: dict | None = None):
+        super().__init__("controller", parameter_overrides=common.overrides(params))
+        from msgs_schema.msg import ControllerStatus, SampleBlock, Step
+
+        self.Block, self.Status, self.Step = SampleBlock, ControllerStatus, Step
+        self.p = common.declare(self, self.DEFAULTS)
+        self.fs = float(self.p["fs"])
+        self.core = None
+        self.inputs: dict[int, dict] = {}
+        self.k = 0
+        self.last_index: dict[str, int] = {}
+        self.index_gaps = self.duplicates = self.disordered = 0
+        self.cmd_pub = self.create_publisher(SampleBlock, common.COMMAND, common.DATA_QOS)
+        self.status_pub = self.create_publisher(ControllerStatus, common.STATUS, common.DATA_QOS)
+        topics = common.sensor_topics(self.p["sensors"])
+        self.slots = {common.HOQI: ((0, "x"), (1, "theta")),
+                      topics["x"]: ((2, "x"),), topics["theta"]: ((3, "theta"),)}
+        if topics["x"] == topics["theta"]:
+            self.slots[topics["x"]] = ((2, "x"), (3, "theta"))
+        for topic in self.slots:
+            self.create_subscription(SampleBlock, topic, lambda m, t=topic: self.on_sensor(t, m), common.DATA_QOS)
+        self.create_subscription(Step, common.STEP, self.on_step, common.DATA_QOS)
+        if self.p["autostart"]:
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                raise RuntimeError(getattr(self, "configure_error", "configure failed"))
+            self.trigger_activate()
+
+    # -- lifecycle -------------------------------------------------------------------------------
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        from offline_opt.controller_core import ControllerCore
+        from offline_opt.filter_file import load_filters
+
+        try:
+            sos = load_filters(self.p["filters"], self.fs)
+            self.core = ControllerCore(sos, self.fs, self.p["force_limit_n"], self.p["torque_limit_nm"],
+                                       self.p["ramp_s"], int(self.p["stale_limit"]),
+                                       tuple(float(c) for c in self.p["calibration"]))
+        except Exception as exc:
+            self.configure_error = f"filters: {exc}"
+            self.get_logger().error(self.configure_error)
+            return TransitionCallbackReturn.FAILURE
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        self.core.activate()
+        return super().on_activate(state)
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        self.core.deactivate()
+        return super().on_deactivate(state)
+
+    # -- data ------------------------------------------------------------------------------------
+    def on_sensor(self, topic: str, msg) -> None:
+        names = list(msg.channels)
+        for i, values in common.block_samples(msg):
+            last = self.last_index.get(topic, -1)
+            if i == last or (i < self.k):
+                self.duplicates += i == last
+                self.disordered += i < last
+                continue
+            if i < last:
+                self.disordered += 1
+            elif i > last + 1:
+                self.index_gaps += i - last - 1
+            self.last_index[topic] = max(i, last)
+            slot = self.inputs.setdefault(i, {})
+            for pos, ch in self.slots[topic]:
+                slot[pos] = values[names.index(ch)] if ch in names else float("nan")
+        self.run()
+
+    def on_step(self, msg) -> None:
+        # Realtime: a sample still incomplete this many grants later is missing.
+        while self.core is not None and msg.index >= self.k + int(self.p["missing_after"]):
+            self.inputs.pop(self.k, None)
+            self.publish(self.core.update(None))
+
+    def run(self) -> None:
+        while self.core is not None and len(self.inputs.get(self.k, ())) == 4:
+            s = self.inputs.pop(self.k)
+            self.publish(self.core.update((s[0], s[1], s[2], s[3])))
+
+    def publish(self, command) -> None:
+        k = self.k
+        self.cmd_pub.publish(common.make_block(self.Block, k, self.fs, ("force_x", "torque_y"), ("N", "N m"),
+                                               command, "controller"))
+        self.k += 1
+        if self.k % int(self.p["status_every"]) == 0:
+            self.publish_status()
+
+    def status(self):
+        c = self.core.counters
+        m = self.Status()
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(self.k * 1e9 / self.fs), 1_000_000_000)
+        m.index = max(self.k - 1, 0)
+        m.state, m.gain = self.core.state, float(self.core.gain)
+        m.nonfinite_inputs, m.missing_inputs = c.nonfinite_inputs, c.missing_inputs
+        m.safe_entries, m.saturations = c.safe_entries, c.saturations
+        m.index_gaps, m.duplicates, m.disordered = self.index_gaps, self.duplicates, self.disordered
+        return m
+
+    def publish_status(self) -> None:
+        if self.core is not None:
+            self.status_pub.publish(self.status())
+
+
+def main(args=None) -> int:
+    return common.run_node(Controller, args)

@@ -1,0 +1,62 @@
+"""The node graph of a run: which nodes, their parameters, and who publishes and subscribes what.
+
+Pure description (no rclpy), shared by the composed runner and the process
+launcher.
+
+Examples
+--------
+>>> [n.name for n in build_graph("brs_t360", "f.json", "bags/x", fs=1024.0, seed=0)]
+['ground_playback', 'plant_sim', 'hoqi_sensor', 't360_sensor', 'brs_sensor', 'controller', 'recorder']
+"""
+from __future__ import annotations
+
+import dataclasses
+
+from . import common_topics as t
+
+
+@dataclasses.dataclass(frozen=True)
+class NodeSpec:
+    name: str  #: node name and module name (et_isolation_nodes.<name>)
+    params: dict
+    publishes: tuple[str, ...]
+    subscribes: tuple[str, ...]
+
+
+def build_graph(config: str, filters: str, bag: str, fs: float, seed: int, ground_source: str = "model",
+                ground_path: str = "", kind: str | None = None) -> list[NodeSpec]:
+    if kind is None:
+        from offline_opt.configuration import load_configuration
+
+        kind = load_configuration(config).sensors.kind
+    sensors = t.sensor_topics(kind)
+    inertial = [("omnisens_sensor", t.OMNISENS)] if kind == "omnisens" else [("t360_sensor", t.T360),
+                                                                               ("brs_sensor", t.BRS)]
+    base = {"config": config, "fs": float(fs)}
+    nodes = [
+        NodeSpec("ground_playback", {**base, "seed": int(seed), "source": ground_source, "path": ground_path},
+                 (t.GROUND,), (t.STEP,)),
+        NodeSpec("plant_sim", dict(base), (t.PLATFORM,), (t.GROUND, t.COMMAND)),
+        NodeSpec("hoqi_sensor", {**base, "seed": int(seed)}, (t.HOQI,), (t.PLATFORM, t.GROUND)),
+    ]
+    nodes += [NodeSpec(name, {**base, "seed": int(seed)}, (topic,), (t.PLATFORM,)) for name, topic in inertial]
+    sensor_set = tuple(dict.fromkeys((t.HOQI, sensors["x"], sensors["theta"])))
+    nodes.append(NodeSpec("controller", {"filters": filters, "sensors": kind, "fs": float(fs)},
+                          (t.COMMAND, t.STATUS), sensor_set + (t.STEP,)))
+    recorded = (t.GROUND, t.PLATFORM) + sensor_set + (t.COMMAND, t.STATUS)
+    nodes.append(NodeSpec("recorder", {"bag": bag, "topics": list(recorded)}, (t.RECORDED,), recorded))
+    return nodes
+
+
+def expected_counts(nodes: list[NodeSpec]) -> dict[str, tuple[int, int]]:
+    """topic -> (publishers, subscribers) of the graph, the runner's own included (it publishes /sim/step)."""
+    counts: dict[str, list[int]] = {}
+    for n in nodes:
+        for topic in n.publishes:
+            counts.setdefault(topic, [0, 0])[0] += 1
+        for topic in n.subscribes:
+            counts.setdefault(topic, [0, 0])[1] += 1
+    counts.setdefault(t.STEP, [0, 0])[0] += 1
+    counts.setdefault(t.COMMAND, [0, 0])[1] += 1
+    counts.setdefault(t.RECORDED, [0, 0])[1] += 1
+    return {k: (v[0], v[1]) for k, v in counts.items()}

@@ -1,0 +1,20 @@
+"""hoqi_sensor: HoQI pair: platform-to-ground x and theta; publishes on common.HOQI (see offline_opt.sensor_emulation)."""
+from __future__ import annotations
+
+from . import common
+from .sensor_node import SensorNode
+
+
+class HoqiSensor(SensorNode):
+    node_name = "hoqi_sensor"
+    topic = common.HOQI
+    needs_ground = True
+
+    def make_emulator(self, cfg, fs, seed, calibration):
+        from offline_opt.sensor_emulation import HoqiEmulator
+
+        return HoqiEmulator(cfg, fs, seed, calibration=tuple(calibration[:2]))
+
+
+def main(args=None) -> int:
+    return common.run_node(HoqiSensor, args)

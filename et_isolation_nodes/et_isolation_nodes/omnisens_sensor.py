@@ -1,0 +1,20 @@
+"""omnisens_sensor: OmniSens reference mass: inertial x (with tilt coupling) and theta; publishes on common.OMNISENS (see offline_opt.sensor_emulation)."""
+from __future__ import annotations
+
+from . import common
+from .sensor_node import SensorNode
+
+
+class OmnisensSensor(SensorNode):
+    node_name = "omnisens_sensor"
+    topic = common.OMNISENS
+    needs_ground = False
+
+    def make_emulator(self, cfg, fs, seed, calibration):
+        from offline_opt.sensor_emulation import OmnisensEmulator
+
+        return OmnisensEmulator(cfg, fs, seed, calibration=tuple(calibration[:2]))
+
+
+def main(args=None) -> int:
+    return common.run_node(OmnisensSensor, args)

@@ -1,0 +1,96 @@
+"""recorder: every topic of the run into a rosbag2 bag (MCAP storage plus metadata.yaml), with rosbags.
+
+Messages are taken serialised (raw CDR, as rclpy received them) and written
+with their header stamp as the log time, so a lockstep run's bag is the same
+bytes for the same seed.  The MCAP file is flushed every ``flush_s`` seconds
+and at every 1 MiB chunk; metadata.yaml is written only when the bag is
+closed (at the end, or on SIGINT), so a bag cut short by a crash never looks
+whole.  ``bag`` must not exist yet.  /sim/recorded reports how far every
+SampleBlock topic is written, so the runner can wait for the record.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from rclpy.node import Node
+
+from . import common
+
+TOPIC_TYPES = {
+    common.GROUND: "SampleBlock", common.PLATFORM: "SampleBlock", common.HOQI: "SampleBlock",
+    common.OMNISENS: "SampleBlock", common.T360: "SampleBlock", common.BRS: "SampleBlock",
+    common.COMMAND: "SampleBlock", common.STATUS: "ControllerStatus", common.STEP: "Step",
+}
+
+
+class Recorder(Node):
+    DEFAULTS = {"bag": "", "topics": [common.GROUND, common.PLATFORM, common.HOQI, common.OMNISENS,
+                                      common.COMMAND, common.STATUS], "flush_s": 0.5}
+
+    def __init__(self, params: dict | None = None):
+        super().__init__("recorder", parameter_overrides=common.overrides(params))
+        import msgs_schema.msg as schema
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        from offline_opt.bag_io import typestore_with_schema
+
+        p = common.declare(self, self.DEFAULTS)
+        if not p["bag"]:
+            raise ValueError("parameter 'bag' is empty")
+        path = Path(p["bag"])
+        if path.exists():
+            raise FileExistsError(f"{path}: the bag already exists (not overwriting)")
+        unknown = [t for t in p["topics"] if t not in TOPIC_TYPES]
+        if unknown:
+            raise ValueError(f"topics: no known type for {unknown}")
+        store = typestore_with_schema()
+        self.writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self.writer.open()
+        self.path = path
+        self.connections = {}
+        self.counts: dict[str, int] = {}
+        for topic in p["topics"]:
+            type_name = TOPIC_TYPES[topic]
+            conn = self.writer.add_connection(topic, f"msgs_schema/msg/{type_name}", typestore=store)
+            self.connections[topic] = conn
+            if type_name == "SampleBlock":
+                self.counts[topic] = 0
+            self.create_subscription(getattr(schema, type_name), topic,
+                                     lambda raw, t=topic: self.on_message(t, raw), common.DATA_QOS, raw=True)
+        self.recorded_pub = self.create_publisher(schema.Step, common.RECORDED, common.DATA_QOS)
+        self.Step = schema.Step
+        self.create_timer(float(p["flush_s"]), self.flush)
+        self._reported = -1
+
+    def on_message(self, topic: str, raw: bytes) -> None:
+        sec = int.from_bytes(raw[4:8], "little", signed=True)
+        nsec = int.from_bytes(raw[8:12], "little")
+        self.writer.write(self.connections[topic], sec * 1_000_000_000 + nsec, raw)
+        if topic in self.counts:
+            self.counts[topic] += 1
+            done = min(self.counts.values()) - 1
+            if done >= self._reported + 256:
+                self.report(done)
+
+    def report(self, done: int) -> None:
+        m = self.Step()
+        m.index = max(done, 0)
+        m.node = "recorder" if done >= 0 else "recorder:empty"
+        self.recorded_pub.publish(m)
+        self._reported = done
+
+    def flush(self) -> None:
+        storage = self.writer.storage
+        if storage is not None:
+            storage.bio.flush()
+        if self.counts:
+            self.report(min(self.counts.values()) - 1)
+
+    def close(self) -> None:
+        """Write the summary, the index and metadata.yaml: the bag becomes whole."""
+        if self.writer.storage is not None:
+            self.writer.close()
+
+
+def main(args=None) -> int:
+    return common.run_node(Recorder, args)

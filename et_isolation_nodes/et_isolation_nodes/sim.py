@@ -1,0 +1,110 @@
+"""``etiso sim``: run the graph composed (one process, EventsExecutor) or one process per node.
+
+Examples
+--------
+Run from a shell (needs the ros extra)::
+
+    etiso sim omnisens --filters out/omnisens/filters.json --duration 10 --bag bags/demo
+"""
+from __future__ import annotations
+
+import os
+import random
+import sys
+import time
+from pathlib import Path
+
+from offline_opt.config import ConfigError
+
+from .graph import build_graph, expected_counts
+
+
+def preflight(config: str, filters: str, bag: str, fs: float, duration: float) -> None:
+    """Everything that can be checked before a node starts: the run does not start on bad input."""
+    from offline_opt.configuration import load_configuration
+    from offline_opt.filter_file import load_filters
+
+    load_configuration(config)
+    load_filters(filters, fs)
+    if Path(bag).exists():
+        raise FileExistsError(f"{bag}: the bag already exists (choose another name; nothing is overwritten)")
+    if not Path(bag).parent.is_dir():
+        raise ConfigError(f"{bag}: the folder {Path(bag).parent} does not exist")
+    if not (duration > 0 and fs > 0):
+        raise ConfigError(f"--duration and --fs must be > 0 (got {duration}, {fs})")
+
+
+def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, bag: str, mode: str = "lockstep",
+            processes: bool = False, window: int = 1, domain_id: int | None = None, allow_network: bool = False,
+            log=None) -> dict:
+    preflight(config, filters, bag, fs, duration)
+    nodes = build_graph(config, str(Path(filters).resolve()), str(Path(bag).resolve()), fs, seed)
+    n = int(round(duration * fs))
+    if domain_id is None:
+        domain_id = random.SystemRandom().randrange(1, 101)
+    if not allow_network:
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    if processes:
+        from .launcher import run_processes
+
+        return run_processes(nodes, n, fs, mode, window, log=log)
+    return _run_composed(nodes, n, fs, mode, window)
+
+
+def _run_composed(nodes, n, fs, mode, window) -> dict:
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+
+    from .registry import node_class
+    from .sim_runner import SimRunner
+
+    rclpy.init(args=[])
+    built = []
+    runner = None
+    try:
+        for spec in nodes:
+            built.append(node_class(spec.name)(spec.params))
+        runner = SimRunner(n, fs, expected_counts(nodes), mode=mode, window=window)
+        executor = EventsExecutor()
+        for node in built + [runner]:
+            executor.add_node(node)
+        t0 = time.perf_counter()
+        while not runner.finished:
+            executor.spin_once(timeout_sec=0.1)
+        report = runner.report()
+        report["total_wall_s"] = time.perf_counter() - t0
+        report["status"] = _controller_status(built)
+        report["processes"] = False
+        if runner.exit_code:
+            report["exit_code"] = runner.exit_code
+        return report
+    finally:
+        for node in reversed(built):
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        if runner is not None:
+            runner.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+def _controller_status(built) -> dict:
+    for node in built:
+        if node.get_name() == "controller" and node.core is not None:
+            s = node.status()
+            return {k: getattr(s, k) for k in ("state", "gain", "nonfinite_inputs", "missing_inputs", "safe_entries",
+                                               "saturations", "index_gaps", "duplicates", "disordered")}
+    return {}
+
+
+def node_entry(argv: list[str]) -> int:
+    """``etiso node NAME [--ros-args ...]``."""
+    from .registry import NODES, node_main
+
+    if not argv or argv[0] not in NODES:
+        print(f"etiso node: expected one of {', '.join(NODES)}", file=sys.stderr)
+        return 2
+    return node_main(argv[0])(args=[sys.argv[0]] + argv[1:])

@@ -1,0 +1,167 @@
+"""sim_runner: paces a run, in lockstep or by the wall clock, and knows when it is over.
+
+* lockstep: /sim/step grants sample k (ground is produced up to it) only
+  after the controller's command for sample k - window is in, so every node
+  computes with the same inputs whatever the CPU's speed: the same seed gives
+  the same payloads.  Grants never run more than ``backlog`` samples ahead of
+  what the recorder has written.
+* realtime: a thread grants one sample every 1/fs s of wall time; a command
+  that is not in when the next grant is due is a missed deadline.  Cycle
+  latency: from a grant to its command.
+
+The run is over when the last command is in and the recorder has written
+everything.  It first waits until every topic of the graph has its
+publishers and subscribers matched.
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+from rclpy.node import Node
+
+from . import common
+
+
+class SimRunner(Node):
+    def __init__(self, n_samples: int, fs: float, expected: dict, mode: str = "lockstep", window: int = 1,
+                 backlog: int = 8192, stall_timeout_s: float = 30.0, match_timeout_s: float = 60.0):
+        super().__init__("sim_runner")
+        from msgs_schema.msg import SampleBlock, Step
+
+        if mode not in ("lockstep", "realtime"):
+            raise ValueError(f"mode: expected lockstep or realtime, got {mode!r}")
+        self.Step = Step
+        self.n, self.fs, self.mode, self.window, self.backlog = int(n_samples), float(fs), mode, int(window), backlog
+        self.expected = expected
+        self.stall_timeout_s, self.match_timeout_s = stall_timeout_s, match_timeout_s
+        self.step_pub = self.create_publisher(Step, common.STEP, common.DATA_QOS)
+        self.create_subscription(SampleBlock, common.COMMAND, self.on_command, common.DATA_QOS)
+        self.create_subscription(Step, common.RECORDED, self.on_recorded, common.DATA_QOS)
+        self.acked = -1
+        self.recorded = -1
+        self.granted = -1
+        self.started = False
+        self.finished = False
+        self.exit_code = 0
+        self.error = ""
+        self.t_start = self.t_end = None
+        self.last_progress = time.monotonic()
+        self.created = time.monotonic()
+        self.grant_times = np.zeros(self.n)
+        self.latency = np.full(self.n, np.nan)
+        self.missed = 0
+        self.max_abs_command = 0.0
+        self._timer = self.create_timer(0.05, self.tick)
+        self._thread = None
+
+    # -- start-up --------------------------------------------------------------------------------
+    def unmatched(self) -> list[str]:
+        out = []
+        for topic, (pubs, subs) in self.expected.items():
+            have = (self.count_publishers(topic), self.count_subscribers(topic))
+            if have[0] < pubs or have[1] < subs:
+                out.append(f"{topic} ({have[0]}/{pubs} publishers, {have[1]}/{subs} subscribers)")
+        return out
+
+    def tick(self) -> None:
+        now = time.monotonic()
+        if not self.started:
+            missing = self.unmatched()
+            if not missing:
+                self.start()
+            elif now - self.created > self.match_timeout_s:
+                self.fail(f"topics not matched after {self.match_timeout_s:g} s: {', '.join(missing)}")
+            return
+        if self.acked >= self.n - 1 and self.recorded >= self.n - 1:
+            self.finish()
+        elif now - self.last_progress > self.stall_timeout_s:
+            self.fail(f"no progress for {self.stall_timeout_s:g} s: last command {self.acked}, "
+                      f"last recorded {self.recorded} of {self.n} samples")
+
+    def start(self) -> None:
+        self.started = True
+        self.t_start = time.perf_counter()
+        self.last_progress = time.monotonic()
+        if self.mode == "lockstep":
+            self.grant()
+        else:
+            self._thread = threading.Thread(target=self.realtime_loop, daemon=True)
+            self._thread.start()
+
+    # -- pacing ----------------------------------------------------------------------------------
+    def publish_step(self, k: int) -> None:
+        m = self.Step()
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(k * 1e9 / self.fs), 1_000_000_000)
+        m.index = k
+        m.node = "sim_runner"
+        self.grant_times[k] = time.perf_counter()
+        self.step_pub.publish(m)
+
+    def grant(self) -> None:
+        target = min(self.acked + self.window, self.recorded + self.backlog, self.n - 1)
+        while self.granted < target:
+            self.granted += 1
+            self.publish_step(self.granted)
+
+    def realtime_loop(self) -> None:
+        period = 1.0 / self.fs
+        t0 = time.perf_counter()
+        for k in range(self.n):
+            due = t0 + k * period
+            while True:
+                now = time.perf_counter()
+                if now >= due:
+                    break
+                if due - now > 2e-4:
+                    time.sleep(due - now - 1e-4)
+            if k > 0 and self.acked < k - 1:
+                self.missed += 1
+            self.granted = k
+            self.publish_step(k)
+            if self.finished:
+                return
+
+    def on_command(self, msg) -> None:
+        now = time.perf_counter()
+        for i, values in common.block_samples(msg):
+            self.acked = max(self.acked, i)
+            if 0 <= i < self.n:
+                self.latency[i] = now - self.grant_times[i]
+            self.max_abs_command = max(self.max_abs_command, max(abs(v) for v in values))
+        self.last_progress = time.monotonic()
+        if self.mode == "lockstep":
+            self.grant()
+
+    def on_recorded(self, msg) -> None:
+        if msg.node == "recorder":
+            self.recorded = max(self.recorded, msg.index)
+            self.last_progress = time.monotonic()
+            if self.mode == "lockstep":
+                self.grant()
+
+    # -- the end ---------------------------------------------------------------------------------
+    def finish(self) -> None:
+        if not self.finished:
+            self.t_end = time.perf_counter()
+            self.finished = True
+
+    def fail(self, why: str) -> None:
+        self.error = why
+        self.exit_code = 1
+        self.get_logger().error(why)
+        self.finish()
+
+    def report(self) -> dict:
+        wall = (self.t_end or time.perf_counter()) - (self.t_start or time.perf_counter())
+        lat = self.latency[np.isfinite(self.latency)]
+        out = {"mode": self.mode, "samples": self.n, "fs_hz": self.fs, "sim_s": self.n / self.fs, "wall_s": wall,
+               "speed_sim_per_wall": (self.n / self.fs) / wall if wall > 0 else float("nan"),
+               "commands": self.acked + 1, "max_abs_command": self.max_abs_command, "error": self.error}
+        if self.mode == "realtime":
+            out.update(missed_deadlines=self.missed,
+                       latency_ms={"median": float(np.median(lat) * 1e3) if lat.size else None,
+                                   "p99": float(np.percentile(lat, 99) * 1e3) if lat.size else None,
+                                   "max": float(np.max(lat) * 1e3) if lat.size else None})
+        return out

@@ -1,0 +1,37 @@
+"""The nominal design: the optimiser's start 0 (polynomial complementary blends, lead-lag loop shapes), exported.
+
+It is not optimised.  It is what the node graph runs when no optimised
+design is at hand (tests, first bring-up of a rig), and it is checked like
+one: stable in continuous time, loop by loop, and sampled at fs.
+
+Examples
+--------
+>>> doc = nominal_filters_document("omnisens", fs=1024.0)
+>>> doc["design"], sorted(doc["filters"])
+('nominal (optimiser start 0, not optimised)', ['H_theta', 'H_x', 'K_theta', 'K_x'])
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+
+def nominal_filters_document(config, fs: float = 1024.0) -> dict:
+    from .configuration import load_configuration
+    from .discrete import discrete_check
+    from .export import filters_document, si_filters
+    from .genplant import build_generalized_plant
+    from .synthesis import Orders, initial_filters
+
+    cfg = load_configuration(config)
+    gp = build_generalized_plant(cfg)
+    filters = initial_filters(gp, Orders(**dataclasses.asdict(cfg.synthesis.orders)), np.random.default_rng([0, 0]), 0)
+    check = discrete_check(gp, [f.ss().real() for f in filters], fs, margins=False)
+    if not check["stable"]:
+        raise RuntimeError(f"{cfg.name}: the nominal design is unstable sampled at {fs:g} Hz "
+                           f"(spectral radius {check['spectral_radius']:.6f})")
+    doc = filters_document(gp, si_filters(gp, filters), fs)
+    doc["design"] = "nominal (optimiser start 0, not optimised)"
+    doc["discrete"] = check
+    return doc

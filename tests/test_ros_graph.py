@@ -1,0 +1,183 @@
+"""Integration: real ROS 2 nodes run the graph and the bag is read back independently.
+
+Each run uses its own ROS_DOMAIN_ID and localhost-only discovery.  The bag is
+read with rosbags (our reader, offline_opt.bag_io) and with mcap +
+mcap-ros2-support (an independent decoder).
+"""
+import collections
+import json
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+FS = 1024.0
+
+
+def run_sim(etiso, env, config, filters, bag, *extra, duration=3.0, seed=0, timeout=240):
+    cmd = etiso + ["sim", config, "--filters", str(filters), "--duration", str(duration), "--fs", str(FS),
+                   "--seed", str(seed), "--bag", str(bag), "--json", *extra]
+    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def report_of(res):
+    assert res.returncode == 0, res.stderr[-3000:]
+    return json.loads(res.stdout)
+
+
+def sample_topics(config):
+    inertial = ["/sensors/omnisens"] if config == "omnisens" else ["/sensors/t360", "/sensors/brs"]
+    return ["/ground/motion", "/platform/motion", "/sensors/hoqi", *inertial, "/controller/command"]
+
+
+def read_all(bag, config):
+    from offline_opt.bag_io import read_channels
+
+    return {t: read_channels(bag, t) for t in sample_topics(config)}
+
+
+def mcap_counts(bag):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    counts, indices = collections.Counter(), collections.defaultdict(list)
+    (mcap_file,) = list(bag.glob("*.mcap"))
+    with open(mcap_file, "rb") as f:
+        for _schema, channel, _message, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            counts[channel.topic] += 1
+            if hasattr(msg, "first_index"):
+                indices[channel.topic].append(msg.first_index)
+    return counts, indices
+
+
+@pytest.fixture(scope="module")
+def composed_runs(tmp_path_factory, nominal_filters, etiso):
+    """Two composed lockstep runs of OmniSens with one seed, one with another seed."""
+    import os
+
+    from tests.conftest import ROOT
+
+    d = tmp_path_factory.mktemp("bags")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_DOMAIN_ID=str(1 + os.getpid() % 100))
+    out = {}
+    for name, seed in (("a", 0), ("b", 0), ("c", 1)):
+        out[name] = (d / name, report_of(run_sim(etiso, env, "omnisens", nominal_filters["omnisens"], d / name,
+                                                 seed=seed)))
+    return out
+
+
+def test_composed_bag_is_complete_and_bounded(composed_runs):
+    bag, report = composed_runs["a"]
+    n = int(3.0 * FS)
+    assert report["commands"] == n and report["samples"] == n
+    assert (bag / "metadata.yaml").exists()
+    data = read_all(bag, "omnisens")  # rosbags; read_channels raises on any index gap
+    for topic, channels in data.items():
+        for name, values in channels.items():
+            assert values.size == n, (topic, name)
+            assert np.all(np.isfinite(values)), (topic, name)
+    x, theta = data["/platform/motion"]["x"], data["/platform/motion"]["theta"]
+    # Bounded: the platform moves like the ground does (~1e-7 m), not growing.
+    assert np.max(np.abs(x)) < 1e-5 and np.max(np.abs(theta)) < 1e-5
+    assert np.max(np.abs(x[n // 2:])) < 10 * np.max(np.abs(x[: n // 2])) + 1e-9
+    assert report["status"]["nonfinite_inputs"] == 0 and report["status"]["index_gaps"] == 0
+
+
+def test_bag_reads_back_with_mcap_ros2_support(composed_runs):
+    bag, _ = composed_runs["a"]
+    n = int(3.0 * FS)
+    counts, indices = mcap_counts(bag)
+    for topic in sample_topics("omnisens"):
+        assert counts[topic] == n, topic
+        assert indices[topic] == list(range(n)), topic
+
+
+def test_same_seed_same_payloads_other_seed_not(composed_runs):
+    a, b, c = (read_all(composed_runs[k][0], "omnisens") for k in "abc")
+    for topic in a:
+        for ch in a[topic]:
+            assert np.array_equal(a[topic][ch], b[topic][ch]), (topic, ch)
+    assert not np.array_equal(a["/ground/motion"]["x"], c["/ground/motion"]["x"])
+
+
+def test_ground_in_the_bag_is_the_seeded_model_series(composed_runs):
+    from offline_opt.configuration import load_configuration
+    from offline_opt.ground_series import ground_source
+
+    bag, _ = composed_runs["a"]
+    recorded = read_all(bag, "omnisens")["/ground/motion"]
+    src = ground_source(load_configuration("omnisens"), FS, seed=0)
+    expected = np.array([src.next() for _ in range(recorded["x"].size)])
+    assert np.array_equal(recorded["x"], expected[:, 0]) and np.array_equal(recorded["theta"], expected[:, 1])
+
+
+def test_processes_match_composed(tmp_path, nominal_filters, etiso, ros_env):
+    """BRS-T360, one process per node through the launcher: same payloads as composed, log lines prefixed."""
+    res_p = run_sim(etiso, ros_env, "brs_t360", nominal_filters["brs_t360"], tmp_path / "p", "--processes",
+                    duration=2.0)
+    report_p = report_of(res_p)
+    assert report_p["processes"] and all(code in (0, -signal.SIGINT) for code in report_p["exit_codes"].values())
+    res_c = run_sim(etiso, ros_env, "brs_t360", nominal_filters["brs_t360"], tmp_path / "c", duration=2.0)
+    report_of(res_c)
+    p, c = read_all(tmp_path / "p", "brs_t360"), read_all(tmp_path / "c", "brs_t360")
+    for topic in p:
+        for ch in p[topic]:
+            assert p[topic][ch].size == 2048 and np.array_equal(p[topic][ch], c[topic][ch]), (topic, ch)
+
+
+def test_realtime_reports_deadlines_and_latency(tmp_path, nominal_filters, etiso, ros_env):
+    report = report_of(run_sim(etiso, ros_env, "omnisens", nominal_filters["omnisens"], tmp_path / "rt",
+                               "--mode", "realtime", duration=2.0))
+    assert report["mode"] == "realtime" and isinstance(report["missed_deadlines"], int)
+    lat = report["latency_ms"]
+    assert 0 < lat["median"] <= lat["p99"] <= lat["max"]
+    assert 1.5 < report["wall_s"] < 30  # paced by the wall clock: not faster than real time
+
+
+@pytest.mark.parametrize("case", ["missing_filters", "wrong_fs", "bag_exists", "not_json"])
+def test_bad_input_is_refused_before_the_run(tmp_path, nominal_filters, etiso, ros_env, case):
+    filters, bag = nominal_filters["omnisens"], tmp_path / "bag"
+    if case == "missing_filters":
+        filters = tmp_path / "nope.json"
+    elif case == "wrong_fs":
+        doc = json.loads(nominal_filters["omnisens"].read_text())
+        doc["fs_hz"] = 2048.0
+        filters = tmp_path / "f.json"
+        filters.write_text(json.dumps(doc))
+    elif case == "bag_exists":
+        bag.mkdir()
+        (bag / "keep.txt").write_text("precious")
+    else:
+        filters = tmp_path / "f.json"
+        filters.write_text("{ not json")
+    res = run_sim(etiso, ros_env, "omnisens", filters, bag)
+    assert res.returncode == 2, res.stderr
+    assert "Traceback" not in res.stderr and res.stderr.strip().startswith("etiso sim: error:")
+    if case == "bag_exists":
+        assert (bag / "keep.txt").read_text() == "precious" and sorted(p.name for p in bag.iterdir()) == ["keep.txt"]
+    else:
+        assert not bag.exists()
+
+
+@pytest.mark.parametrize("processes", [False, True])
+def test_sigint_closes_the_bag(tmp_path, nominal_filters, etiso, ros_env, processes):
+    bag = tmp_path / "bag"
+    cmd = etiso + ["sim", "omnisens", "--filters", str(nominal_filters["omnisens"]), "--duration", "600",
+                   "--bag", str(bag)] + (["--processes"] if processes else [])
+    proc = subprocess.Popen(cmd, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not any(bag.glob("*.mcap")):
+        time.sleep(0.2)
+    time.sleep(3.0)
+    proc.send_signal(signal.SIGINT)
+    _out, err = proc.communicate(timeout=60)
+    assert proc.returncode != 0
+    assert (bag / "metadata.yaml").exists(), err[-2000:]
+    from offline_opt.bag_io import read_channels
+
+    x = read_channels(bag, "/platform/motion")["x"]
+    assert x.size > 100
