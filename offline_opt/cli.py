@@ -180,7 +180,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--bag", required=True, help="bag folder to create (must not exist)")
     r.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     r.add_argument("--processes", action="store_true", help="one process per node (default: composed)")
-    r.add_argument("--window", type=int, default=1, help="lockstep: samples granted ahead of the last command")
+    r.add_argument("--window", type=int, default=64,
+                   help="lockstep: samples granted ahead of the last command (1: one at a time; same results)")
     r.add_argument("--allow-network", action="store_true",
                    help="let DDS discovery leave this machine (default: localhost only)")
     r.add_argument("--json", action="store_true")

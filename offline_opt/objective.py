@@ -37,19 +37,21 @@ class Scores:
     h2_sq: float  #: ||T_w->z2||_2^2
     z1_peak: float  #: max over the grid (or exact) of ||T_w->z1(jw)||
     abscissa: float  #: largest real part of the closed-loop poles (rad/s)
+    z1_peak_hz: float = float("nan")  #: where the exact peak is
 
 
 class DesignProblem:
     """Filters, plant and grid for one configuration."""
 
     def __init__(self, gp: GeneralizedPlant, filters: list[TunableFilter], gamma: float,
-                 f_grid: np.ndarray | None = None, stability_margin: float = 1e-4):
+                 f_grid: np.ndarray | None = None, stability_margin: float = 1e-4, min_damping: float = 0.0):
         if [f.kind for f in filters] != ["H", "K", "H", "K"]:
             raise ValueError("filters must be [H_theta, K_theta, H_x, K_x]")
         self.gp = gp
         self.filters = filters
         self.gamma = float(gamma)
         self.margin = stability_margin
+        self.min_damping = float(min_damping)
         self.f = np.logspace(-3, 3, 301) if f_grid is None else np.asarray(f_grid, float)
         Pf = gp.freqresp(self.f)  # (6, 10, nf)
         self.Pf = np.moveaxis(Pf, -1, 0)  # (nf, 6, 10)
@@ -63,6 +65,7 @@ class DesignProblem:
         self.slices = [slice(a, b) for a, b in zip(np.cumsum([0] + sizes[:-1]), np.cumsum(sizes))]
         self.n_params = int(sum(sizes))
         self._P = gp.ss
+        self._cascade = "p_theta" in getattr(gp, "blocks", {})
 
     # -- parameters ------------------------------------------------------------------------------
     def pack(self) -> np.ndarray:
@@ -75,6 +78,16 @@ class DesignProblem:
         return [b for flt in self.filters for b in flt.bounds()]
 
     # -- grid evaluation -------------------------------------------------------------------------
+    def add_constraint_frequencies(self, f_hz) -> None:
+        """Add frequencies to the H-infinity constraint only (zero H2 quadrature weight): peak refinement."""
+        f_new = np.setdiff1d(np.asarray(f_hz, float), self.f)
+        f_new = f_new[np.isfinite(f_new) & (f_new > 0)]
+        if f_new.size == 0:
+            return
+        self.f = np.concatenate([self.f, f_new])
+        self.Pf = np.concatenate([self.Pf, np.moveaxis(self.gp.freqresp(f_new), -1, 0)])
+        self.quad_w = np.concatenate([self.quad_w, np.zeros(f_new.size)])
+
     def grid(self, theta, grad: bool = True):
         """(J, dJ, c, dc): grid H2^2 of z2, and c_k = |T_z1(j w_k)|^2 / gamma^2 with Jacobian."""
         nf = self.f.size
@@ -133,18 +146,83 @@ class DesignProblem:
 
         return StateSpace(*[np.real(m) for m in self.closed_loop(theta)]).prescaled()
 
+    # -- stability ---------------------------------------------------------------------------------
+    # P is a cascade: y1 and y3 carry no platform motion, so H_theta, H_x and the tilt coupling sit
+    # outside every loop.  The closed loop's poles are those of the loops K_theta p_theta and K_x p_x
+    # (small matrices with accurate eigenvalues), of the filters themselves (stable by their
+    # parametrisation) and of P's fixed noise and weight filters.  The whole ~100-state closed loop's
+    # eigenvalues are not accurate enough for a margin of 1e-4 rad/s: its slow poles scatter.
+    LOOPS = (("theta", 1, "p_theta"), ("x", 3, "p_x"))
+
+    def loop_matrix(self, theta, loop: int):
+        """A of loop ``loop`` (0: theta, 1: x): p (with any design delay) under u = -K y (complex-step safe)."""
+        _, k_index, p_name = self.LOOPS[loop]
+        p = self.gp.blocks[p_name]
+        k = self.filters[k_index].ss(self.split(theta)[k_index])
+        Dk = k.D[0, 0]
+        return np.block([[p.A - Dk * (p.B @ p.C), -p.B @ k.C], [k.B @ p.C, k.A]])
+
+    def loop_abscissae(self, theta) -> np.ndarray:
+        """Each loop's damped abscissa max(Re p + zeta_min |Im p|) over its poles p (rad/s): [theta, x].
+
+        With zeta_min > 0 a pole must also be damped (a cone about the negative
+        real axis): a loop pole parked at the margin as a high-Q resonance has a
+        peak narrower than any grid, which the grid's H-infinity bound cannot see.
+        """
+        return np.array([np.max(self._damped(np.linalg.eigvals(np.real(self.loop_matrix(theta, i)))))
+                         for i in range(2)])
+
+    def _damped(self, ev):
+        return ev.real + self.min_damping * np.abs(ev.imag)
+
     def abscissa(self, theta) -> float:
-        """Largest real part of the closed-loop poles (rad/s), from the equilibrated closed loop."""
+        """Largest real part of the closed loop's parameter-dependent poles (rad/s).
+
+        For a plant without the cascade's blocks (a generic P), from the whole closed loop.
+        """
+        if not self._cascade:
+            return self.full_abscissa(theta)
+        return float(np.max(self.loop_abscissae(theta)))
+
+    def full_abscissa(self, theta) -> float:
+        """Largest real part of all the closed loop's poles, from the equilibrated ~100-state matrix."""
         return float(np.max(np.linalg.eigvals(self._scaled_closed_loop(theta).A).real))
+
+    def loop_abscissae_and_jacobian(self, theta, h: float = 1e-30):
+        """Each loop's spectral abscissa and its gradient (simple eigenvalue: d lambda = v^H dA u / v^H u)."""
+        values = np.zeros(2)
+        jac = np.zeros((2, theta.size))
+        for i, (_, k_index, _) in enumerate(self.LOOPS):
+            A = np.real(self.loop_matrix(theta, i))
+            ev, vl, vr = scipy.linalg.eig(A, left=True, right=True)
+            j = int(np.argmax(self._damped(ev)))
+            u, v = vr[:, j], vl[:, j]
+            denom = np.conj(v) @ u
+            values[i] = self._damped(ev[j])
+            sign = self.min_damping * np.sign(ev[j].imag)
+            sl = self.slices[k_index]
+            for m in range(sl.start, sl.stop):
+                tc = theta.astype(complex)
+                tc[m] += 1j * h
+                dA = self.loop_matrix(tc, i).imag / h
+                dlam = np.conj(v) @ dA @ u / denom
+                jac[i, m] = float(dlam.real + sign * dlam.imag)
+        return values, jac
+
+    def abscissa_and_gradient(self, theta, h: float = 1e-30):
+        values, jac = self.loop_abscissae_and_jacobian(theta, h)
+        i = int(np.argmax(values))
+        return float(values[i]), jac[i]
 
     def exact(self, theta) -> Scores:
         """Exact H2^2 (Lyapunov), exact H-infinity of z1 (AB13DD) and the spectral abscissa."""
         cl = self._scaled_closed_loop(theta)
-        abscissa = float(np.max(np.linalg.eigvals(cl.A).real))
+        abscissa = self.abscissa(theta)
         if abscissa >= 0:
             return Scores(float("inf"), float("inf"), abscissa)
         h2_sq, _method = h2_squared(cl, output=1)
-        return Scores(h2_sq, hinf_norm(cl.A, cl.B, cl.C[0:1], cl.D[0:1]), abscissa)
+        peak, f_peak = hinf_norm(cl.A, cl.B, cl.C[0:1], cl.D[0:1], with_frequency=True)
+        return Scores(h2_sq, peak, abscissa, f_peak)
 
     def exact_h2_gradient(self, theta, h: float = 1e-30):
         """d ||T_z2||_2^2 / d theta: adjoint Lyapunov, with dA, dB, dC of the closed loop by complex step.
@@ -166,53 +244,6 @@ class DesignProblem:
             dC = Cc[1:2].imag / h * S[None, :]
             g[j] = 2 * np.trace(Q @ dA @ W) + 2 * np.trace(B.T @ Q @ dB) + 2 * np.trace(C @ W @ dC.T)
         return J, g
-
-    def abscissa_and_gradient(self, theta, h: float = 1e-30):
-        """Spectral abscissa of the closed loop and its gradient (simple eigenvalue, by perturbation theory).
-
-        d lambda = v^H dA u / (v^H u).  The closed-loop A is affine in the
-        filters' (A_k, B_k, C_k) for fixed D_k, so for every parameter that
-        leaves D_k alone v^H dA u follows from the small filters' derivatives
-        (complex step on each filter alone); only the parameters that move
-        D_k (each K's feedthrough) go through the whole assembly.
-        """
-        P = self._P
-        ks = [flt.ss(th) for flt, th in zip(self.filters, self.split(theta))]
-        A = np.real(self.closed_loop(theta)[0])
-        ev, vl, vr = scipy.linalg.eig(A, left=True, right=True)
-        k = int(np.argmax(ev.real))
-        lam, u, v = ev[k], vr[:, k], vl[:, k]
-        denom = np.conj(v) @ u
-        n_p = P.nstates
-        u1, u2, v1h, v2h = u[:n_p], u[n_p:], np.conj(v[:n_p]), np.conj(v[n_p:])
-        Dk = np.diag([np.real(kk.D[0, 0]) for kk in ks])
-        Bk = scipy.linalg.block_diag(*[np.real(kk.B) for kk in ks])
-        Ck = scipy.linalg.block_diag(*[np.real(kk.C) for kk in ks])
-        C2, D22 = P.C[2:], P.D[2:, 6:]
-        E = np.linalg.inv(np.eye(N_U) - Dk @ D22)
-        B2 = P.B[:, 6:]
-        a_row = v1h @ B2 @ E + v2h @ Bk @ D22 @ E  # multiplies dCk u2
-        b_col = (C2 + D22 @ E @ Dk @ C2) @ u1 + D22 @ E @ Ck @ u2  # dBk multiplies it
-        g = np.zeros(theta.size)
-        offs = np.cumsum([0] + [kk.nstates for kk in ks])
-        for i, (flt, sl) in enumerate(zip(self.filters, self.slices)):
-            th = theta[sl]
-            o0, o1 = offs[i], offs[i + 1]
-            for j in range(th.size):
-                if flt.kind == "K" and j == th.size - 1:
-                    tc = theta.astype(complex)
-                    tc[sl.start + j] += 1j * h
-                    dA = self.closed_loop(tc)[0].imag / h
-                    g[sl.start + j] = float(np.real(np.conj(v) @ dA @ u / denom))
-                    continue
-                tcj = th.astype(complex)
-                tcj[j] += 1j * h
-                kc = flt.ss(tcj)
-                dAk, dBk, dCk = kc.A.imag / h, kc.B.imag / h, kc.C.imag / h
-                val = (a_row[i] * (dCk[0] @ u2[o0:o1]) + (v2h[o0:o1] @ dBk[:, 0]) * b_col[i]
-                       + v2h[o0:o1] @ dAk @ u2[o0:o1])
-                g[sl.start + j] = float(np.real(val / denom))
-        return float(lam.real), g
 
 
 def h2_squared(cl, output: int, rtol: float = 1e-3) -> tuple[float, str]:
@@ -242,10 +273,10 @@ def h2_squared(cl, output: int, rtol: float = 1e-3) -> tuple[float, str]:
     return total, "quadrature"
 
 
-def hinf_norm(A, B, C, D) -> float:
-    """H-infinity norm of a stable system by slycot's AB13DD (exact, Hamiltonian level sets)."""
+def hinf_norm(A, B, C, D, with_frequency: bool = False):
+    """H-infinity norm of a stable system by slycot's AB13DD (exact, Hamiltonian level sets); and its frequency (Hz)."""
     import control
 
     sys = control.ss(A, B, C, D)
-    gpeak, _fpeak = control.linfnorm(sys, tol=1e-8)
-    return float(gpeak)
+    gpeak, wpeak = control.linfnorm(sys, tol=1e-8)
+    return (float(gpeak), float(wpeak) / (2 * np.pi)) if with_frequency else float(gpeak)

@@ -64,8 +64,11 @@ class InertialXEmulator:
         m = NoiseModels(cfg)
         self.noise = ColoredNoise(lambda f: m.inertial_noise("x", f), fs, stream_seed(seed, f"{name}.x"), taps)
         T = tilt_coupling_ss(cfg.fit.g_tilt, cfg.fit.tilt_eps_hz)
-        z, p, k = scipy.signal.ss2zpk(T.A, T.B, T.C, T.D)
-        self.tilt = SosFilter(scipy.signal.zpk2sos(*scipy.signal.bilinear_zpk(z, p, k, fs)))
+        # From poles and gain (no zeros), not through tf: the huge low-frequency gain g/eps^2 makes scipy
+        # warn about "badly conditioned" numerators of a polynomial form we never use.
+        poles = np.linalg.eigvals(T.A)
+        gain = float(T.C @ np.linalg.solve(-T.A, T.B)) * float(np.prod(-poles).real)  # DC gain * prod(-p)
+        self.tilt = SosFilter(scipy.signal.zpk2sos(*scipy.signal.bilinear_zpk([], poles, gain, fs)))
         self.calibration = calibration
 
     def sample(self, platform, ground=None) -> tuple[float]:

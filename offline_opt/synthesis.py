@@ -4,7 +4,7 @@ Each start is a local optimisation of the frequency-grid problem
 
     minimise   ||T_w->z2||_2^2                       (grid, analytic gradient)
     subject to |T_w->z1(j w_k)| <= gamma  for every grid frequency w_k
-               spectral abscissa of the closed loop <= -margin
+               spectral abscissa of each loop (K_theta p_theta, K_x p_x) <= -margin
 
 (the H-infinity constraint discretised on a grid that is dense around the
 platform modes, the paper's constraint set K of Sec. 3), solved by SLSQP
@@ -12,8 +12,9 @@ with the stability constraint's gradient from eigenvalue perturbation
 theory.  This is a smooth, discretised stand-in for the nonsmooth
 (Apkarian-Noll) descent of systune.  Every result is
 then re-scored exactly (Lyapunov H2, AB13DD H-infinity, eigenvalues); if
-the exact H-infinity norm exceeds gamma, the start is re-run once with the
-grid bound tightened by the ratio.  Starts are independent and seeded by
+the exact H-infinity norm exceeds gamma, the exact peak's frequency is added
+to the constraint grid (peak refinement) and the start goes on, up to three
+times, with the grid bound also tightened by the ratio from the second.  Starts are independent and seeded by
 (seed, start index), so the result does not depend on the number of jobs.
 
 Examples
@@ -152,16 +153,18 @@ def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_i
     """One local optimisation (SLSQP) from theta0, re-scored exactly.
 
     Constraints: |T_z1(j w_k)|^2 <= gamma_grid^2 on every grid frequency, and
-    the closed loop's spectral abscissa below -margin (gradient from
-    eigenvalue perturbation theory).  If the exact H-infinity norm then
-    exceeds gamma, the grid bound is tightened by the ratio and the start
-    continues once more from where it stopped.
+    each loop's spectral abscissa below -margin (gradient from eigenvalue
+    perturbation theory; the other closed-loop poles do not depend on the
+    parameters: see DesignProblem.loop_matrix).  If the exact H-infinity norm then
+    exceeds gamma, the peak's frequency joins the constraint grid (and, from
+    the second time, the grid bound is tightened by the ratio) and the start
+    continues from where it stopped, at most three times.
     """
     t0 = time.perf_counter()
     theta = theta0.copy()
     nit = nfev = 0
     message = ""
-    gamma_grid = problem.gamma
+    gamma_grid = problem.gamma * 0.99  # a sliver of room: the exact peak sits a little above the grid's
     J0 = max(problem.grid(theta, grad=False)[0], 1e-300)
     cache: dict = {}
     margin_scale = 1e-3
@@ -175,15 +178,19 @@ def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_i
 
     abscissa_cache: dict = {}
 
-    def abscissa(th):
+    def loops(th):
+        """Both loops' spectral abscissae and their Jacobian, cached per iterate."""
         key = th.tobytes()
         if key not in abscissa_cache:
             if len(abscissa_cache) > 8:
                 abscissa_cache.clear()
-            abscissa_cache[key] = problem.abscissa(th)
+            abscissa_cache[key] = problem.loop_abscissae_and_jacobian(th)
         return abscissa_cache[key]
 
-    for attempt in range(2):
+    def abscissa(th):
+        return float(np.max(loops(th)[0]))
+
+    for attempt in range(4):
         scale = (problem.gamma / gamma_grid) ** 2
         # SLSQP may end (or wander) outside the feasible set: keep the best stable
         # iterate it visited, ranked by (constraint violation, cost).
@@ -201,8 +208,8 @@ def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_i
             bounds=problem.bounds(),
             constraints=[
                 {"type": "ineq", "fun": lambda th: 1.0 - scale * grid(th)[2], "jac": lambda th: -scale * grid(th)[3]},
-                {"type": "ineq", "fun": lambda th: np.array([-(abscissa(th) + problem.margin) / margin_scale]),
-                 "jac": lambda th: -problem.abscissa_and_gradient(th)[1][None, :] / margin_scale},
+                {"type": "ineq", "fun": lambda th: -(loops(th)[0] + problem.margin) / margin_scale,
+                 "jac": lambda th: -loops(th)[1] / margin_scale},
             ],
             options={"maxiter": max_iter, "ftol": 1e-9}, callback=track)
         nit += int(res.nit)
@@ -214,7 +221,14 @@ def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_i
         exact = problem.exact(theta)
         if exact.abscissa >= -problem.margin or not np.isfinite(exact.z1_peak) or exact.z1_peak <= problem.gamma:
             break
-        gamma_grid = gamma_grid * problem.gamma / exact.z1_peak * 0.98
+        # The grid missed the exact peak: add it (and its neighbourhood) to the constraint grid and go on
+        # from here; from the second miss on, also tighten the grid bound.
+        fp = exact.z1_peak_hz
+        if np.isfinite(fp) and fp > 0:
+            problem.add_constraint_frequencies(fp * np.exp(np.linspace(-0.02, 0.02, 9)))
+            cache.clear()
+        if attempt >= 1:
+            gamma_grid = gamma_grid * problem.gamma / exact.z1_peak * 0.98
     J_grid = problem.grid(theta, grad=False)[0]
     feasible = bool(exact.abscissa < -problem.margin and exact.z1_peak <= problem.gamma * (1 + 1e-6)
                     and np.isfinite(exact.h2_sq) and exact.h2_sq > 0 and np.all(np.isfinite(theta)))

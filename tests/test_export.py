@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from offline_opt.discrete import discrete_closed_loop_poles
+from offline_opt.discrete import discrete_closed_loop_poles, sampled_loop_poles
 from offline_opt.export import filter_record, foton_text
 from offline_opt.statespace import StateSpace, zpk_to_ss
 
@@ -52,9 +52,13 @@ def test_discrete_loop_with_delay_matches_the_analytic_poles():
     # Generalized plant with one w, one z, one y, one u: z = x, y = x; positive interconnection u = K y with K = -k.
     P = StateSpace([[-a]], [[1.0, 1.0]], [[1.0], [1.0]], [[0.0, 0.0], [0.0, 0.0]])
     K = StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[-k]])
-    poles = np.sort_complex(discrete_closed_loop_poles(P, [K], fs, n_u=1))
+    poles = np.sort_complex(discrete_closed_loop_poles(P, [K], fs, n_u=1, delayed=(0,)))
     T = 1 / fs
     ad, bd = np.exp(-a * T), (1 - np.exp(-a * T)) / a
     # x+ = ad x + bd d ; d+ = -k x  ->  z^2 - ad z + k bd = 0
     expected = np.sort_complex(np.roots([1.0, -ad, k * bd]).astype(complex))
     assert np.allclose(poles, expected, atol=1e-12)
+    # The loop-by-loop form: plant p = 1/(s + a), filter K = k, command -K y one sample late.
+    p = StateSpace([[-a]], [[1.0]], [[1.0]], [[0.0]])
+    loop = np.sort_complex(sampled_loop_poles(p, StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[k]]), fs))
+    assert np.allclose(loop, expected, atol=1e-12)

@@ -90,21 +90,25 @@ def test_exact_h2_gradient_by_adjoint_matches_the_grid_gradient():
     assert np.allclose(g, dJ, rtol=1e-3, atol=1e-4 * np.abs(dJ).max())
 
 
-def test_abscissa_gradient_matches_the_full_complex_step():
+def test_loop_abscissa_gradients_match_finite_differences():
     prob = _problem("brs_t360")
     rng = np.random.default_rng(5)
     th = prob.pack() + 0.05 * rng.standard_normal(prob.n_params)
-    a, g = prob.abscissa_and_gradient(th)
-    A = np.real(prob.closed_loop(th)[0])
-    import scipy.linalg
-
-    ev, vl, vr = scipy.linalg.eig(A, left=True, right=True)
-    k = np.argmax(ev.real)
-    u, v = vr[:, k], vl[:, k]
-    full = []
+    values, jac = prob.loop_abscissae_and_jacobian(th)
+    assert np.allclose(values, prob.loop_abscissae(th))
     for j in range(th.size):
-        tc = th.astype(complex)
-        tc[j] += 1e-30j
-        dA = prob.closed_loop(tc)[0].imag / 1e-30
-        full.append(np.real(np.conj(v) @ dA @ u / (np.conj(v) @ u)))
-    assert np.allclose(g, full, rtol=1e-8, atol=1e-12 * max(1.0, np.abs(full).max()))
+        e = np.zeros_like(th)
+        e[j] = 1e-6
+        fd = (prob.loop_abscissae(th + e) - prob.loop_abscissae(th - e)) / 2e-6
+        assert np.allclose(jac[:, j], fd, rtol=1e-4, atol=1e-7 * max(1.0, np.abs(jac).max()))
+
+
+@pytest.mark.parametrize("name", ["omnisens", "brs_t360"])
+def test_loop_poles_are_poles_of_the_whole_closed_loop(name):
+    """The cascade: every pole of K_theta p_theta and K_x p_x is a pole of the 100-state closed loop."""
+    prob = _problem(name)
+    th = prob.pack()
+    full = np.linalg.eigvals(np.real(prob.closed_loop(th)[0]))
+    for loop in range(2):
+        for ev in np.linalg.eigvals(np.real(prob.loop_matrix(th, loop))):
+            assert np.min(np.abs(full - ev)) <= 1e-6 * abs(ev)

@@ -43,13 +43,15 @@ def mcap_counts(bag):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
+    """Samples per topic and every sample index, decoded by mcap-ros2-support (blocks expanded)."""
     counts, indices = collections.Counter(), collections.defaultdict(list)
     (mcap_file,) = list(bag.glob("*.mcap"))
     with open(mcap_file, "rb") as f:
         for _schema, channel, _message, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-            counts[channel.topic] += 1
             if hasattr(msg, "first_index"):
-                indices[channel.topic].append(msg.first_index)
+                counts[channel.topic] += msg.samples_per_channel
+                assert len(msg.data) == msg.samples_per_channel * len(msg.channels)
+                indices[channel.topic].extend(range(msg.first_index, msg.first_index + msg.samples_per_channel))
     return counts, indices
 
 

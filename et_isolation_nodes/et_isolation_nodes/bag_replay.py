@@ -44,8 +44,11 @@ class BagReplay(Node):
             type_name = c.msgtype.rsplit("/", 1)[-1]
             self.pubs[c.topic] = self.create_publisher(getattr(schema, type_name), c.topic, common.DATA_QOS)
         self.messages = self.reader.messages(connections=conns)
+        from rclpy.task import Future
+
         self.pending = None
         self.finished = False
+        self.done = Future()  #: completes at the end of the bag
         self.published = 0
         self.acked = -1
         self.t0_wall = None
@@ -61,8 +64,9 @@ class BagReplay(Node):
     def _next(self):
         if self.pending is None:
             self.pending = next(self.messages, None)
-            if self.pending is None:
+            if self.pending is None and not self.finished:
                 self.finished = True
+                self.done.set_result(True)
         return self.pending
 
     def _publish(self, item) -> None:
@@ -92,21 +96,13 @@ class BagReplay(Node):
     def release(self) -> None:
         # Publish every message of the next sample index (one per topic), then wait for its command.
         while (item := self._next()) is not None:
-            index = _first_index(item[2])
+            index = common.block_extent(item[2])[0]
             if index > self.acked + 1:
                 return
             self._publish(item)
 
     def close(self) -> None:
         self.reader.close()
-
-
-def _first_index(raw: bytes) -> int:
-    """first_index of a serialised SampleBlock (CDR, little endian): after the header's stamp and frame_id."""
-    n = int.from_bytes(raw[12:16], "little")
-    offset = 16 + n  # 4 encapsulation + 8 stamp + 4 length + n bytes of frame_id (with its NUL)
-    offset += (-(offset - 4)) % 8  # uint64 aligned to 8 from the start of the CDR body
-    return int.from_bytes(raw[offset:offset + 8], "little")
 
 
 def main(args=None) -> int:

@@ -10,23 +10,49 @@ from .common_topics import *  # noqa: F401,F403  (the topic names, re-exported)
 from .common_topics import sensor_topics  # noqa: F401
 
 #: Reliable and deep: in lockstep nothing may be dropped, and the runner bounds what is in flight.
+#: Transient local: a subscriber whose match with a publisher completes a moment after the first
+#: message still gets it (graph-level discovery, which the runner waits for, is not per-pair matching).
 DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: For inputs from outside the graph (a real sensor's driver): volatile matches any publisher.
+EXTERNAL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
 
 
 def make_block(msg_type, index: int, fs: float, channels, units, values, frame_id: str):
     """A SampleBlock of one sample per channel, stamped with its sim time index / fs."""
     m = msg_type()
-    t_ns = (index * 1_000_000_000) // int(fs) if float(fs).is_integer() else int(round(index / fs * 1e9))
-    m.header.stamp.sec, m.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
     m.header.frame_id = frame_id
-    m.first_index = index
     m.sample_rate_hz = float(fs)
     m.channels = list(channels)
     m.units = list(units)
-    m.samples_per_channel = 1
+    return fill_block(m, index, fs, values, 1)
+
+
+def fill_block(m, index: int, fs: float, values, n: int = 1):
+    """Set the index, stamp and samples of a reused SampleBlock (publishing serialises at once, so reuse is safe).
+
+    Filling one message per publisher instead of building a new one is about a
+    tenth of a lockstep step's cost.
+    """
+    t_ns = (index * 1_000_000_000) // int(fs) if float(fs).is_integer() else int(round(index / fs * 1e9))
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+    m.first_index = index
+    m.samples_per_channel = n
     m.data = [float(v) for v in values]
     return m
+
+
+class BlockPublisher:
+    """A publisher of SampleBlocks with fixed channels and units, one reused message."""
+
+    def __init__(self, node, msg_type, topic: str, fs: float, channels, units, frame_id: str):
+        self.pub = node.create_publisher(msg_type, topic, DATA_QOS)
+        self.fs = float(fs)
+        self.msg = make_block(msg_type, 0, fs, channels, units, [0.0] * len(channels), frame_id)
+
+    def publish(self, index: int, values, n: int = 1) -> None:
+        self.pub.publish(fill_block(self.msg, index, self.fs, values, n))
 
 
 def block_samples(msg):
@@ -34,6 +60,51 @@ def block_samples(msg):
     n_ch = len(msg.channels)
     data = msg.data
     return [(msg.first_index + i, tuple(data[i * n_ch:(i + 1) * n_ch])) for i in range(msg.samples_per_channel)]
+
+
+def spin_until(executor, future) -> None:
+    """Spin until ``future`` is done.
+
+    rclpy 7.1's EventsExecutor.spin_until_future_complete without a timeout
+    (and its spin()) never runs a callback (seen here), so it is called in
+    slices of 1 s.  Ends on shutdown (SIGINT) too.
+    """
+    import rclpy
+
+    while not future.done() and rclpy.ok():
+        executor.spin_until_future_complete(future, timeout_sec=1.0)
+
+
+def block_extent(raw: bytes) -> tuple[int, int]:
+    """(first_index, samples_per_channel) of a serialised SampleBlock, read off the CDR without deserialising it.
+
+    Layout (little-endian CDR, alignment counted from the end of the 4-byte
+    encapsulation header): stamp (int32, uint32), frame_id (string), first_index
+    (uint64), sample_rate_hz (float64), channels and units (string[]),
+    samples_per_channel (uint32).
+    """
+    base = 4
+
+    def align(pos, n):
+        return pos + (-(pos - base)) % n
+
+    def u32(pos):
+        pos = align(pos, 4)
+        return int.from_bytes(raw[pos:pos + 4], "little"), pos + 4
+
+    pos = base + 8
+    n, pos = u32(pos)
+    pos += n
+    pos = align(pos, 8)
+    first = int.from_bytes(raw[pos:pos + 8], "little")
+    pos = align(pos + 8, 8) + 8
+    for _ in range(2):
+        count, pos = u32(pos)
+        for _ in range(count):
+            n, pos = u32(pos)
+            pos += n
+    samples, _ = u32(pos)
+    return first, samples
 
 
 def run_node(node_factory, args=None) -> int:
@@ -49,8 +120,10 @@ def run_node(node_factory, args=None) -> int:
         node = node_factory()
         executor = EventsExecutor()
         executor.add_node(node)
-        while rclpy.ok() and not getattr(node, "finished", False):
-            executor.spin_once(timeout_sec=0.1)
+        from rclpy.task import Future
+
+        # EventsExecutor.spin() has the same flaw as an untimed spin_until_future_complete: spin in slices.
+        spin_until(executor, getattr(node, "done", None) or Future())
         code = int(getattr(node, "exit_code", 0))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

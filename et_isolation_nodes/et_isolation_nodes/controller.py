@@ -14,9 +14,11 @@ A non-finite sample holds the last command and is counted; ``stale_limit``
 bad or missing samples in a row put it in the safe state (zero output).  A
 sample index that jumps, repeats or goes back is counted.  When /sim/step
 grants an index ``missing_after`` samples past one still incomplete, that
-sample is declared missing.  Status goes out on /controller/status every
+sample is declared missing (realtime only; 0 in lockstep, where grants run ahead).  Status goes out on /controller/status every
 ``status_every`` samples.  With ``autostart`` it configures and activates
-itself.
+itself.  ``external_inputs``: subscribe to the sensors with volatile
+durability, which matches any reliable publisher (a real sensor's driver);
+inside the graph the topics are transient-local.
 """
 from __future__ import annotations
 
@@ -28,7 +30,8 @@ from . import common
 class Controller(LifecycleNode):
     DEFAULTS = {"filters": "", "sensors": "omnisens", "fs": 1024.0, "force_limit_n": 1000.0,
                 "torque_limit_nm": 1000.0, "ramp_s": 0.0, "stale_limit": 10, "missing_after": 2,
-                "calibration": [1.0, 1.0, 1.0, 1.0], "status_every": 1024, "autostart": True}
+                "calibration": [1.0, 1.0, 1.0, 1.0], "status_every": 1024, "autostart": True,
+                "external_inputs": False}
 
     def __init__(self, params: dict | None = None):
         super().__init__("controller", parameter_overrides=common.overrides(params))
@@ -42,15 +45,17 @@ class Controller(LifecycleNode):
         self.k = 0
         self.last_index: dict[str, int] = {}
         self.index_gaps = self.duplicates = self.disordered = 0
-        self.cmd_pub = self.create_publisher(SampleBlock, common.COMMAND, common.DATA_QOS)
+        self.cmd_pub = common.BlockPublisher(self, SampleBlock, common.COMMAND, self.fs, ("force_x", "torque_y"),
+                                             ("N", "N m"), "controller")
         self.status_pub = self.create_publisher(ControllerStatus, common.STATUS, common.DATA_QOS)
         topics = common.sensor_topics(self.p["sensors"])
         self.slots = {common.HOQI: ((0, "x"), (1, "theta")),
                       topics["x"]: ((2, "x"),), topics["theta"]: ((3, "theta"),)}
         if topics["x"] == topics["theta"]:
             self.slots[topics["x"]] = ((2, "x"), (3, "theta"))
+        qos = common.EXTERNAL_QOS if self.p["external_inputs"] else common.DATA_QOS
         for topic in self.slots:
-            self.create_subscription(SampleBlock, topic, lambda m, t=topic: self.on_sensor(t, m), common.DATA_QOS)
+            self.create_subscription(SampleBlock, topic, lambda m, t=topic: self.on_sensor(t, m), qos)
         self.create_subscription(Step, common.STEP, self.on_step, common.DATA_QOS)
         if self.p["autostart"]:
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
@@ -101,8 +106,9 @@ class Controller(LifecycleNode):
         self.run()
 
     def on_step(self, msg) -> None:
-        # Realtime: a sample still incomplete this many grants later is missing.
-        while self.core is not None and msg.index >= self.k + int(self.p["missing_after"]):
+        # Realtime: a sample still incomplete this many grants later is missing (0: never, as in lockstep).
+        lag = int(self.p["missing_after"])
+        while self.core is not None and lag > 0 and msg.index >= self.k + lag:
             self.inputs.pop(self.k, None)
             self.publish(self.core.update(None))
 
@@ -113,8 +119,7 @@ class Controller(LifecycleNode):
 
     def publish(self, command) -> None:
         k = self.k
-        self.cmd_pub.publish(common.make_block(self.Block, k, self.fs, ("force_x", "torque_y"), ("N", "N m"),
-                                               command, "controller"))
+        self.cmd_pub.publish(k, command)
         self.k += 1
         if self.k % int(self.p["status_every"]) == 0:
             self.publish_status()

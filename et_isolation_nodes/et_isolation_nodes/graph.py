@@ -24,7 +24,7 @@ class NodeSpec:
 
 
 def build_graph(config: str, filters: str, bag: str, fs: float, seed: int, ground_source: str = "model",
-                ground_path: str = "", kind: str | None = None) -> list[NodeSpec]:
+                ground_path: str = "", kind: str | None = None, mode: str = "lockstep") -> list[NodeSpec]:
     if kind is None:
         from offline_opt.configuration import load_configuration
 
@@ -41,7 +41,8 @@ def build_graph(config: str, filters: str, bag: str, fs: float, seed: int, groun
     ]
     nodes += [NodeSpec(name, {**base, "seed": int(seed)}, (topic,), (t.PLATFORM,)) for name, topic in inertial]
     sensor_set = tuple(dict.fromkeys((t.HOQI, sensors["x"], sensors["theta"])))
-    nodes.append(NodeSpec("controller", {"filters": filters, "sensors": kind, "fs": float(fs)},
+    nodes.append(NodeSpec("controller", {"filters": filters, "sensors": kind, "fs": float(fs),
+                                         "missing_after": 2 if mode == "realtime" else 0},
                           (t.COMMAND, t.STATUS), sensor_set + (t.STEP,)))
     recorded = (t.GROUND, t.PLATFORM) + sensor_set + (t.COMMAND, t.STATUS)
     nodes.append(NodeSpec("recorder", {"bag": bag, "topics": list(recorded)}, (t.RECORDED,), recorded))

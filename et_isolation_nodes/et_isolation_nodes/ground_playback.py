@@ -4,7 +4,8 @@ Parameters: ``config`` (omnisens, brs_t360 or a YAML path), ``fs`` (Hz), ``seed`
 ``source`` (``model``: seeded series with the configuration's ground ASDs;
 ``miniseed``: ``path`` (+ ``response``, StationXML) read with obspy, x from it
 and theta from the model; ``bag``: /ground/motion of the bag at ``path``).
-It publishes sample k once /sim/step has granted index k.
+It publishes sample k once /sim/step has granted index k, every sample granted
+at once in one block.
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from . import common
 
 
 class GroundPlayback(Node):
+    MAX_BLOCK = 256  #: samples per message at most (4 KB)
     DEFAULTS = {"config": "omnisens", "fs": 1024.0, "seed": 0, "source": "model", "path": "", "response": ""}
 
     def __init__(self, params: dict | None = None):
@@ -29,15 +31,19 @@ class GroundPlayback(Node):
         cfg = load_configuration(p["config"])
         self.source = ground_source(cfg, self.fs, int(p["seed"]), p["source"], p["path"], p["response"])
         self.next_index = 0
-        self.pub = self.create_publisher(SampleBlock, common.GROUND, common.DATA_QOS)
+        self.pub = common.BlockPublisher(self, SampleBlock, common.GROUND, self.fs, ("x", "theta"), ("m", "rad"),
+                                         "ground_playback")
         self.create_subscription(Step, common.STEP, self.on_step, common.DATA_QOS)
 
     def on_step(self, msg) -> None:
+        # Everything granted goes out as one block (ground is exogenous: it may run ahead of the loop).
         while self.next_index <= msg.index:
-            x, theta = self.source.next()
-            self.pub.publish(common.make_block(self.Block, self.next_index, self.fs, ("x", "theta"), ("m", "rad"),
-                                               (x, theta), "ground_playback"))
-            self.next_index += 1
+            n = min(msg.index + 1 - self.next_index, self.MAX_BLOCK)
+            values = []
+            for _ in range(n):
+                values.extend(self.source.next())
+            self.pub.publish(self.next_index, values, n)
+            self.next_index += n
 
 
 def main(args=None) -> int:

@@ -84,6 +84,7 @@ def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None) ->
     import rclpy
     from rclpy.experimental import EventsExecutor
 
+    from . import common
     from .graph import expected_counts
     from .sim_runner import SimRunner
 
@@ -98,11 +99,15 @@ def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None) ->
         runner = SimRunner(n, fs, expected_counts(nodes), mode=mode, window=window)
         executor = EventsExecutor()
         executor.add_node(runner)
-        while not runner.finished:
-            executor.spin_once(timeout_sec=0.05)
-            failed = launcher.failed()
-            if failed is not None:
-                break
+
+        def watch_children():
+            nonlocal failed
+            failed = failed or launcher.failed()
+            if failed is not None and not runner.finished:
+                runner.fail(f"node {failed[0]} exited with code {failed[1]}")
+
+        runner.create_timer(0.05, watch_children)
+        common.spin_until(executor, runner.done)
         report = runner.report()
     except KeyboardInterrupt:
         interrupted = True

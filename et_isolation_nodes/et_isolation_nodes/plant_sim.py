@@ -30,7 +30,8 @@ class PlantSim(Node):
         self.ground: dict[int, tuple] = {}
         self.commands: dict[int, tuple] = {-1: (0.0, 0.0)}
         self.k = 0
-        self.pub = self.create_publisher(SampleBlock, common.PLATFORM, common.DATA_QOS)
+        self.pub = common.BlockPublisher(self, SampleBlock, common.PLATFORM, self.fs, ("x", "theta"), ("m", "rad"),
+                                         "plant_sim")
         self.create_subscription(SampleBlock, common.GROUND, self.on_ground, common.DATA_QOS)
         self.create_subscription(SampleBlock, common.COMMAND, self.on_command, common.DATA_QOS)
 
@@ -47,9 +48,7 @@ class PlantSim(Node):
     def advance(self) -> None:
         while self.k in self.ground and (self.k - 1) in self.commands:
             k = self.k
-            x, theta = self.platform.output()
-            self.pub.publish(common.make_block(self.Block, k, self.fs, ("x", "theta"), ("m", "rad"), (x, theta),
-                                               "plant_sim"))
+            self.pub.publish(k, self.platform.output())
             g = self.ground.pop(k)
             force, torque = self.commands.pop(k - 1)
             self.platform.advance(g[0], g[1], force, torque)

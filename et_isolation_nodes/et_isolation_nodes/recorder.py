@@ -48,7 +48,7 @@ class Recorder(Node):
         self.writer.open()
         self.path = path
         self.connections = {}
-        self.counts: dict[str, int] = {}
+        self.counts: dict[str, int] = {}  #: topic -> samples written (SampleBlock topics)
         for topic in p["topics"]:
             type_name = TOPIC_TYPES[topic]
             conn = self.writer.add_connection(topic, f"msgs_schema/msg/{type_name}", typestore=store)
@@ -67,7 +67,8 @@ class Recorder(Node):
         nsec = int.from_bytes(raw[8:12], "little")
         self.writer.write(self.connections[topic], sec * 1_000_000_000 + nsec, raw)
         if topic in self.counts:
-            self.counts[topic] += 1
+            first, n = common.block_extent(raw)
+            self.counts[topic] = first + n  # samples written so far on this topic
             done = min(self.counts.values()) - 1
             if done >= self._reported + 256:
                 self.report(done)

@@ -30,7 +30,8 @@ class SensorNode(Node):
         self.platform: dict[int, tuple] = {}
         self.ground: dict[int, tuple] = {}
         self.k = 0
-        self.pub = self.create_publisher(SampleBlock, self.topic, common.DATA_QOS)
+        em = self.emulator
+        self.pub = common.BlockPublisher(self, SampleBlock, self.topic, self.fs, em.channels, em.units, self.node_name)
         self.create_subscription(SampleBlock, common.PLATFORM, self.on_platform, common.DATA_QOS)
         if self.needs_ground:
             self.create_subscription(SampleBlock, common.GROUND, self.on_ground, common.DATA_QOS)
@@ -53,5 +54,5 @@ class SensorNode(Node):
         while self.k in self.platform and (not self.needs_ground or self.k in self.ground):
             k = self.k
             out = em.sample(self.platform.pop(k), self.ground.pop(k, None))
-            self.pub.publish(common.make_block(self.Block, k, self.fs, em.channels, em.units, out, self.node_name))
+            self.pub.publish(k, out)
             self.k += 1

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from offline_opt.config import ConfigError
 
+from . import common
 from .graph import build_graph, expected_counts
 
 
@@ -35,10 +36,10 @@ def preflight(config: str, filters: str, bag: str, fs: float, duration: float) -
 
 
 def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, bag: str, mode: str = "lockstep",
-            processes: bool = False, window: int = 1, domain_id: int | None = None, allow_network: bool = False,
+            processes: bool = False, window: int = 64, domain_id: int | None = None, allow_network: bool = False,
             log=None) -> dict:
     preflight(config, filters, bag, fs, duration)
-    nodes = build_graph(config, str(Path(filters).resolve()), str(Path(bag).resolve()), fs, seed)
+    nodes = build_graph(config, str(Path(filters).resolve()), str(Path(bag).resolve()), fs, seed, mode=mode)
     n = int(round(duration * fs))
     if domain_id is None:
         domain_id = random.SystemRandom().randrange(1, 101)
@@ -70,8 +71,7 @@ def _run_composed(nodes, n, fs, mode, window) -> dict:
         for node in built + [runner]:
             executor.add_node(node)
         t0 = time.perf_counter()
-        while not runner.finished:
-            executor.spin_once(timeout_sec=0.1)
+        common.spin_until(executor, runner.done)
         report = runner.report()
         report["total_wall_s"] = time.perf_counter() - t0
         report["status"] = _controller_status(built)

@@ -53,6 +53,9 @@ class SimRunner(Node):
         self.latency = np.full(self.n, np.nan)
         self.missed = 0
         self.max_abs_command = 0.0
+        from rclpy.task import Future
+
+        self.done = Future()  #: completes when the run is over (spin_until_future_complete on it)
         self._timer = self.create_timer(0.05, self.tick)
         self._thread = None
 
@@ -100,10 +103,12 @@ class SimRunner(Node):
         self.step_pub.publish(m)
 
     def grant(self) -> None:
+        # With a window of W, grants go out W/2 samples at a time (one step message each), so that the
+        # ground comes in blocks; with W = 1 this is the strict one-sample handshake.
         target = min(self.acked + self.window, self.recorded + self.backlog, self.n - 1)
-        while self.granted < target:
-            self.granted += 1
-            self.publish_step(self.granted)
+        if target - self.granted >= max(1, self.window // 2) or (target == self.n - 1 and target > self.granted):
+            self.granted = target
+            self.publish_step(target)
 
     def realtime_loop(self) -> None:
         period = 1.0 / self.fs
@@ -146,6 +151,7 @@ class SimRunner(Node):
         if not self.finished:
             self.t_end = time.perf_counter()
             self.finished = True
+            self.done.set_result(True)
 
     def fail(self, why: str) -> None:
         self.error = why

@@ -1,0 +1,87 @@
+"""Benchmark: the ROS 2 graph's lockstep speed and its realtime limit, composed and with --processes.
+
+Run:  .venv/bin/python benchmarks/graph.py [--config omnisens] [--lockstep-s 20] [--realtime-s 60] [--repeats 3]
+                                          [--skip-realtime] [--profile]
+
+* lockstep: sim-seconds per wall-second at 1024 Hz (median of --repeats runs);
+  targets: >= 10x composed.
+* realtime: for fs in 256, 512, 1024, 2048, 4096 Hz, the missed deadlines over
+  --realtime-s of wall time; the highest fs with none.  Targets: 4096 Hz
+  composed, >= 1024 Hz with --processes.
+* --profile: where a composed lockstep run's time goes (cProfile, top 20 by own time).
+
+The filters are each configuration's nominal design (offline_opt.nominal), so
+the benchmark does not depend on an optimiser run.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--config", default="omnisens")
+    ap.add_argument("--lockstep-s", type=float, default=20.0)
+    ap.add_argument("--realtime-s", type=float, default=60.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--skip-realtime", action="store_true")
+    ap.add_argument("--profile", action="store_true")
+    args = ap.parse_args()
+    warnings.simplefilter("ignore")
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from et_isolation_nodes.sim import run_sim
+    from offline_opt.nominal import nominal_filters_document
+
+    tmp = Path(tempfile.mkdtemp(prefix="etiso-graph-bench-"))
+    filters = tmp / "filters.json"
+    filters.write_text(json.dumps(nominal_filters_document(args.config, 1024.0)))
+    counter = iter(range(10**6))
+
+    def run(**kw):
+        return run_sim(args.config, str(filters), fs=kw.pop("fs", 1024.0), seed=0, bag=str(tmp / f"bag{next(counter)}"),
+                       **kw)
+
+    print(f"graph benchmark, {args.config}, nominal filters; {os.cpu_count()} cores")
+    for processes in (False, True):
+        speeds = [run(duration=args.lockstep_s, processes=processes)["speed_sim_per_wall"] for _ in range(args.repeats)]
+        print(f"lockstep 1024 Hz {'processes' if processes else 'composed '}: median {statistics.median(speeds):.2f}x "
+              f"real time (runs: {', '.join(f'{s:.2f}' for s in speeds)}; target composed >= 10x)", flush=True)
+    if not args.skip_realtime:
+        for processes in (False, True):
+            best = None
+            for fs in (256.0, 512.0, 1024.0, 2048.0, 4096.0):
+                r = run(duration=args.realtime_s, fs=fs, mode="realtime", processes=processes)
+                lat = r["latency_ms"]
+                print(f"realtime {'processes' if processes else 'composed '} {fs:6.0f} Hz: missed {r['missed_deadlines']}"
+                      f" of {r['samples']}; latency median {lat['median']:.3f} ms p99 {lat['p99']:.3f} ms "
+                      f"max {lat['max']:.3f} ms", flush=True)
+                if r["missed_deadlines"] == 0:
+                    best = fs
+                else:
+                    break
+            print(f"realtime {'processes' if processes else 'composed '}: highest fs with no missed deadline: "
+                  f"{best if best else 'none of 256-4096'} Hz (target {'1024' if processes else '4096'} Hz)", flush=True)
+    if args.profile:
+        import cProfile
+        import pstats
+
+        prof = cProfile.Profile()
+        prof.enable()
+        run(duration=args.lockstep_s)
+        prof.disable()
+        print("profile of a composed lockstep run (top 20 by own time):")
+        pstats.Stats(prof).sort_stats("tottime").print_stats(20)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
