@@ -5,7 +5,8 @@ magnitude is ``asd(f) * sqrt(fs / 2)`` (white noise of variance 1 sampled at
 fs has a one-sided PSD of 2 / fs), by FFT overlap-save, so memory stays
 constant however long the stream runs.  The FIR is the inverse FFT of the
 target magnitude, centred and Hann-windowed; its length sets the frequency
-resolution, ~ 2 fs / taps (16 mHz at 1024 Hz with the default 2^17 taps).
+resolution, ~ 2 fs / taps (8 mHz at 1024 Hz with the default 2^18 taps: the model is
+followed to 0.2 dB above 0.05 Hz).
 
 Examples
 --------
@@ -23,7 +24,7 @@ import numpy as np
 class ColoredNoise:
     """Gaussian noise with ASD ``asd(f)`` (unit/sqrt(Hz)), produced block by block."""
 
-    def __init__(self, asd, fs: float, seed, taps: int = 2**17, f_min_hz: float = 1.0e-3):
+    def __init__(self, asd, fs: float, seed, taps: int = 2**18, f_min_hz: float = 1.0e-3):
         if not fs > 0:
             raise ValueError(f"fs must be > 0, got {fs}")
         if taps < 16 or taps & (taps - 1):

@@ -23,7 +23,7 @@ from .sensor_emulation import ground_generators
 
 
 class ModelGround:
-    def __init__(self, cfg, fs: float, seed: int, taps: int = 2**17):
+    def __init__(self, cfg, fs: float, seed: int, taps: int = 2**18):
         self.gx, self.gt = ground_generators(cfg, fs, seed, taps)
 
     def next(self) -> tuple[float, float]:
@@ -77,7 +77,7 @@ def bag_ground(path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def ground_source(cfg, fs: float, seed: int, source: str = "model", path: str = "", response: str = "",
-                  taps: int = 2**17):
+                  taps: int = 2**18):
     if source == "model":
         return ModelGround(cfg, fs, seed, taps)
     if not path:

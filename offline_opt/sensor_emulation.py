@@ -43,7 +43,7 @@ class HoqiEmulator:
     channels = ("x", "theta")
     units = ("m", "rad")
 
-    def __init__(self, cfg: Configuration, fs: float, seed: int, taps: int = 2**17, calibration=(1.0, 1.0)):
+    def __init__(self, cfg: Configuration, fs: float, seed: int, taps: int = 2**18, calibration=(1.0, 1.0)):
         m = NoiseModels(cfg)
         lever = cfg.sensors.displacement_lever_arm_m
         self.noise = (ColoredNoise(m.hoqi, fs, stream_seed(seed, "hoqi.x"), taps),
@@ -59,7 +59,7 @@ class InertialXEmulator:
     channels = ("x",)
     units = ("m",)
 
-    def __init__(self, cfg: Configuration, fs: float, seed: int, name: str, taps: int = 2**17, calibration: float = 1.0):
+    def __init__(self, cfg: Configuration, fs: float, seed: int, name: str, taps: int = 2**18, calibration: float = 1.0):
         self.name = name
         m = NoiseModels(cfg)
         self.noise = ColoredNoise(lambda f: m.inertial_noise("x", f), fs, stream_seed(seed, f"{name}.x"), taps)
@@ -79,7 +79,7 @@ class InertialThetaEmulator:
     channels = ("theta",)
     units = ("rad",)
 
-    def __init__(self, cfg: Configuration, fs: float, seed: int, name: str, taps: int = 2**17, calibration: float = 1.0):
+    def __init__(self, cfg: Configuration, fs: float, seed: int, name: str, taps: int = 2**18, calibration: float = 1.0):
         self.name = name
         m = NoiseModels(cfg)
         self.noise = ColoredNoise(lambda f: m.inertial_noise("theta", f), fs, stream_seed(seed, f"{name}.theta"), taps)
@@ -96,7 +96,7 @@ class OmnisensEmulator:
     channels = ("x", "theta")
     units = ("m", "rad")
 
-    def __init__(self, cfg: Configuration, fs: float, seed: int, taps: int = 2**17, calibration=(1.0, 1.0)):
+    def __init__(self, cfg: Configuration, fs: float, seed: int, taps: int = 2**18, calibration=(1.0, 1.0)):
         self._x = InertialXEmulator(cfg, fs, seed, "omnisens", taps, calibration[0])
         self._theta = InertialThetaEmulator(cfg, fs, seed, "omnisens", taps, calibration[1])
 
@@ -104,7 +104,7 @@ class OmnisensEmulator:
         return self._x.sample(platform) + self._theta.sample(platform)
 
 
-def ground_generators(cfg: Configuration, fs: float, seed: int, taps: int = 2**17):
+def ground_generators(cfg: Configuration, fs: float, seed: int, taps: int = 2**18):
     """Seeded x_g (m) and theta_g (rad) streams with the configuration's ground model ASDs."""
     m = NoiseModels(cfg)
     return (ColoredNoise(lambda f: m.ground("x", f), fs, stream_seed(seed, "ground.x"), taps),
