@@ -139,6 +139,23 @@ def _cmd_sim(args) -> int:
     return int(report.get("exit_code", 0))
 
 
+def _cmd_analyze(args) -> int:
+    from .analysis import analyze
+
+    r = analyze(args.bag, args.out, filters=args.filters, config=args.config, force=args.force,
+                discard_s=args.discard_s)
+    w = r["welch"]
+    print(f"etiso analyze: {r['bag']} ({r['config']}, fs {r['fs_hz']:g} Hz): Welch {w['nperseg']} samples "
+          f"({w['segment_s']:g} s), {w['averages']} averages")
+    for loop, a in r["agreement"].items():
+        print(f"  {loop}: measured vs predicted over {a['band_hz'][0]:.3g}-{a['band_hz'][1]:.3g} Hz "
+              f"({len(a['bands'])} bands): median {a['median_db']:+.2f} dB, worst {a['worst_db']:+.2f} dB "
+              f"(1-sigma {a['spread_1sigma_db']:.2f} dB)")
+    for p in r["figures"] + [str(Path(args.out) / "asd.json"), str(Path(args.out) / "report.md")]:
+        print(f"  wrote {p}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="etiso", description="Einstein Telescope active seismic isolation tools")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -186,6 +203,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="let DDS discovery leave this machine (default: localhost only)")
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=_cmd_sim)
+
+    a = sub.add_parser("analyze", help="ASDs of a recorded bag beside the model's prediction, the open loop and xi")
+    a.add_argument("bag")
+    a.add_argument("--out", required=True, help="folder for asd.json, report.md and the PNGs")
+    a.add_argument("--filters", help="filters.json (default: the one the run used, from the bag's metadata)")
+    a.add_argument("--config", help="configuration (default: from the bag's metadata)")
+    a.add_argument("--discard-s", type=float, default=8.0, help="start-up transient left out, s")
+    a.add_argument("--force", action="store_true", help="overwrite an existing analysis in --out")
+    a.set_defaults(func=_cmd_analyze)
     return parser
 
 

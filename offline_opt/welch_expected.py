@@ -33,8 +33,6 @@ def expected_welch_psd(psd, fs: float, nperseg: int, f_hz, window: str = "hann",
     k /= k.sum()
     f = np.asarray(f_hz, float)
     v = m * dv
-    out = np.empty(f.size)
-    for i, fi in enumerate(f):
-        fv = np.abs(fi - v)  # a one-sided PSD seen from negative frequencies folds back
-        out[i] = np.sum(np.asarray(psd(np.maximum(fv, dv)), float) * k)
-    return out
+    fv = np.abs(f[:, None] - v[None, :])  # a one-sided PSD seen from negative frequencies folds back
+    vals = np.asarray(psd(np.maximum(fv, dv).ravel()), float).reshape(fv.shape)
+    return vals @ k

@@ -45,7 +45,12 @@ def build_graph(config: str, filters: str, bag: str, fs: float, seed: int, groun
                                          "missing_after": 2 if mode == "realtime" else 0},
                           (t.COMMAND, t.STATUS), sensor_set + (t.STEP,)))
     recorded = (t.GROUND, t.PLATFORM) + sensor_set + (t.COMMAND, t.STATUS)
-    nodes.append(NodeSpec("recorder", {"bag": bag, "topics": list(recorded)}, (t.RECORDED,), recorded))
+    import json
+
+    run_info = json.dumps({"config": config, "filters": filters, "fs_hz": float(fs), "seed": int(seed), "mode": mode,
+                           "sensors": kind, "ground_source": ground_source})
+    nodes.append(NodeSpec("recorder", {"bag": bag, "topics": list(recorded), "run_info": run_info}, (t.RECORDED,),
+                          recorded))
     return nodes
 
 

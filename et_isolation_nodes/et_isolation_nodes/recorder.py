@@ -5,7 +5,8 @@ with their header stamp as the log time, so a lockstep run's bag is the same
 bytes for the same seed.  The MCAP file is flushed every ``flush_s`` seconds
 and at every 1 MiB chunk; metadata.yaml is written only when the bag is
 closed (at the end, or on SIGINT), so a bag cut short by a crash never looks
-whole.  ``bag`` must not exist yet.  /sim/recorded reports how far every
+whole.  ``bag`` must not exist yet.  ``run_info`` (JSON: config, filters,
+fs, seed, mode) goes into metadata.yaml's custom_data for the analysis.  /sim/recorded reports how far every
 SampleBlock topic is written, so the runner can wait for the record.
 """
 from __future__ import annotations
@@ -25,7 +26,8 @@ TOPIC_TYPES = {
 
 class Recorder(Node):
     DEFAULTS = {"bag": "", "topics": [common.GROUND, common.PLATFORM, common.HOQI, common.OMNISENS,
-                                      common.COMMAND, common.STATUS], "flush_s": 0.5}
+                                      common.COMMAND, common.STATUS], "flush_s": 0.5,
+                "run_info": ""}
 
     def __init__(self, params: dict | None = None):
         super().__init__("recorder", parameter_overrides=common.overrides(params))
@@ -45,6 +47,8 @@ class Recorder(Node):
             raise ValueError(f"topics: no known type for {unknown}")
         store = typestore_with_schema()
         self.writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+        if p["run_info"]:  # what produced the bag (config, filters, fs, seed, mode), for the analysis
+            self.writer.set_custom_data("et_isolation.run", p["run_info"])
         self.writer.open()
         self.path = path
         self.connections = {}

@@ -1,0 +1,67 @@
+"""Welch's method one sample block at a time: memory set by the segment length, not the record's.
+
+Hann window, 50 % overlap, linear detrend per segment, one-sided PSD in
+unit^2/Hz (the same estimate as ``scipy.signal.welch(..., detrend="linear")``
+on the samples fed so far, up to the segments that fit).
+
+Examples
+--------
+>>> import numpy as np, scipy.signal
+>>> x = np.random.default_rng(0).standard_normal(10000)
+>>> w = StreamingWelch(fs=100.0, nperseg=256)
+>>> for chunk in np.array_split(x, 37):
+...     w.feed(chunk)
+>>> f, p = w.result()
+>>> f2, p2 = scipy.signal.welch(x, fs=100.0, nperseg=256, detrend="linear")
+>>> bool(np.allclose(p, p2))
+True
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.signal
+
+
+class StreamingWelch:
+    def __init__(self, fs: float, nperseg: int):
+        self.fs, self.nperseg, self.step = float(fs), int(nperseg), int(nperseg) // 2
+        self.window = scipy.signal.get_window("hann", self.nperseg)
+        self.scale = 1.0 / (self.fs * np.sum(self.window**2))
+        self.buffer = np.zeros(0)
+        self.sum = np.zeros(self.nperseg // 2 + 1)
+        self.averages = 0
+        self.samples = 0
+        self.pending: list = []  # small pieces, joined once a half segment is in (one sample per message is common)
+        self.pending_n = 0
+
+    def feed(self, x) -> None:
+        x = np.asarray(x, float)
+        self.samples += x.size
+        self.pending.append(x)
+        self.pending_n += x.size
+        if self.pending_n >= self.step:
+            self._process()
+
+    def _process(self) -> None:
+        x = np.concatenate(self.pending) if self.pending else np.zeros(0)
+        self.pending, self.pending_n = [], 0
+        buf = np.concatenate([self.buffer, x])
+        n_seg = (buf.size - self.nperseg) // self.step + 1 if buf.size >= self.nperseg else 0
+        if n_seg > 0:
+            idx = np.arange(self.nperseg)[None, :] + self.step * np.arange(n_seg)[:, None]
+            segs = scipy.signal.detrend(buf[idx], type="linear", axis=1) * self.window
+            spec = np.abs(np.fft.rfft(segs, axis=1)) ** 2
+            self.sum += spec.sum(axis=0)
+            self.averages += n_seg
+            buf = buf[n_seg * self.step:]
+        self.buffer = buf
+
+    def result(self) -> tuple[np.ndarray, np.ndarray]:
+        """(f in Hz, one-sided PSD); raises if no whole segment was fed."""
+        if self.pending:
+            self._process()
+        if self.averages == 0:
+            raise ValueError(f"{self.samples} samples: fewer than one segment of {self.nperseg}")
+        p = self.sum / self.averages * self.scale
+        p[1:-1 if self.nperseg % 2 == 0 else None] *= 2.0
+        return np.fft.rfftfreq(self.nperseg, 1.0 / self.fs), p
