@@ -34,6 +34,7 @@ def main() -> int:
     ap.add_argument("--realtime-s", type=float, default=60.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--skip-realtime", action="store_true")
+    ap.add_argument("--skip-lockstep", action="store_true")
     ap.add_argument("--profile", action="store_true")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
@@ -42,16 +43,22 @@ def main() -> int:
     from offline_opt.nominal import nominal_filters_document
 
     tmp = Path(tempfile.mkdtemp(prefix="etiso-graph-bench-"))
-    filters = tmp / "filters.json"
-    filters.write_text(json.dumps(nominal_filters_document(args.config, 1024.0)))
     counter = iter(range(10**6))
+    filter_files: dict[float, Path] = {}
+
+    def filters_at(fs):
+        if fs not in filter_files:  # the filters are discretised at the node's rate
+            path = tmp / f"filters_{int(fs)}.json"
+            path.write_text(json.dumps(nominal_filters_document(args.config, fs)))
+            filter_files[fs] = path
+        return filter_files[fs]
 
     def run(**kw):
-        return run_sim(args.config, str(filters), fs=kw.pop("fs", 1024.0), seed=0, bag=str(tmp / f"bag{next(counter)}"),
-                       **kw)
+        fs = kw.pop("fs", 1024.0)
+        return run_sim(args.config, str(filters_at(fs)), fs=fs, seed=0, bag=str(tmp / f"bag{next(counter)}"), **kw)
 
     print(f"graph benchmark, {args.config}, nominal filters; {os.cpu_count()} cores")
-    for processes in (False, True):
+    for processes in (() if args.skip_lockstep else (False, True)):
         speeds = [run(duration=args.lockstep_s, processes=processes)["speed_sim_per_wall"] for _ in range(args.repeats)]
         print(f"lockstep 1024 Hz {'processes' if processes else 'composed '}: median {statistics.median(speeds):.2f}x "
               f"real time (runs: {', '.join(f'{s:.2f}' for s in speeds)}; target composed >= 10x)", flush=True)
@@ -59,7 +66,11 @@ def main() -> int:
         for processes in (False, True):
             best = None
             for fs in (256.0, 512.0, 1024.0, 2048.0, 4096.0):
-                r = run(duration=args.realtime_s, fs=fs, mode="realtime", processes=processes)
+                try:
+                    r = run(duration=args.realtime_s, fs=fs, mode="realtime", processes=processes)
+                except RuntimeError as exc:  # the nominal design unstable when sampled at this rate
+                    print(f"realtime {fs:6.0f} Hz: not run: {exc}", flush=True)
+                    continue
                 lat = r["latency_ms"]
                 print(f"realtime {'processes' if processes else 'composed '} {fs:6.0f} Hz: missed {r['missed_deadlines']}"
                       f" of {r['samples']}; latency median {lat['median']:.3f} ms p99 {lat['p99']:.3f} ms "

@@ -1,8 +1,10 @@
 """``etiso analyze``: amplitude spectra of a recorded run beside the model's prediction, the open loop and xi.
 
 Method: Welch, one-sided, Hann window, 50 % overlap, linear detrend per
-segment, ``nperseg`` samples per segment (default: 32 s at the bag's fs,
-fewer if the record is short).  The bag is streamed (memory set by the
+segment, on the second difference of the samples (its gain divided out after:
+platform motion is so red that the window's sidelobes would otherwise carry
+its low-frequency power into the high frequencies), ``nperseg`` samples per segment (default: 32 s at the bag's fs, or
+the power of two that gives 16 averages on a shorter record).  The bag is streamed (memory set by the
 segment, not the record).  A 68 % confidence band for an ASD estimated with
 N effective averages is the chi-square interval of 2N degrees of freedom,
 roughly ASD x (1 +- 1/sqrt(N)) in amplitude.
@@ -30,6 +32,7 @@ from .config import ConfigError
 
 PLATFORM = "/platform/motion"
 MIN_AVERAGES = 50
+PREWHITEN = 2  #: Welch on the second difference, undone after (see StreamingWelch)
 DB_PER_SIGMA = 10 / np.log(10)
 
 
@@ -51,7 +54,7 @@ def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
                 first, rate, channels, n, data = parse_sample_block(raw)
                 if fs is None:
                     fs = rate
-                    seg = nperseg or int(round(32 * fs))
+                    seg = nperseg or default_nperseg(fs, total_samples(bag, PLATFORM, reader))
                     discard = int(round(discard_s * fs))
                 nxt = expected.get(conn.topic, 0)
                 if first != nxt:
@@ -63,7 +66,7 @@ def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
                     data = data[discard - first:]
                 per = welch.get(conn.topic)
                 if per is None:
-                    per = welch[conn.topic] = {ch: StreamingWelch(fs, seg) for ch in channels}
+                    per = welch[conn.topic] = {ch: StreamingWelch(fs, seg, PREWHITEN) for ch in channels}
                 for i, ch in enumerate(channels):
                     per[ch].feed(data[:, i])
         except ConfigError:
@@ -75,6 +78,20 @@ def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
         reader.close()
     custom = run_metadata(bag)
     return welch, fs, expected, custom
+
+
+def total_samples(bag, topic, reader) -> int:
+    """Messages recorded on a topic (from the bag's index), as a stand-in for its length in samples."""
+    for c in reader.connections:
+        if c.topic == topic:
+            return int(c.msgcount)
+    return 0
+
+
+def default_nperseg(fs: float, n_samples: int) -> int:
+    """32 s segments, or shorter (a power of two) so that a short record still gives 16 averages."""
+    longest = int(2 ** np.floor(np.log2(max(n_samples, 16) / 16)))
+    return int(max(min(2 ** int(np.round(np.log2(32 * fs))), longest), 64))
 
 
 def run_metadata(bag) -> dict:
@@ -119,7 +136,10 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     if not filters or not Path(filters).exists():
         raise ConfigError(f"{bag}: the filters file {filters!r} is not there; pass --filters")
     cfg = load_configuration(config)
-    plat = welch[PLATFORM]
+    plat = welch.get(PLATFORM)
+    if plat is None:
+        raise ConfigError(f"{bag}: {PLATFORM}: too short for the analysis ({counts.get(PLATFORM, 0)} samples, "
+                          f"all within the first {discard_s:g} s left out as start-up)")
     try:
         f, px = plat["x"].result()
         _, pt = plat["theta"].result()
@@ -172,17 +192,18 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
 def _band_expected(graph, i: int, fs: float, seg: int, f_bins) -> float:
     """Mean over a band's bins of the Welch estimate the model predicts.
 
-    Narrow bands (up to 48 bins) through the window's kernel, bin by bin
-    (welch_expected); wider ones as the mean of the model over 48 points
-    spread across the band, where the kernel's few-bin smoothing only
-    touches the edges.
+    Bands of up to 1024 bins through the window's kernel, bin by bin
+    (welch_expected); wider ones as the mean of the model at every bin, where
+    the kernel's few-bin smoothing only touches the edges.
     """
+    from .streaming_welch import difference_gain
     from .welch_expected import expected_welch_psd
 
     psd = lambda g: graph.platform_psd(g)[i]
-    if f_bins.size <= 48:
-        return float(np.mean(expected_welch_psd(psd, fs, seg, f_bins)))
-    return float(np.mean(psd(np.linspace(f_bins[0], f_bins[-1], 48))))
+    if f_bins.size <= 1024:  # what the window sees is the pre-whitened spectrum
+        white = lambda g: psd(g) * difference_gain(g, fs, PREWHITEN)
+        return float(np.mean(expected_welch_psd(white, fs, seg, f_bins) / difference_gain(f_bins, fs, PREWHITEN)))
+    return float(np.mean(psd(f_bins)))
 
 
 def report_text(r: dict) -> str:

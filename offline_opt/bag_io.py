@@ -79,7 +79,7 @@ def open_reader(path):
         reader = Reader(path)
         reader.open()
     except Exception as exc:
-        raise ConfigError(f"{path}: cannot open the bag ({exc})") from None
+        raise ConfigError(f"{path}: cannot open the bag ({exc}): a truncated or corrupt MCAP?") from None
     return reader
 
 

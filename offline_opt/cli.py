@@ -121,7 +121,8 @@ def _cmd_sim(args) -> int:
     except ImportError as exc:
         raise ConfigError(f"the ROS 2 stack is not installed ({exc}); run make setup") from None
     report = run_sim(args.config, args.filters, args.duration, args.fs, args.seed, args.bag, mode=args.mode,
-                     processes=args.processes, window=args.window, allow_network=args.allow_network)
+                     processes=args.processes, window=args.window, allow_network=args.allow_network,
+                     ground=args.ground, ground_path=args.ground_path, domain_id=args.domain_id)
     if args.json:
         print(json.dumps(report, indent=1))
     else:
@@ -137,6 +138,32 @@ def _cmd_sim(args) -> int:
     if report.get("error"):
         print(f"etiso sim: error: {report['error']}", file=sys.stderr)
     return int(report.get("exit_code", 0))
+
+
+def _cmd_replay(args) -> int:
+    import numpy as np
+
+    try:
+        from et_isolation_nodes.replay import replay_into_controller
+    except ImportError as exc:
+        raise ConfigError(f"the ROS 2 stack is not installed ({exc}); run make setup") from None
+    from .analysis import run_metadata
+    from .bag_io import read_channels
+
+    run = json.loads(run_metadata(args.bag).get("et_isolation.run", "{}") or "{}")
+    sensors = args.sensors or run.get("sensors")
+    fs = args.fs or run.get("fs_hz")
+    if not sensors or not fs:
+        raise ConfigError(f"{args.bag}: no run information in metadata.yaml; pass --sensors and --fs")
+    recorded = read_channels(args.bag, "/controller/command")
+    got = replay_into_controller(args.bag, args.filters, sensors, float(fs))
+    ref = np.column_stack([recorded["force_x"], recorded["torque_y"]])
+    n = min(len(got), len(ref))
+    same = n == len(ref) and np.array_equal(got[:n], ref[:n])
+    diff = float(np.max(np.abs(got[:n] - ref[:n]))) if n else float("nan")
+    print(f"etiso replay: {len(got)} commands from the bag's sensors, {len(ref)} recorded; "
+          f"{'identical (float64)' if same else f'max difference {diff:.3g}'}")
+    return 0 if same else 1
 
 
 def _cmd_analyze(args) -> int:
@@ -199,10 +226,21 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--processes", action="store_true", help="one process per node (default: composed)")
     r.add_argument("--window", type=int, default=64,
                    help="lockstep: samples granted ahead of the last command (1: one at a time; same results)")
+    r.add_argument("--ground", choices=("model", "miniseed", "bag"), default="model",
+                   help="ground source: the configuration's model (seeded), a MiniSEED file or a recorded bag")
+    r.add_argument("--ground-path", default="", help="the MiniSEED file or bag for --ground")
+    r.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a random one)")
     r.add_argument("--allow-network", action="store_true",
                    help="let DDS discovery leave this machine (default: localhost only)")
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=_cmd_sim)
+
+    p = sub.add_parser("replay", help="feed a bag's sensor topics to a fresh controller; compare its commands")
+    p.add_argument("bag")
+    p.add_argument("--filters", required=True)
+    p.add_argument("--sensors", choices=("omnisens", "brs_t360"), help="default: from the bag's metadata")
+    p.add_argument("--fs", type=float, help="default: from the bag's metadata")
+    p.set_defaults(func=_cmd_replay)
 
     a = sub.add_parser("analyze", help="ASDs of a recorded bag beside the model's prediction, the open loop and xi")
     a.add_argument("bag")

@@ -46,15 +46,21 @@ class ArrayGround:
         return float(self.x[i]), float(th)
 
 
-def miniseed_displacement(path, response: str, fs: float) -> np.ndarray:
-    """Displacement (m) at fs from the first trace of a MiniSEED file, response removed."""
+MAX_RECORD_S = 7200.0  #: at most this much of the record is used (a day at 1024 Hz would be 700 MB)
+
+
+def miniseed_displacement(path, response: str, fs: float, max_s: float = MAX_RECORD_S) -> np.ndarray:
+    """Displacement (m) at fs from the first trace of a MiniSEED file, response removed (its first max_s s)."""
     import obspy
 
     try:
         st = obspy.read(str(path))
     except Exception as exc:
         raise ConfigError(f"{path}: not a readable MiniSEED file ({exc})") from None
+    if len(st) == 0:
+        raise ConfigError(f"{path}: no trace in the file")
     tr = st.merge(fill_value="interpolate")[0]
+    tr.trim(tr.stats.starttime, tr.stats.starttime + max_s)
     if response:
         try:
             inv = obspy.read_inventory(str(response))

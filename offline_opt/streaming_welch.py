@@ -23,7 +23,12 @@ import scipy.signal
 
 
 class StreamingWelch:
-    def __init__(self, fs: float, nperseg: int):
+    """``prewhiten = d``: the estimate is made on the d-th difference of the samples and divided by
+    |2 sin(pi f / fs)|^(2 d) after, so that a red spectrum (platform motion: most of its power below
+    0.1 Hz) does not leak through the window's sidelobes into the high frequencies.
+    """
+
+    def __init__(self, fs: float, nperseg: int, prewhiten: int = 0):
         self.fs, self.nperseg, self.step = float(fs), int(nperseg), int(nperseg) // 2
         self.window = scipy.signal.get_window("hann", self.nperseg)
         self.scale = 1.0 / (self.fs * np.sum(self.window**2))
@@ -33,10 +38,18 @@ class StreamingWelch:
         self.samples = 0
         self.pending: list = []  # small pieces, joined once a half segment is in (one sample per message is common)
         self.pending_n = 0
+        self.prewhiten = int(prewhiten)
+        self._tail = np.zeros(0)  # the last samples, to difference across chunks
 
     def feed(self, x) -> None:
         x = np.asarray(x, float)
         self.samples += x.size
+        if self.prewhiten:
+            joined = np.concatenate([self._tail, x])
+            self._tail = joined[-self.prewhiten:]
+            x = np.diff(joined, n=self.prewhiten) if joined.size > self.prewhiten else np.zeros(0)
+            if joined.size <= self.prewhiten:
+                self._tail = joined
         self.pending.append(x)
         self.pending_n += x.size
         if self.pending_n >= self.step:
@@ -64,4 +77,14 @@ class StreamingWelch:
             raise ValueError(f"{self.samples} samples: fewer than one segment of {self.nperseg}")
         p = self.sum / self.averages * self.scale
         p[1:-1 if self.nperseg % 2 == 0 else None] *= 2.0
-        return np.fft.rfftfreq(self.nperseg, 1.0 / self.fs), p
+        f = np.fft.rfftfreq(self.nperseg, 1.0 / self.fs)
+        if self.prewhiten:
+            gain = difference_gain(f, self.fs, self.prewhiten)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                p = np.where(gain > 0, p / gain, 0.0)
+        return f, p
+
+
+def difference_gain(f, fs: float, order: int) -> np.ndarray:
+    """|1 - e^{-j w T}|^(2 order): the power gain of the order-th difference."""
+    return (2 * np.sin(np.pi * np.asarray(f, float) / fs)) ** (2 * order)

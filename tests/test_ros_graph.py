@@ -183,3 +183,52 @@ def test_sigint_closes_the_bag(tmp_path, nominal_filters, etiso, ros_env, proces
 
     x = read_channels(bag, "/platform/motion")["x"]
     assert x.size > 100
+
+
+def test_replay_into_a_fresh_controller_reproduces_the_commands(composed_runs, nominal_filters):
+    """Issue 5, part 3: the bag's sensor topics into a fresh controller, lockstep: float64-identical commands."""
+    from et_isolation_nodes.replay import replay_into_controller
+
+    bag, _ = composed_runs["a"]
+    recorded = read_all(bag, "omnisens")["/controller/command"]
+    got = replay_into_controller(str(bag), str(nominal_filters["omnisens"]), "omnisens", FS)
+    assert got.shape == (recorded["force_x"].size, 2)
+    assert np.array_equal(got[:, 0], recorded["force_x"]) and np.array_equal(got[:, 1], recorded["torque_y"])
+
+
+def test_ground_from_a_bag_replays_the_recorded_ground(composed_runs):
+    from offline_opt.configuration import load_configuration
+    from offline_opt.ground_series import ground_source
+
+    bag, _ = composed_runs["a"]
+    recorded = read_all(bag, "omnisens")["/ground/motion"]
+    src = ground_source(load_configuration("omnisens"), FS, 0, source="bag", path=str(bag))
+    got = np.array([src.next() for _ in range(recorded["x"].size)])
+    assert np.array_equal(got[:, 0], recorded["x"]) and np.array_equal(got[:, 1], recorded["theta"])
+
+
+def test_a_topic_with_the_wrong_type_stops_the_run(tmp_path, nominal_filters, etiso, ros_env):
+    """Something else publishes std_msgs/String on /sensors/hoqi: the run does not start, and says so."""
+    import sys
+
+    squatter = subprocess.Popen([sys.executable, "-c", (
+        "import rclpy, time; from std_msgs.msg import String; rclpy.init(); n = rclpy.create_node('squatter');"
+        "p = n.create_publisher(String, '/sensors/hoqi', 10); print('ready', flush=True); time.sleep(120)")],
+        env=ros_env, stdout=subprocess.PIPE, text=True)
+    try:
+        assert squatter.stdout.readline().strip() == "ready"
+        res = run_sim(etiso, ros_env, "omnisens", nominal_filters["omnisens"], tmp_path / "bag", duration=5.0)
+    finally:
+        squatter.kill()
+    assert res.returncode != 0
+    assert "/sensors/hoqi has type std_msgs/msg/String" in res.stderr
+
+
+def test_a_node_that_fails_under_processes_stops_the_run_and_is_named(tmp_path, nominal_filters, etiso, ros_env):
+    bad = tmp_path / "bad.mseed"
+    bad.write_bytes(b"this is not MiniSEED at all" * 10)
+    res = run_sim(etiso, ros_env, "omnisens", nominal_filters["omnisens"], tmp_path / "bag", "--processes",
+                  "--ground", "miniseed", "--ground-path", str(bad), duration=1.0)
+    assert res.returncode != 0
+    assert "node ground_playback exited with code" in res.stderr
+    assert "[ground_playback]" in res.stderr and "not a readable MiniSEED file" in res.stderr

@@ -174,3 +174,23 @@ def test_filter_file_rejects_non_finite_and_oversized(tmp_path):
     path.write_text(" " * (5 * 1024 * 1024))
     with pytest.raises(ConfigError, match="bytes"):
         load_filters(path, FS)
+
+
+def test_miniseed_ground_source_gives_displacement(obspy_data):
+    """IU.ANMO (obspy's test data, with its response): displacement in metres at the node rate."""
+    from offline_opt.ground_series import miniseed_displacement
+
+    seed = obspy_data / "IUANMO.seed"
+    x = miniseed_displacement(seed, str(obspy_data / "IUANMO.xml"), fs=4.0, max_s=3600.0)
+    assert x.size == pytest.approx(4 * 3600, abs=8)
+    rms = np.std(x)
+    assert np.all(np.isfinite(x)) and 1e-9 < rms < 1e-3  # a quiet station's ground: micrometres, not counts
+
+
+def test_miniseed_errors_name_the_file(tmp_path):
+    from offline_opt.ground_series import miniseed_displacement
+
+    bad = tmp_path / "x.mseed"
+    bad.write_bytes(b"nope" * 100)
+    with pytest.raises(ConfigError, match="x.mseed: not a readable MiniSEED file"):
+        miniseed_displacement(bad, "", 4.0)

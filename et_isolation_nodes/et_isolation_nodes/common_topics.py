@@ -31,6 +31,12 @@ STATUS = "/controller/status"
 STEP = "/sim/step"
 RECORDED = "/sim/recorded"
 
+#: The ROS type of each topic of the graph.
+TOPIC_TYPES = {
+    **{t: "msgs_schema/msg/SampleBlock" for t in (GROUND, PLATFORM, HOQI, OMNISENS, T360, BRS, COMMAND)},
+    STATUS: "msgs_schema/msg/ControllerStatus", STEP: "msgs_schema/msg/Step", RECORDED: "msgs_schema/msg/Step",
+}
+
 
 def sensor_topics(kind: str) -> dict[str, str]:
     """The inertial sensors' topics of a configuration kind: {'x': topic, 'theta': topic}."""

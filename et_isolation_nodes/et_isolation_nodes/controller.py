@@ -29,7 +29,7 @@ from . import common
 
 class Controller(LifecycleNode):
     DEFAULTS = {"filters": "", "sensors": "omnisens", "fs": 1024.0, "force_limit_n": 1000.0,
-                "torque_limit_nm": 1000.0, "ramp_s": 0.0, "stale_limit": 10, "missing_after": 2,
+                "torque_limit_nm": 1000.0, "ramp_s": 1.0, "stale_limit": 10, "missing_after": 2,
                 "calibration": [1.0, 1.0, 1.0, 1.0], "status_every": 1024, "autostart": True,
                 "external_inputs": False}
 

@@ -17,11 +17,7 @@ from rclpy.node import Node
 
 from . import common
 
-TOPIC_TYPES = {
-    common.GROUND: "SampleBlock", common.PLATFORM: "SampleBlock", common.HOQI: "SampleBlock",
-    common.OMNISENS: "SampleBlock", common.T360: "SampleBlock", common.BRS: "SampleBlock",
-    common.COMMAND: "SampleBlock", common.STATUS: "ControllerStatus", common.STEP: "Step",
-}
+TOPIC_TYPES = {t: full.rsplit("/", 1)[-1] for t, full in common.TOPIC_TYPES.items() if t != common.RECORDED}
 
 
 class Recorder(Node):

@@ -37,12 +37,16 @@ def preflight(config: str, filters: str, bag: str, fs: float, duration: float) -
 
 def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, bag: str, mode: str = "lockstep",
             processes: bool = False, window: int = 64, domain_id: int | None = None, allow_network: bool = False,
-            log=None) -> dict:
+            log=None, ground: str = "model", ground_path: str = "") -> dict:
     preflight(config, filters, bag, fs, duration)
-    nodes = build_graph(config, str(Path(filters).resolve()), str(Path(bag).resolve()), fs, seed, mode=mode)
+    if ground != "model" and not Path(ground_path).exists():
+        raise ConfigError(f"--ground-path: {ground_path!r} does not exist (ground source {ground})")
+    nodes = build_graph(config, str(Path(filters).resolve()), str(Path(bag).resolve()), fs, seed, mode=mode,
+                        ground_source=ground, ground_path=str(Path(ground_path).resolve()) if ground_path else "")
     n = int(round(duration * fs))
-    if domain_id is None:
-        domain_id = random.SystemRandom().randrange(1, 101)
+    if domain_id is None:  # the caller's ROS_DOMAIN_ID if set (to meet real sensors), else one of our own
+        env_id = os.environ.get("ROS_DOMAIN_ID", "")
+        domain_id = int(env_id) if env_id.isdigit() else random.SystemRandom().randrange(1, 101)
     if not allow_network:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)

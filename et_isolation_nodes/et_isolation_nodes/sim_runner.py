@@ -68,8 +68,26 @@ class SimRunner(Node):
                 out.append(f"{topic} ({have[0]}/{pubs} publishers, {have[1]}/{subs} subscribers)")
         return out
 
+    def wrong_types(self) -> list[str]:
+        """Our topics that some participant offers with another type than the graph's."""
+        from .common_topics import TOPIC_TYPES
+
+        out = []
+        for topic, types in self.get_topic_names_and_types():
+            want = TOPIC_TYPES.get(topic)
+            if want is None:
+                continue
+            others = [t for t in types if t != want]
+            if others:
+                out.append(f"{topic} has type {', '.join(others)} (expected {want})")
+        return out
+
     def tick(self) -> None:
         now = time.monotonic()
+        wrong = self.wrong_types()  # before the start and all along: a participant may join late
+        if wrong:
+            self.fail("topic with the wrong type: " + "; ".join(wrong))
+            return
         if not self.started:
             missing = self.unmatched()
             if not missing:

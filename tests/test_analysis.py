@@ -1,0 +1,101 @@
+"""End to end: a real lockstep run of the graph, its bag analysed; measured against predicted; bad bags refused."""
+import json
+import os
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from tests.conftest import ROOT
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope="module")
+def run60(tmp_path_factory, nominal_filters, etiso):
+    """60 s of OmniSens in lockstep with the nominal filters, and its analysis."""
+    d = tmp_path_factory.mktemp("analysis")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_DOMAIN_ID=str(1 + (os.getpid() + 50) % 100))
+    bag = d / "bag"
+    res = subprocess.run(etiso + ["sim", "omnisens", "--filters", str(nominal_filters["omnisens"]), "--duration", "60",
+                                  "--bag", str(bag)], env=env, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    res = subprocess.run(etiso + ["analyze", str(bag), "--out", str(d / "an")], env=env, capture_output=True,
+                         text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    return bag, d / "an", env
+
+
+def test_analysis_files_and_keys(run60):
+    _bag, out, _env = run60
+    r = json.loads((out / "asd.json").read_text())
+    for loop in ("x", "theta"):
+        for k in ("measured", "predicted", "open", "xi"):
+            assert len(r[f"{loop}_{k}"]) == len(r["freq_hz"])
+        a = r["agreement"][loop]
+        assert {"median_db", "worst_db", "band_hz"} <= set(a)
+    assert (out / "report.md").exists() and (out / "budget_x.png").stat().st_size > 10_000
+    assert r["welch"]["nperseg"] == 2048 and r["welch"]["averages"] >= 50  # 60 s: 2 s segments give >= 16
+
+
+def test_measured_agrees_with_predicted(run60):
+    """Issue 5: signed median within +-0.5 dB and every band within +-2 dB, for both loops."""
+    _bag, out, _env = run60
+    r = json.loads((out / "asd.json").read_text())
+    for loop in ("x", "theta"):
+        a = r["agreement"][loop]
+        assert len(a["bands"]) >= 8
+        assert abs(a["median_db"]) <= 0.5, (loop, a["median_db"])
+        assert abs(a["worst_db"]) <= 2.0, (loop, [round(b["db"], 2) for b in a["bands"]])
+
+
+@pytest.mark.parametrize("case", ["no_platform", "truncated", "too_short", "no_metadata"])
+def test_bad_bags_are_refused(run60, tmp_path, case, etiso, nominal_filters):
+    bag, _out, env = run60
+    target = tmp_path / "bag"
+    if case == "no_platform":
+        # a real bag, but only with the command topic
+        from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+
+        from offline_opt.bag_io import typestore_with_schema
+
+        store = typestore_with_schema()
+        with Reader(bag) as rd, Writer(target, version=9, storage_plugin=StoragePlugin.MCAP) as wr:
+            conns = [c for c in rd.connections if c.topic == "/controller/command"]
+            out_conn = wr.add_connection("/controller/command", conns[0].msgtype, typestore=store)
+            for _c, t, raw in rd.messages(connections=conns):
+                wr.write(out_conn, t, raw)
+        expect = "/platform/motion"
+    elif case == "truncated":
+        shutil.copytree(bag, target)
+        (mcap,) = target.glob("*.mcap")
+        data = mcap.read_bytes()
+        mcap.write_bytes(data[: len(data) // 2])
+        expect = "truncated"
+    elif case == "too_short":
+        from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+
+        from offline_opt.bag_io import typestore_with_schema
+
+        store = typestore_with_schema()
+        with Reader(bag) as rd, Writer(target, version=9, storage_plugin=StoragePlugin.MCAP) as wr:
+            conns = [c for c in rd.connections if c.topic == "/platform/motion"]
+            out_conn = wr.add_connection("/platform/motion", conns[0].msgtype, typestore=store)
+            for i, (_c, t, raw) in enumerate(rd.messages(connections=conns)):
+                if i >= 300:
+                    break
+                wr.write(out_conn, t, raw)
+        expect = "too short"
+    else:
+        shutil.copytree(bag, target)
+        (target / "metadata.yaml").unlink()
+        expect = "metadata.yaml"
+    out = tmp_path / "an"
+    res = subprocess.run(etiso + ["analyze", str(target), "--out", str(out), "--config", "omnisens",
+                                  "--filters", str(nominal_filters["omnisens"])], env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2, res.stderr
+    assert expect in res.stderr and "Traceback" not in res.stderr
+    assert not (out / "asd.json").exists()
