@@ -1,8 +1,10 @@
 """The nominal design: the optimiser's start 0 (polynomial complementary blends, lead-lag loop shapes), exported.
 
 It is not optimised.  It is what the node graph runs when no optimised
-design is at hand (tests, first bring-up of a rig), and it is checked like
-one: stable in continuous time, loop by loop, and sampled at fs.
+design is at hand (tests, short bring-up runs), and it is checked like one:
+stable in continuous time, loop by loop, and sampled at fs.  On the coupled
+ISI of the node graph it is not stable (a slow growth at 0.18 Hz, e-fold
+about 19 s): ``coupled_spectral_radius`` says so, and only short runs use it.
 
 Examples
 --------
@@ -31,7 +33,12 @@ def nominal_filters_document(config, fs: float = 1024.0) -> dict:
     if not check["stable"]:
         raise RuntimeError(f"{cfg.name}: the nominal design is unstable sampled at {fs:g} Hz "
                            f"(spectral radius {check['spectral_radius']:.6f})")
+    from .synthesis import coupled_radius
+
     doc = filters_document(gp, si_filters(gp, filters), fs)
     doc["design"] = "nominal (optimiser start 0, not optimised)"
     doc["discrete"] = check
+    # Reported, not enforced: the nominal design is stable on the diagonal ISI the design uses; on the
+    # coupled ISI of the node graph it can grow slowly (a 0.18 Hz mode, e-fold ~19 s for OmniSens).
+    doc["coupled_spectral_radius"] = coupled_radius(gp, filters, fs)
     return doc

@@ -71,7 +71,8 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         sampled_out = sum(np.isfinite(r.discrete_radius) and r.discrete_radius >= 1.0 for r in res.starts)
         raise DesignRejected(f"no start met ||T_z1||_inf < gamma_theta = {gamma:g} with a loop stable in continuous "
                              f"time and sampled at {fs:g} Hz; the best H-infinity norm reached on a stable loop is "
-                             f"{reached:.4g}; {sampled_out} start(s) met it but went unstable when sampled")
+                             f"{reached:.4g}; {sampled_out} start(s) met it but went unstable when sampled "
+                             f"(loop by loop, or on the coupled ISI of the node graph)")
     best = res.best
     filters_scaled = [flt.ss().real() for flt in res.filters]
     dcheck = discrete_check(gp, filters_scaled, fs)

@@ -99,3 +99,71 @@ class SampledGraph:
         Gg = self.Cp @ np.linalg.solve(z[:, None, None] * np.eye(n) - self.Ap, B)
         S = self.source_asd(f)[:2] ** 2
         return np.einsum("fos,sf->of", np.abs(Gg) ** 2, S)
+
+
+
+def sos_to_ss(sos):
+    """(A, B, C, D) of second-order sections in series, section by section (a single polynomial loses
+    the slow poles, which crowd near z = 1)."""
+    A, B, C, D = np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), 1.0
+    for row in np.asarray(sos, float):
+        a, b, c, d = scipy.signal.tf2ss(row[:3], row[3:])
+        a, b, c, d = np.atleast_2d(a), np.atleast_2d(b).reshape(-1, 1), np.atleast_2d(c).reshape(1, -1), float(np.squeeze(d))
+        n, m = A.shape[0], a.shape[0]
+        # series: this section after the previous ones (input of the section = output of the cascade so far)
+        A = np.block([[A, np.zeros((n, m))], [b @ C, a]])
+        B = np.vstack([B, b * D])
+        C = np.hstack([d * C, c])
+        D = d * D
+    return A, B, C, D
+
+
+def sampled_graph_poles(cfg: Configuration, sos: dict, fs: float) -> np.ndarray:
+    """Poles of the graph's closed loop, noise off: the coupled ISI (cross terms included), ZOH, the sensors'
+    tilt coupling, the filters' sections as the controller runs them, one sample of command delay.
+
+    The design and its continuous and loop-by-loop sampled checks use the diagonal of the ISI, as the
+    paper does.  On the coupled platform a force also tilts it, the tilt reaches the horizontal sensor
+    through T, and a loop closes that the design never saw: this is the check that it is held too.
+    """
+    g = SampledGraph(cfg, sos, fs)
+    Ap, Bp, Cp = g.Ap, g.Bp, g.Cp
+    F = {k: sos_to_ss(v) for k, v in g.sos.items()}
+    At, Bt, Ct, Dt = sos_to_ss(g.tilt_sos)
+    sizes = [4, At.shape[0]] + [F[k][0].shape[0] for k in ("H_theta", "K_theta", "H_x", "K_x")] + [2]
+    off = np.cumsum([0] + sizes)
+    n = int(off[-1])
+    S, T, HT, KT, HX, KX, D = (slice(int(off[i]), int(off[i + 1])) for i in range(7))
+    cx, ct = Cp[0:1], Cp[1:2]
+    A = np.zeros((n, n))
+    A[S, S] = Ap  # s+ = Ap s + Bu d, d = [F, tau] applied this sample
+    A[S, D] = Bp[:, 2:]
+    A[T, S] = Bt @ ct  # tilt coupling inside the horizontal sensor: t+ = At t + Bt theta
+    A[T, T] = At
+    y3 = np.zeros((1, n))  # x_in - x_disp with the noise off: the tilt coupling's output
+    y3[:, S] = Dt * ct
+    y3[:, T] = Ct
+    a, _b, c, _d = F["H_theta"]
+    A[HT, HT] = a  # H_theta sees noise only (y1 = 0 here)
+    y2 = np.zeros((1, n))
+    y2[:, HT] = c
+    y2[:, S] += ct
+    a, b, c, d = F["K_theta"]
+    A[KT] += b @ y2
+    A[KT, KT] += a
+    u2 = d * y2
+    u2[:, KT] += c
+    a, b, c, d = F["H_x"]
+    A[HX] += b @ y3
+    A[HX, HX] += a
+    u3 = d * y3
+    u3[:, HX] += c
+    y4 = u3.copy()
+    y4[:, S] += cx
+    a, b, c, d = F["K_x"]
+    A[KX] += b @ y4
+    A[KX, KX] += a
+    u4 = d * y4
+    u4[:, KX] += c
+    A[D] = -np.vstack([u4, u2])  # d+ = [-u4, -u2]
+    return np.linalg.eigvals(A)

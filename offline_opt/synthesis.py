@@ -268,8 +268,19 @@ def _run_start(index: int) -> StartResult:
             flt.params = th
         radius = discrete_check(check_gp, [flt.ss().real() for flt in problem.filters], fs,
                                 margins=False)["spectral_radius"]
-        result = dataclasses.replace(result, discrete_radius=radius, feasible=bool(radius < 1.0))
+        coupled = coupled_radius(check_gp, problem.filters, fs) if radius < 1.0 else float("nan")
+        result = dataclasses.replace(result, discrete_radius=max(radius, coupled) if np.isfinite(coupled) else radius,
+                                     feasible=bool(radius < 1.0 and coupled < 1.0))
     return result
+
+
+def coupled_radius(gp, filters, fs: float) -> float:
+    """Spectral radius of the node graph's sampled loop on the coupled ISI (sim_model.sampled_graph_poles)."""
+    from .export import filter_record, si_filters
+    from .sim_model import sampled_graph_poles
+
+    sos = {name: np.array(filter_record(name, sys, fs)["sos"]) for name, sys in si_filters(gp, filters).items()}
+    return float(np.max(np.abs(sampled_graph_poles(gp.config, sos, fs))))
 
 
 @dataclasses.dataclass

@@ -194,3 +194,17 @@ def test_miniseed_errors_name_the_file(tmp_path):
     bad.write_bytes(b"nope" * 100)
     with pytest.raises(ConfigError, match="x.mseed: not a readable MiniSEED file"):
         miniseed_displacement(bad, "", 4.0)
+
+
+def test_sections_to_state_space_keep_the_slow_poles():
+    """A cascade realisation follows sosfreqz where one polynomial does not (poles crowding near z = 1)."""
+    from offline_opt.sim_model import sos_to_ss
+
+    z = np.exp(-2 * np.pi * np.array([1e-3, 2e-3, 0.05, 0.07, 3.0, 40.0]) / FS)
+    sos = scipy.signal.zpk2sos(z * 0.999, z, 1.0)
+    A, B, C, D = sos_to_ss(sos)
+    f = np.array([1e-3, 0.1, 10.0])
+    zz = np.exp(2j * np.pi * f / FS)
+    h = np.array([(C @ np.linalg.solve(x * np.eye(A.shape[0]) - A, B) + D).item() for x in zz])
+    assert np.allclose(h, scipy.signal.sosfreqz(sos, worN=f, fs=FS)[1], rtol=1e-9)
+    assert np.allclose(np.sort(np.abs(np.linalg.eigvals(A))), np.sort(np.abs(z)), rtol=1e-12)
