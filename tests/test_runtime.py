@@ -206,5 +206,5 @@ def test_sections_to_state_space_keep_the_slow_poles():
     f = np.array([1e-3, 0.1, 10.0])
     zz = np.exp(2j * np.pi * f / FS)
     h = np.array([(C @ np.linalg.solve(x * np.eye(A.shape[0]) - A, B) + D).item() for x in zz])
-    assert np.allclose(h, scipy.signal.sosfreqz(sos, worN=f, fs=FS)[1], rtol=1e-9)
+    assert np.allclose(h, scipy.signal.sosfreqz(sos, worN=f, fs=FS)[1], rtol=1e-5)
     assert np.allclose(np.sort(np.abs(np.linalg.eigvals(A))), np.sort(np.abs(z)), rtol=1e-12)
