@@ -270,8 +270,14 @@ def _run_start(index: int) -> StartResult:
                                 margins=False)["spectral_radius"]
         coupled = coupled_radius(check_gp, problem.filters, fs) if radius < 1.0 else float("nan")
         result = dataclasses.replace(result, discrete_radius=max(radius, coupled) if np.isfinite(coupled) else radius,
-                                     feasible=bool(radius < 1.0 and coupled < 1.0))
+                                     feasible=bool(radius < 1.0 and coupled < COUPLED_RESOLUTION))
     return result
+
+
+#: The coupled check's eigenvalues are good to ~1e-7 near z = 1 (its slow poles: the tilt regularisation,
+#: the filters' lowest corners, time constants beyond 1000 s); a radius below 1 + 1e-6 (an e-fold time
+#: longer than 1e6 samples) is taken as held.  The continuous and loop-by-loop checks cover those poles.
+COUPLED_RESOLUTION = 1.0 + 1.0e-6
 
 
 def coupled_radius(gp, filters, fs: float) -> float:
