@@ -29,13 +29,12 @@ True
 from __future__ import annotations
 
 import numpy as np
-import scipy.signal
 
 from .colored_noise import ColoredNoise, stream_seed
 from .configuration import Configuration
 from .filter_file import SosFilter
 from .noise_models import NoiseModels
-from .tilt import tilt_coupling_ss
+from .tilt import tilt_coupling_sos
 
 
 class HoqiEmulator:
@@ -63,12 +62,7 @@ class InertialXEmulator:
         self.name = name
         m = NoiseModels(cfg)
         self.noise = ColoredNoise(lambda f: m.inertial_noise("x", f), fs, stream_seed(seed, f"{name}.x"), taps)
-        T = tilt_coupling_ss(cfg.fit.g_tilt, cfg.fit.tilt_eps_hz)
-        # From poles and gain (no zeros), not through tf: the huge low-frequency gain g/eps^2 makes scipy
-        # warn about "badly conditioned" numerators of a polynomial form we never use.
-        poles = np.linalg.eigvals(T.A)
-        gain = float(T.C @ np.linalg.solve(-T.A, T.B)) * float(np.prod(-poles).real)  # DC gain * prod(-p)
-        self.tilt = SosFilter(scipy.signal.zpk2sos(*scipy.signal.bilinear_zpk([], poles, gain, fs)))
+        self.tilt = SosFilter(tilt_coupling_sos(cfg.fit.g_tilt, cfg.fit.tilt_eps_hz, fs))
         self.calibration = calibration
 
     def sample(self, platform, ground=None) -> tuple[float]:

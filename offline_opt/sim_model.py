@@ -32,7 +32,7 @@ import scipy.signal
 from .configuration import Configuration
 from .noise_models import NoiseModels
 from .plant_discrete import DiscretePlatform
-from .tilt import tilt_coupling_ss
+from .tilt import tilt_coupling_sos
 
 SOURCES = ("x_g", "theta_g", "hoqi_x", "hoqi_theta", "inertial_x", "inertial_theta")
 
@@ -44,10 +44,7 @@ class SampledGraph:
         self.cfg, self.fs = cfg, float(fs)
         plat = DiscretePlatform(cfg.isi, fs)
         self.Ap, self.Bp, self.Cp = plat.A, plat.B, plat.C
-        T = tilt_coupling_ss(cfg.fit.g_tilt, cfg.fit.tilt_eps_hz)
-        poles = np.linalg.eigvals(T.A)
-        gain = float(T.C @ np.linalg.solve(-T.A, T.B)) * float(np.prod(-poles).real)
-        self.tilt_sos = scipy.signal.zpk2sos(*scipy.signal.bilinear_zpk([], poles, gain, fs))
+        self.tilt_sos = tilt_coupling_sos(cfg.fit.g_tilt, cfg.fit.tilt_eps_hz, fs)
         self.sos = {name: np.asarray(s, float) for name, s in sos.items()}
         self.models = NoiseModels(cfg)
 

@@ -53,3 +53,16 @@ def tilt_coupling_regularised(f_hz, g: float, eps_hz: float) -> np.ndarray:
     s = 2j * np.pi * np.asarray(f_hz, dtype=float)
     eps = 2 * np.pi * eps_hz
     return -g / ((s + eps) * (s + 2 * eps))
+
+
+def tilt_coupling_sos(g: float, eps_hz: float, fs: float) -> np.ndarray:
+    """The regularised T(s) by the bilinear transform at fs, as second-order sections.
+
+    Built from its poles and gain (it has no zeros), not through a polynomial: the low-frequency gain
+    g/(2 eps^2) makes scipy warn about "badly conditioned" numerators of a form we never use.
+    """
+    import scipy.signal
+
+    eps = 2 * np.pi * eps_hz
+    return scipy.signal.zpk2sos(*scipy.signal.bilinear_zpk([], [-eps, -2 * eps], -g, fs))
+
