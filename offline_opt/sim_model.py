@@ -145,22 +145,19 @@ def sampled_graph_poles(cfg: Configuration, sos: dict, fs: float) -> np.ndarray:
     y2 = np.zeros((1, n))
     y2[:, HT] = c
     y2[:, S] += ct
-    a, b, c, d = F["K_theta"]
-    A[KT] += b @ y2
-    A[KT, KT] += a
-    u2 = d * y2
-    u2[:, KT] += c
-    a, b, c, d = F["H_x"]
-    A[HX] += b @ y3
-    A[HX, HX] += a
-    u3 = d * y3
-    u3[:, HX] += c
+    def through(name, sl, y):
+        """Wire filter ``name`` (states ``sl``) to the input row ``y``; its output row."""
+        a, b, c, d = F[name]
+        A[sl] += b @ y
+        A[sl, sl] += a
+        u = d * y
+        u[:, sl] += c
+        return u
+
+    u2 = through("K_theta", KT, y2)
+    u3 = through("H_x", HX, y3)
     y4 = u3.copy()
     y4[:, S] += cx
-    a, b, c, d = F["K_x"]
-    A[KX] += b @ y4
-    A[KX, KX] += a
-    u4 = d * y4
-    u4[:, KX] += c
+    u4 = through("K_x", KX, y4)
     A[D] = -np.vstack([u4, u2])  # d+ = [-u4, -u2]
     return np.linalg.eigvals(A)

@@ -131,14 +131,21 @@ def run_node(node_factory, args=None) -> int:
         print(f"{type(exc).__name__}: {exc}", file=sys.stderr)
         code = 1
     finally:
-        if node is not None:
-            close = getattr(node, "close", None)
-            if close is not None:
-                close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        close_and_shutdown([node] if node is not None else [])
     return code
+
+
+def close_and_shutdown(nodes) -> None:
+    """Close every node that holds a resource (the recorder's bag, a replay's reader), destroy it, shut rclpy down."""
+    import rclpy
+
+    for node in nodes:
+        close = getattr(node, "close", None)
+        if close is not None:
+            close()
+        node.destroy_node()
+    if rclpy.ok():
+        rclpy.shutdown()
 
 
 def localhost_env(domain_id: int | None = None) -> dict[str, str]:

@@ -57,10 +57,4 @@ def replay_into_controller(bag: str, filters: str, sensors: str, fs: float, time
             raise TimeoutError(f"{bag}: replay did not finish within {timeout_s:g} s")
         return np.array(got, float)
     finally:
-        for n in nodes:
-            close = getattr(n, "close", None)
-            if close is not None:
-                close()
-            n.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        common.close_and_shutdown(nodes)

@@ -84,15 +84,7 @@ def _run_composed(nodes, n, fs, mode, window) -> dict:
             report["exit_code"] = runner.exit_code
         return report
     finally:
-        for node in reversed(built):
-            close = getattr(node, "close", None)
-            if close is not None:
-                close()
-            node.destroy_node()
-        if runner is not None:
-            runner.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        common.close_and_shutdown(list(reversed(built)) + ([runner] if runner is not None else []))
 
 
 def _controller_status(built) -> dict:
