@@ -165,8 +165,13 @@ def test_bad_input_is_refused_before_the_run(tmp_path, nominal_filters, etiso, r
         assert not bag.exists()
 
 
-@pytest.mark.parametrize("processes", [False, True])
-def test_sigint_closes_the_bag(tmp_path, nominal_filters, etiso, ros_env, processes):
+@pytest.mark.parametrize("processes, sig", [(False, signal.SIGINT), (True, signal.SIGINT), (False, signal.SIGTERM)])
+def test_a_signal_closes_the_bag_whole(tmp_path, nominal_filters, etiso, ros_env, processes, sig):
+    """Stopped mid-run, the bag is closed at a clean point: every record reads back (both readers), indices from 0.
+
+    A KeyboardInterrupt raised inside the recorder's write once left a torn
+    record in a bag that had its metadata.yaml (CI, stop 8).
+    """
     bag = tmp_path / "bag"
     cmd = etiso + ["sim", "omnisens", "--filters", str(nominal_filters["omnisens"]), "--duration", "600",
                    "--bag", str(bag)] + (["--processes"] if processes else [])
@@ -175,14 +180,17 @@ def test_sigint_closes_the_bag(tmp_path, nominal_filters, etiso, ros_env, proces
     while time.monotonic() < deadline and not any(bag.glob("*.mcap")):
         time.sleep(0.2)
     time.sleep(3.0)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     _out, err = proc.communicate(timeout=60)
-    assert proc.returncode != 0
+    assert proc.returncode == 128 + sig, err[-2000:]
+    assert signal.Signals(sig).name in err
     assert (bag / "metadata.yaml").exists(), err[-2000:]
-    from offline_opt.bag_io import read_channels
-
-    x = read_channels(bag, "/platform/motion")["x"]
-    assert x.size > 100
+    data = read_all(bag, "omnisens")
+    counts, indices = mcap_counts(bag)
+    for topic, channels in data.items():
+        n = next(iter(channels.values())).size
+        assert n > 100, topic
+        assert counts[topic] == n and indices[topic] == list(range(n)), topic
 
 
 def test_replay_into_a_fresh_controller_reproduces_the_commands(composed_runs, nominal_filters):

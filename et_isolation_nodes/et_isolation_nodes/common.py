@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -62,17 +64,72 @@ def block_samples(msg):
     return [(msg.first_index + i, tuple(data[i * n_ch:(i + 1) * n_ch])) for i in range(msg.samples_per_channel)]
 
 
-def spin_until(executor, future) -> None:
-    """Spin until ``future`` is done.
+#: Set by SIGINT or SIGTERM once :func:`init_ros` has run; holds the signal's number.
+INTERRUPT = threading.Event()
+_interrupt_signal: list[int] = []
+_previous_handlers: dict[int, object] = {}
 
-    rclpy 7.1's EventsExecutor.spin_until_future_complete without a timeout
-    (and its spin()) never runs a callback (seen here), so it is called in
-    slices of 1 s.  Ends on shutdown (SIGINT) too.
+
+_spinning: list = []  #: the futures spin_until is waiting on; a signal completes them
+
+
+def _on_signal(signum, _frame) -> None:
+    _interrupt_signal.append(signum)
+    INTERRUPT.set()
+    for stop in list(_spinning):
+        if not stop.done():
+            stop.set_result(None)
+
+
+def init_ros(args=None) -> None:
+    """rclpy.init, with SIGINT and SIGTERM setting :data:`INTERRUPT` instead of raising.
+
+    rclpy's own handler lets Python raise KeyboardInterrupt wherever the main
+    thread is, which can be half-way through the recorder writing an MCAP
+    record: the bag is then closed around a torn record (seen in CI).  A flag
+    that :func:`spin_until` checks between callbacks stops the run at a clean
+    point instead, and SIGTERM closes the bag as SIGINT does.
     """
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
 
-    while not future.done() and rclpy.ok():
-        executor.spin_until_future_complete(future, timeout_sec=1.0)
+    INTERRUPT.clear()
+    _interrupt_signal.clear()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            _previous_handlers.setdefault(sig, signal.signal(sig, _on_signal))
+
+
+def interrupted() -> str | None:
+    """The name of the signal that stopped the run ("SIGINT", "SIGTERM"), or None."""
+    return signal.Signals(_interrupt_signal[0]).name if INTERRUPT.is_set() and _interrupt_signal else None
+
+
+def spin_until(executor, future) -> None:
+    """Spin until ``future`` is done, rclpy is shut down or a signal came (:func:`init_ros`).
+
+    rclpy 7.1's EventsExecutor.spin_until_future_complete without a timeout
+    (and its spin()) never runs a callback, and with one it does not return
+    while callbacks keep coming (both seen here).  So it spins in slices on a
+    future of its own that ``future`` and the signal handler both complete.
+    """
+    import rclpy
+    from rclpy.task import Future
+
+    stop = Future()
+
+    def release(_done=None):
+        if not stop.done():
+            stop.set_result(None)
+
+    future.add_done_callback(release)
+    _spinning.append(stop)
+    try:
+        while not future.done() and rclpy.ok() and not INTERRUPT.is_set():
+            executor.spin_until_future_complete(stop, timeout_sec=0.2)
+    finally:
+        _spinning.remove(stop)
 
 
 def block_extent(raw: bytes) -> tuple[int, int]:
@@ -113,7 +170,7 @@ def run_node(node_factory, args=None) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
 
-    rclpy.init(args=args)
+    init_ros(args)
     node = None
     code = 0
     try:
@@ -136,7 +193,11 @@ def run_node(node_factory, args=None) -> int:
 
 
 def close_and_shutdown(nodes) -> None:
-    """Close every node that holds a resource (the recorder's bag, a replay's reader), destroy it, shut rclpy down."""
+    """Close every node that holds a resource (the recorder's bag, a replay's reader), destroy it, shut rclpy down.
+
+    The signal handlers from before :func:`init_ros` come back afterwards (a
+    second Ctrl-C then stops a process stuck after the graph).
+    """
     import rclpy
 
     for node in nodes:
@@ -146,6 +207,10 @@ def close_and_shutdown(nodes) -> None:
         node.destroy_node()
     if rclpy.ok():
         rclpy.shutdown()
+    if threading.current_thread() is threading.main_thread():
+        for sig, handler in _previous_handlers.items():
+            signal.signal(sig, handler)
+        _previous_handlers.clear()
 
 
 def localhost_env(domain_id: int | None = None) -> dict[str, str]:

@@ -81,7 +81,6 @@ class Launcher:
 
 
 def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None) -> dict:
-    import rclpy
     from rclpy.experimental import EventsExecutor
 
     from . import common
@@ -89,10 +88,9 @@ def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None) ->
     from .sim_runner import SimRunner
 
     launcher = Launcher(nodes, log)
-    rclpy.init(args=[])
+    common.init_ros([])
     runner = None
     failed = None
-    interrupted = False
     t0 = time.perf_counter()
     try:
         launcher.start()
@@ -108,15 +106,10 @@ def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None) ->
 
         runner.create_timer(0.05, watch_children)
         common.spin_until(executor, runner.done)
-        report = runner.report()
-    except KeyboardInterrupt:
-        interrupted = True
-        report = runner.report() if runner is not None else {"samples": n, "fs_hz": fs, "mode": mode}
     finally:
-        if runner is not None:
-            runner.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        interrupted = common.interrupted()
+        report = runner.report() if runner is not None else {"samples": n, "fs_hz": fs, "mode": mode}
+        common.close_and_shutdown([runner] if runner is not None else [])
         codes = launcher.stop()
     report.update(processes=True, total_wall_s=time.perf_counter() - t0, exit_codes=codes, status={})
     if failed is not None:
@@ -124,8 +117,8 @@ def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None) ->
         report["error"] = f"node {name} exited with code {code} before the run ended; the others were stopped"
         report["exit_code"] = code if code != 0 else 1
     elif interrupted:
-        report["error"] = "interrupted (SIGINT): every node was stopped and the bag closed"
-        report["exit_code"] = 130
+        report["error"] = f"interrupted ({interrupted}): every node was stopped and the bag closed"
+        report["exit_code"] = 130 if interrupted == "SIGINT" else 143
     elif runner is not None and runner.exit_code:
         report["exit_code"] = runner.exit_code
     else:

@@ -22,7 +22,6 @@ def replay_into_controller(bag: str, filters: str, sensors: str, fs: float, time
     """Commands (n, 2) [force_x, torque_y] a fresh controller computes from the bag's sensor topics."""
     import time
 
-    import rclpy
     from msgs_schema.msg import SampleBlock
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
@@ -31,7 +30,7 @@ def replay_into_controller(bag: str, filters: str, sensors: str, fs: float, time
     from .controller import Controller
 
     topics = sorted({common.HOQI, *common.sensor_topics(sensors).values()})
-    rclpy.init(args=[])
+    common.init_ros([])
     nodes = []
     try:
         replay = BagReplay({"bag": str(bag), "topics": topics, "mode": "lockstep"})
@@ -45,7 +44,7 @@ def replay_into_controller(bag: str, filters: str, sensors: str, fs: float, time
         for n in nodes:
             executor.add_node(n)
         deadline = time.monotonic() + timeout_s
-        while not replay.finished and time.monotonic() < deadline:
+        while not replay.finished and time.monotonic() < deadline and not common.INTERRUPT.is_set():
             executor.spin_until_future_complete(replay.done, timeout_sec=0.5)
         # The last samples are published; let the controller take them in and its commands arrive.
         from rclpy.task import Future

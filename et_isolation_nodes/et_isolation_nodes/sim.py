@@ -58,13 +58,12 @@ def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, ba
 
 
 def _run_composed(nodes, n, fs, mode, window) -> dict:
-    import rclpy
     from rclpy.experimental import EventsExecutor
 
     from .registry import node_class
     from .sim_runner import SimRunner
 
-    rclpy.init(args=[])
+    common.init_ros([])
     built = []
     runner = None
     try:
@@ -80,7 +79,11 @@ def _run_composed(nodes, n, fs, mode, window) -> dict:
         report["total_wall_s"] = time.perf_counter() - t0
         report["status"] = _controller_status(built)
         report["processes"] = False
-        if runner.exit_code:
+        stopped_by = common.interrupted()
+        if stopped_by:
+            report["error"] = f"interrupted ({stopped_by}): the graph was stopped and the bag closed"
+            report["exit_code"] = 130 if stopped_by == "SIGINT" else 143
+        elif runner.exit_code:
             report["exit_code"] = runner.exit_code
         return report
     finally:

@@ -180,8 +180,9 @@ class SimRunner(Node):
     def report(self) -> dict:
         wall = (self.t_end or time.perf_counter()) - (self.t_start or time.perf_counter())
         lat = self.latency[np.isfinite(self.latency)]
-        out = {"mode": self.mode, "samples": self.n, "fs_hz": self.fs, "sim_s": self.n / self.fs, "wall_s": wall,
-               "speed_sim_per_wall": (self.n / self.fs) / wall if wall > 0 else float("nan"),
+        sim_s = (self.acked + 1) / self.fs  # what was run: all of it, unless the run was stopped early
+        out = {"mode": self.mode, "samples": self.n, "fs_hz": self.fs, "sim_s": sim_s, "wall_s": wall,
+               "speed_sim_per_wall": sim_s / wall if wall > 0 else float("nan"),
                "commands": self.acked + 1, "max_abs_command": self.max_abs_command, "error": self.error}
         if self.mode == "realtime":
             out.update(missed_deadlines=self.missed,
