@@ -13,8 +13,7 @@ $(STAMP): pyproject.toml scripts/setup.sh
 setup: $(STAMP)
 
 demo: setup
-	$(VENV)/bin/etiso models omnisens --plot out/models/omnisens --force
-	$(VENV)/bin/etiso models brs_t360 --plot out/models/brs_t360 --force
+	$(PY) scripts/demo.py
 
 test: setup
 	$(VENV)/bin/pytest -q

@@ -120,9 +120,24 @@ def _cmd_sim(args) -> int:
         from et_isolation_nodes.sim import run_sim
     except ImportError as exc:
         raise ConfigError(f"the ROS 2 stack is not installed ({exc}); run make setup") from None
-    report = run_sim(args.config, args.filters, args.duration, args.fs, args.seed, args.bag, mode=args.mode,
-                     processes=args.processes, window=args.window, allow_network=args.allow_network,
-                     ground=args.ground, ground_path=args.ground_path, domain_id=args.domain_id)
+    bar, progress = None, None
+    if args.progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=round(args.duration, 3), desc=f"sim {args.config}", unit="sim-s", file=sys.stderr,
+                   position=args.progress_position, bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim-s [{elapsed}<{remaining}]")
+
+        def progress(done, n):
+            bar.n = done / args.fs
+            bar.refresh()
+    try:
+        report = run_sim(args.config, args.filters, args.duration, args.fs, args.seed, args.bag, mode=args.mode,
+                         processes=args.processes, window=args.window, allow_network=args.allow_network,
+                         ground=args.ground, ground_path=args.ground_path, domain_id=args.domain_id,
+                         progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
     if args.json:
         print(json.dumps(report, indent=1))
     else:
@@ -233,6 +248,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--allow-network", action="store_true",
                    help="let DDS discovery leave this machine (default: localhost only)")
     r.add_argument("--json", action="store_true")
+    r.add_argument("--progress", action="store_true", help="a progress bar on stderr, in sim-seconds")
+    r.add_argument("--progress-position", type=int, default=0, help=argparse.SUPPRESS)
     r.set_defaults(func=_cmd_sim)
 
     p = sub.add_parser("replay", help="feed a bag's sensor topics to a fresh controller; compare its commands")

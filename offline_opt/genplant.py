@@ -204,6 +204,15 @@ def _times_s_squared(fit: AsdFit, f_lo_hz: float, also: OustaloupWeight | None =
     return zpk_to_ss(zeros, poles, gain).series(zpk_to_ss([0.0, 0.0], [-a, -b], 1.0))
 
 
+def _diagonal(a: StateSpace, b: StateSpace) -> StateSpace:
+    """diag(a, b) of two SISO systems."""
+    na, nb = a.nstates, b.nstates
+    A = np.block([[a.A, np.zeros((na, nb))], [np.zeros((nb, na)), b.A]])
+    B = np.block([[a.B, np.zeros((na, 1))], [np.zeros((nb, 1)), b.B]])
+    C = np.block([[a.C, np.zeros((1, nb))], [np.zeros((1, na)), b.C]])
+    return StateSpace(A, B, C, np.diag([a.D[0, 0], b.D[0, 0]]))
+
+
 def actuation_delay(delay_s: float) -> StateSpace:
     """First-order Pade approximant of exp(-s tau): (1 - s tau/2) / (1 + s tau/2)."""
     w = 2.0 / delay_s
@@ -238,10 +247,14 @@ def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None =
         "p_theta": act.select([1], [1]).scaled(out_scale=cfg.isi.J_yy),
         "p_x": act.select([0], [0]).scaled(out_scale=cfg.isi.m_u),
     }
+    # The whole 2x2 actuator response, inputs [u4, u2] and outputs [x, theta] in P's units: not in P (the
+    # paper's loops are SISO) but the design must also hold the loop that the cross terms close.
+    blocks["p_coupled"] = act.scaled(in_scale=[cfg.isi.m_u, cfg.isi.J_yy])
     if actuation_delay_s > 0:
         delay = actuation_delay(actuation_delay_s)
         blocks["p_theta"] = delay.series(blocks["p_theta"])
         blocks["p_x"] = delay.series(blocks["p_x"])
+        blocks["p_coupled"] = _diagonal(delay, delay).series(blocks["p_coupled"])
     blocks |= {
         "W_theta": _times_s_squared(fits["W_theta"], cfg.fit.band_hz[0]),
         "W_x": _times_s_squared(fits["W_x"], cfg.fit.band_hz[0], also=oust),

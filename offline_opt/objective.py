@@ -44,7 +44,8 @@ class DesignProblem:
     """Filters, plant and grid for one configuration."""
 
     def __init__(self, gp: GeneralizedPlant, filters: list[TunableFilter], gamma: float,
-                 f_grid: np.ndarray | None = None, stability_margin: float = 1e-4, min_damping: float = 0.0):
+                 f_grid: np.ndarray | None = None, stability_margin: float = 1e-4, min_damping: float = 0.0,
+                 coupled: bool = True):
         if [f.kind for f in filters] != ["H", "K", "H", "K"]:
             raise ValueError("filters must be [H_theta, K_theta, H_x, K_x]")
         self.gp = gp
@@ -66,6 +67,14 @@ class DesignProblem:
         self.n_params = int(sum(sizes))
         self._P = gp.ss
         self._cascade = "p_theta" in getattr(gp, "blocks", {})
+        #: also hold the loop the ISI's cross terms close (:meth:`coupled_matrix`)
+        self.coupled = bool(coupled and "p_coupled" in getattr(gp, "blocks", {}))
+        # Its slowest poles sit at the zeros of H_x and at T's regularisation (tilt_eps_hz, not physics:
+        # one is at H_x's zero at the origin whatever the filters); the constraint holds the poles above
+        # ten times the regularisation's frequency.
+        cfg = getattr(gp, "config", None)
+        eps_hz = cfg.fit.tilt_eps_hz if cfg is not None else 1.0e-4
+        self.coupled_floor = 2 * np.pi * 10 * eps_hz  #: rad/s
 
     # -- parameters ------------------------------------------------------------------------------
     def pack(self) -> np.ndarray:
@@ -162,15 +171,40 @@ class DesignProblem:
         Dk = k.D[0, 0]
         return np.block([[p.A - Dk * (p.B @ p.C), -p.B @ k.C], [k.B @ p.C, k.A]])
 
+    def coupled_matrix(self, theta):
+        """A of the loop on the coupled ISI, noise off (complex-step safe): :func:`coupled_loop_matrix`."""
+        ks = [flt.ss(th) for flt, th in zip(self.filters, self.split(theta))]
+        return coupled_loop_matrix(self.gp.blocks, ks[1], ks[2], ks[3])
+
     def loop_abscissae(self, theta) -> np.ndarray:
-        """Each loop's damped abscissa max(Re p + zeta_min |Im p|) over its poles p (rad/s): [theta, x].
+        """Each loop's damped abscissa max(Re p + zeta_min |Im p|) over its poles p (rad/s): [theta, x
+        (, coupled)].
 
         With zeta_min > 0 a pole must also be damped (a cone about the negative
         real axis): a loop pole parked at the margin as a high-Q resonance has a
         peak narrower than any grid, which the grid's H-infinity bound cannot see.
         """
-        return np.array([np.max(self._damped(np.linalg.eigvals(np.real(self.loop_matrix(theta, i)))))
-                         for i in range(2)])
+        return np.array([np.max(self._scored(np.linalg.eigvals(np.real(self._matrix(theta, i))), i))
+                         for i in range(self.n_loops)])
+
+    def _scored(self, ev, loop: int):
+        """The damped real parts the constraint holds; on the coupled loop, only of poles above the floor."""
+        d = self._damped(ev)
+        if loop == 2:
+            d = np.where(np.abs(ev) >= self.coupled_floor, d, -np.inf)
+        return d
+
+    def coupled_slow_poles(self, theta) -> np.ndarray:
+        """The coupled loop's poles below the floor (rad/s): set by the tilt regularisation, left free."""
+        ev = np.linalg.eigvals(np.real(self.coupled_matrix(theta)))
+        return ev[np.abs(ev) < self.coupled_floor]
+
+    @property
+    def n_loops(self) -> int:
+        return 3 if self.coupled else 2
+
+    def _matrix(self, theta, i: int):
+        return self.coupled_matrix(theta) if i == 2 else self.loop_matrix(theta, i)
 
     def _damped(self, ev):
         return ev.real + self.min_damping * np.abs(ev.imag)
@@ -190,21 +224,22 @@ class DesignProblem:
 
     def loop_abscissae_and_jacobian(self, theta, h: float = 1e-30):
         """Each loop's spectral abscissa and its gradient (simple eigenvalue: d lambda = v^H dA u / v^H u)."""
-        values = np.zeros(2)
-        jac = np.zeros((2, theta.size))
-        for i, (_, k_index, _) in enumerate(self.LOOPS):
-            A = np.real(self.loop_matrix(theta, i))
+        values = np.zeros(self.n_loops)
+        jac = np.zeros((self.n_loops, theta.size))
+        for i in range(self.n_loops):
+            A = np.real(self._matrix(theta, i))
             ev, vl, vr = scipy.linalg.eig(A, left=True, right=True)
-            j = int(np.argmax(self._damped(ev)))
+            j = int(np.argmax(self._scored(ev, i)))
             u, v = vr[:, j], vl[:, j]
             denom = np.conj(v) @ u
             values[i] = self._damped(ev[j])
             sign = self.min_damping * np.sign(ev[j].imag)
-            sl = self.slices[k_index]
-            for m in range(sl.start, sl.stop):
+            params = range(self.slices[1].start, theta.size) if i == 2 else range(
+                self.slices[self.LOOPS[i][1]].start, self.slices[self.LOOPS[i][1]].stop)
+            for m in params:
                 tc = theta.astype(complex)
                 tc[m] += 1j * h
-                dA = self.loop_matrix(tc, i).imag / h
+                dA = self._matrix(tc, i).imag / h
                 dlam = np.conj(v) @ dA @ u / denom
                 jac[i, m] = float(dlam.real + sign * dlam.imag)
         return values, jac
@@ -244,6 +279,45 @@ class DesignProblem:
             dC = Cc[1:2].imag / h * S[None, :]
             g[j] = 2 * np.trace(Q @ dA @ W) + 2 * np.trace(B.T @ Q @ dB) + 2 * np.trace(C @ W @ dC.T)
         return J, g
+
+
+def coupled_loop_matrix(blocks, k_theta, h_x, k_x):
+    """A of the closed loop on the coupled ISI with the noise off, filters in P's units (complex-step safe).
+
+    P's loops use the diagonal of the ISI's actuator response, as the paper's
+    SISO loops do.  On the real platform the force also tilts it and the
+    torque also moves it; the tilt reaches the horizontal sensor through T and
+    its blend H_x, and a loop through K_x, K_theta, T and H_x closes that P
+    never sees (it made a BRS-T360 design unstable in the node graph).  States:
+    [p_coupled, T, K_theta, H_x, K_x]; H_theta only sees noise and stays out.
+    ``blocks`` are the generalized plant's (``p_coupled``: inputs [u4, u2],
+    outputs [x, theta]; ``T``).
+    """
+    p, t = blocks["p_coupled"], blocks["T"]
+    parts = [p.A, t.A, k_theta.A, h_x.A, k_x.A]
+    off = np.cumsum([0] + [a.shape[0] for a in parts])
+    n = int(off[-1])
+    P, T, KT, HX, KX = (slice(int(off[i]), int(off[i + 1])) for i in range(5))
+    A = np.zeros((n, n), np.result_type(k_theta.A, h_x.A, k_x.A, float))
+    A[P, P] = p.A
+    x = np.zeros((1, n), A.dtype)
+    x[:, P] = p.C[0:1]
+    th = np.zeros((1, n), A.dtype)
+    th[:, P] = p.C[1:2]
+
+    def through(k, sl, y):
+        A[sl] += k.B @ y
+        A[sl, sl] += k.A
+        u = k.D[0, 0] * y
+        u[:, sl] += k.C
+        return u
+
+    y3 = through(t, T, th)
+    u2 = through(k_theta, KT, th)
+    u3 = through(h_x, HX, y3)
+    u4 = through(k_x, KX, x + u3)
+    A[P] -= p.B @ np.vstack([u4, u2])  # the minus of negative feedback, as in P
+    return A
 
 
 def h2_squared(cl, output: int, rtol: float = 1e-3) -> tuple[float, str]:

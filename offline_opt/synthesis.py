@@ -143,6 +143,9 @@ class StartResult:
     message: str
     wall_s: float
     discrete_radius: float = float("nan")  #: spectral radius of the sampled loop (nan: not checked)
+    #: the start's own filters with ``theta`` set: their structure (how many zeros at the origin, real or
+    #: complex poles) is drawn per start, so theta means nothing on another start's templates
+    filters: list | None = None
 
     @property
     def cost(self) -> float:
@@ -259,13 +262,14 @@ def _run_start(index: int) -> StartResult:
         if problem.abscissa(problem.pack()) < -w["margin"] or index == 0:
             break
     result = optimise_start(problem, problem.pack(), index, w["max_iter"])
+    for flt, th in zip(problem.filters, problem.split(result.theta)):
+        flt.params = th
+    result = dataclasses.replace(result, filters=problem.filters)
     if result.feasible and w.get("sampled") is not None:
         # A start only counts if its filters also hold the loop when sampled at the node rate.
         from .discrete import discrete_check
 
         check_gp, fs = w["sampled"]
-        for flt, th in zip(problem.filters, problem.split(result.theta)):
-            flt.params = th
         radius = discrete_check(check_gp, [flt.ss().real() for flt in problem.filters], fs,
                                 margins=False)["spectral_radius"]
         coupled = coupled_radius(check_gp, problem.filters, fs) if radius < 1.0 else float("nan")
@@ -295,7 +299,7 @@ class SynthesisResult:
     gamma: float
     best: StartResult | None
     starts: list[StartResult]
-    filters: list[TunableFilter]  #: structure templates (parameters of the best start set)
+    filters: list[TunableFilter]  #: the best start's filters (start 0's initial ones if none is feasible)
     wall_s: float
 
 
@@ -328,9 +332,5 @@ def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int =
     results.sort(key=lambda r: r.index)
     feasible = [r for r in results if r.feasible]
     best = min(feasible, key=lambda r: r.h2_sq) if feasible else None
-    rng = np.random.default_rng([seed, 0])
-    templates = initial_filters(gp, orders, rng, 0)
-    if best is not None:
-        for flt, th in zip(templates, np.split(best.theta, np.cumsum([f.n_params for f in templates])[:-1])):
-            flt.params = th
-    return SynthesisResult(orders, gamma, best, results, templates, time.perf_counter() - t0)
+    filters = best.filters if best is not None else initial_filters(gp, orders, np.random.default_rng([seed, 0]), 0)
+    return SynthesisResult(orders, gamma, best, results, filters, time.perf_counter() - t0)

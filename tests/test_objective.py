@@ -112,3 +112,51 @@ def test_loop_poles_are_poles_of_the_whole_closed_loop(name):
     for loop in range(2):
         for ev in np.linalg.eigvals(np.real(prob.loop_matrix(th, loop))):
             assert np.min(np.abs(full - ev)) <= 1e-6 * abs(ev)
+
+
+def test_coupled_loop_without_cross_terms_is_the_cascade():
+    """With p_coupled made diagonal the coupled loop falls apart: its poles are those of the two SISO
+    loops, of T and of H_x (nothing else is in it)."""
+    from offline_opt.genplant import _diagonal
+    from offline_opt.objective import coupled_loop_matrix
+
+    prob = _problem("brs_t360")
+    th = prob.pack()
+    ks = [flt.ss(t).real() for flt, t in zip(prob.filters, prob.split(th))]
+    blocks = dict(prob.gp.blocks)
+    blocks["p_coupled"] = _diagonal(blocks["p_x"], blocks["p_theta"])  # inputs [u4, u2], outputs [x, theta]
+    got = np.sort_complex(np.linalg.eigvals(coupled_loop_matrix(blocks, ks[1], ks[2], ks[3])))
+    parts = [np.linalg.eigvals(np.real(prob.loop_matrix(th, i))) for i in range(2)]
+    parts += [blocks["T"].poles(), ks[2].poles()]
+    want = np.sort_complex(np.concatenate(parts))
+    assert got.size == want.size
+    for ev in want:  # the slowest (T's, 1e-3 rad/s) are as good as the matrix's norm (~250 rad/s) allows
+        assert np.min(np.abs(got - ev)) <= 1e-6 * abs(ev) + 1e-7
+
+
+@pytest.mark.parametrize("name", ["omnisens", "brs_t360"])
+def test_coupled_loop_poles_match_the_sampled_graph(name):
+    """The continuous coupled loop against the node graph's sampled loop (sim_model, an independent
+    build from the ZOH of the full ISI and the filters' sections), at a rate where one sample of delay
+    is small: every pole above the floor and below 20 Hz is found within 1 % (plus 1e-3 rad/s: the sampled
+    loop's slow poles crowd within 1e-6 of z = 1, where a clustered pair is good to ~1e-3 rad/s)."""
+    from offline_opt.export import filter_record, si_filters
+    from offline_opt.genplant import build_generalized_plant
+    from offline_opt.sim_model import sampled_graph_poles
+
+    prob = _problem(name)
+    th = prob.pack()
+    for flt, t in zip(prob.filters, prob.split(th)):
+        flt.params = t
+    gp = prob.gp
+    assert "p_coupled" in gp.blocks and build_generalized_plant  # the plant without design delay
+    fs = 16384.0
+    sos = {k: np.array(filter_record(k, sys, fs)["sos"]) for k, sys in si_filters(gp, prob.filters).items()}
+    z = sampled_graph_poles(gp.config, sos, fs)
+    s = np.log(z[np.abs(z) > 0].astype(complex)) * fs
+    ev = np.linalg.eigvals(np.real(prob.coupled_matrix(th)))
+    checked = 0
+    for lam in ev[(np.abs(ev) >= prob.coupled_floor) & (np.abs(ev) < 2 * np.pi * 20)]:
+        assert np.min(np.abs(s - lam)) <= 0.01 * abs(lam) + 1e-3, lam
+        checked += 1
+    assert checked >= 6

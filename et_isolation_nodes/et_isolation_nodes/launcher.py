@@ -80,7 +80,7 @@ class Launcher:
         return {name: proc.returncode for name, proc in self.children.items()}
 
 
-def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None) -> dict:
+def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None, progress=None) -> dict:
     from rclpy.experimental import EventsExecutor
 
     from . import common
@@ -94,7 +94,7 @@ def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None) ->
     t0 = time.perf_counter()
     try:
         launcher.start()
-        runner = SimRunner(n, fs, expected_counts(nodes), mode=mode, window=window)
+        runner = SimRunner(n, fs, expected_counts(nodes), mode=mode, window=window, progress=progress)
         executor = EventsExecutor()
         executor.add_node(runner)
 

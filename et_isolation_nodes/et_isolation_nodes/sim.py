@@ -37,7 +37,11 @@ def preflight(config: str, filters: str, bag: str, fs: float, duration: float) -
 
 def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, bag: str, mode: str = "lockstep",
             processes: bool = False, window: int = 64, domain_id: int | None = None, allow_network: bool = False,
-            log=None, ground: str = "model", ground_path: str = "") -> dict:
+            log=None, ground: str = "model", ground_path: str = "", progress=None) -> dict:
+    """Run the graph for ``duration`` s of sim time and record the bag; the runner's report.
+
+    ``progress(commands_in, n_samples)`` is called about 20 times a second.
+    """
     preflight(config, filters, bag, fs, duration)
     if ground != "model" and not Path(ground_path).exists():
         raise ConfigError(f"--ground-path: {ground_path!r} does not exist (ground source {ground})")
@@ -53,11 +57,11 @@ def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, ba
     if processes:
         from .launcher import run_processes
 
-        return run_processes(nodes, n, fs, mode, window, log=log)
-    return _run_composed(nodes, n, fs, mode, window)
+        return run_processes(nodes, n, fs, mode, window, log=log, progress=progress)
+    return _run_composed(nodes, n, fs, mode, window, progress)
 
 
-def _run_composed(nodes, n, fs, mode, window) -> dict:
+def _run_composed(nodes, n, fs, mode, window, progress=None) -> dict:
     from rclpy.experimental import EventsExecutor
 
     from .registry import node_class
@@ -69,7 +73,7 @@ def _run_composed(nodes, n, fs, mode, window) -> dict:
     try:
         for spec in nodes:
             built.append(node_class(spec.name)(spec.params))
-        runner = SimRunner(n, fs, expected_counts(nodes), mode=mode, window=window)
+        runner = SimRunner(n, fs, expected_counts(nodes), mode=mode, window=window, progress=progress)
         executor = EventsExecutor()
         for node in built + [runner]:
             executor.add_node(node)

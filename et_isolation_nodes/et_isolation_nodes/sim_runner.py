@@ -26,7 +26,7 @@ from . import common
 
 class SimRunner(Node):
     def __init__(self, n_samples: int, fs: float, expected: dict, mode: str = "lockstep", window: int = 1,
-                 backlog: int = 8192, stall_timeout_s: float = 30.0, match_timeout_s: float = 60.0):
+                 backlog: int = 8192, stall_timeout_s: float = 30.0, match_timeout_s: float = 60.0, progress=None):
         super().__init__("sim_runner")
         from msgs_schema.msg import SampleBlock, Step
 
@@ -56,6 +56,7 @@ class SimRunner(Node):
         from rclpy.task import Future
 
         self.done = Future()  #: completes when the run is over (spin_until_future_complete on it)
+        self.progress = progress  #: called as progress(commands_in, n_samples) from the timer, if given
         self._timer = self.create_timer(0.05, self.tick)
         self._thread = None
 
@@ -95,6 +96,8 @@ class SimRunner(Node):
             elif now - self.created > self.match_timeout_s:
                 self.fail(f"topics not matched after {self.match_timeout_s:g} s: {', '.join(missing)}")
             return
+        if self.progress is not None:
+            self.progress(self.acked + 1, self.n)
         if self.acked >= self.n - 1 and self.recorded >= self.n - 1:
             self.finish()
         elif now - self.last_progress > self.stall_timeout_s:

@@ -1,0 +1,155 @@
+"""The main job (``make demo``): optimise both configurations, run each in the node graph, analyse, tabulate.
+
+Steps, each through the ``etiso`` command a user would type:
+
+1. ``etiso optimize`` OmniSens, then BRS-T360 (``--starts`` seeded starts on 2 jobs);
+2. ``etiso sim`` both at once (lockstep, composed, ``--duration`` s of sim time at 1024 Hz), each
+   recording a bag under ``bags/demo-<UTC time>/`` (a new folder: no bag is ever overwritten);
+3. ``etiso analyze`` both bags;
+4. a table: h2_cost, orders, RMS x and theta, the BRS-T360/OmniSens ratio of platform x over the
+   microseism (0.1-0.5 Hz, measured and predicted) and the measured-against-predicted agreement.
+
+Every run writes new folders, ``out/demo-<UTC time>/`` (designs, analyses, ``demo.md``) and
+``bags/demo-<UTC time>/``: nothing from an earlier run is touched.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import random
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+CONFIGS = ("omnisens", "brs_t360")
+MICROSEISM_HZ = (0.1, 0.5)
+
+
+def etiso() -> list[str]:
+    exe = Path(sys.executable).with_name("etiso")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "offline_opt.cli"]
+
+
+def run(cmd, **kw) -> None:
+    print("$ " + " ".join(cmd), flush=True)
+    subprocess.run(cmd, check=True, **kw)
+
+
+def run_parallel(cmds: dict[str, list[str]], env: dict[str, dict]) -> None:
+    """Start every command, wait for all; stop the rest and fail if one fails."""
+    procs = {}
+    for name, cmd in cmds.items():
+        print("$ " + " ".join(cmd) + " &", flush=True)
+        procs[name] = subprocess.Popen(cmd, env=env.get(name))
+    failed = []
+    try:
+        for name, proc in procs.items():
+            if proc.wait() != 0:
+                failed.append(f"{name} (exit {proc.returncode})")
+    except KeyboardInterrupt:
+        for proc in procs.values():
+            proc.send_signal(2)
+        for proc in procs.values():
+            proc.wait()
+        raise
+    if failed:
+        raise SystemExit(f"demo: failed: {', '.join(failed)}")
+
+
+def band_rms(freq, asd, lo, hi) -> float:
+    f, a = np.asarray(freq), np.asarray(asd)
+    sel = (f >= lo) & (f <= hi)
+    return float(np.sqrt(np.trapezoid(a[sel] ** 2, f[sel])))
+
+
+def table(out: Path) -> str:
+    rows = {}
+    for cfg in CONFIGS:
+        s = json.loads((out / cfg / "design" / "summary.json").read_text())
+        a = json.loads((out / cfg / "analysis" / "asd.json").read_text())
+        rms = a["channels"]["/platform/motion"]
+        rows[cfg] = {"summary": s, "asd": a, "rms_x": rms["x"]["rms"], "rms_theta": rms["theta"]["rms"]}
+    ratio = {}
+    for kind in ("measured", "predicted"):
+        r = [band_rms(rows[c]["asd"]["freq_hz"], rows[c]["asd"][f"x_{kind}"], *MICROSEISM_HZ) for c in CONFIGS]
+        ratio[kind] = r[1] / r[0]
+    lines = ["", "| | OmniSens | BRS-T360 |", "|---|---|---|"]
+
+    def row(label, fmt):
+        lines.append(f"| {label} | " + " | ".join(fmt(rows[c]) for c in CONFIGS) + " |")
+
+    row("h2_cost", lambda r: f"{r['summary']['h2_cost']:.4g}")
+    row("hinf_theta / gamma", lambda r: f"{r['summary']['hinf_theta']:.4g} / {r['summary']['gamma_theta']:g}")
+    row("orders K_x, K_theta, H_x, H_theta",
+        lambda r: ", ".join(str(r["summary"]["orders"][k]) for k in ("K_x", "K_theta", "H_x", "H_theta")))
+    row("RMS x (m, Welch band)", lambda r: f"{r['rms_x']:.3e}")
+    row("RMS theta (rad, Welch band)", lambda r: f"{r['rms_theta']:.3e}")
+    for loop in ("x", "theta"):
+        row(f"agreement {loop}: median / worst (dB)",
+            lambda r, lp=loop: f"{r['asd']['agreement'][lp]['median_db']:+.2f} / {r['asd']['agreement'][lp]['worst_db']:+.2f}")
+        row(f"  over (Hz)", lambda r, lp=loop: "{:.3g}-{:.3g}".format(*r["asd"]["agreement"][lp]["band_hz"]))
+    lines.append("")
+    lines.append(f"BRS-T360 / OmniSens platform x, RMS over {MICROSEISM_HZ[0]}-{MICROSEISM_HZ[1]} Hz: "
+                 f"measured {ratio['measured']:.3g}, predicted {ratio['predicted']:.3g}")
+    lines.append("Plots:")
+    for cfg in CONFIGS:
+        lines += [f"  {p}" for p in rows[cfg]["asd"]["figures"]]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--starts", type=int, default=4, help="seeded starts per configuration (etiso optimize)")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--duration", type=float, default=600.0, help="sim time per run, s")
+    ap.add_argument("--fs", type=float, default=1024.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="out", help="the run's folder demo-<UTC time> goes here")
+    ap.add_argument("--bags", default="bags", help="the run's bag folder demo-<UTC time> goes here")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    out = Path(args.out) / f"demo-{stamp}"
+    bag_root = Path(args.bags) / f"demo-{stamp}"
+    out.mkdir(parents=True, exist_ok=False)
+    bag_root.mkdir(parents=True, exist_ok=False)
+    cli = etiso()
+    timings = {}
+
+    t = time.perf_counter()
+    for cfg in CONFIGS:
+        run(cli + ["optimize", cfg, "--starts", str(args.starts), "--jobs", str(args.jobs), "--seed", str(args.seed),
+                   "--fs", f"{args.fs:g}", "--out", str(out / cfg / "design")])
+    timings["optimise"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    ids = random.SystemRandom().sample(range(1, 101), len(CONFIGS))
+    envs = {cfg: dict(os.environ, ROS_DOMAIN_ID=str(i), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+            for cfg, i in zip(CONFIGS, ids)}
+    run_parallel({cfg: cli + ["sim", cfg, "--filters", str(out / cfg / "design" / "filters.json"),
+                              "--duration", f"{args.duration:g}", "--fs", f"{args.fs:g}", "--seed", str(args.seed),
+                              "--bag", str(bag_root / cfg), "--progress", "--progress-position", str(i)]
+                  for i, cfg in enumerate(CONFIGS)}, envs)
+    timings["simulate"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    run_parallel({cfg: cli + ["analyze", str(bag_root / cfg), "--out", str(out / cfg / "analysis")]
+                  for cfg in CONFIGS}, {})
+    timings["analyse"] = time.perf_counter() - t
+
+    text = table(out)
+    total = time.perf_counter() - t0
+    text += ("\n\nWall time: " + ", ".join(f"{k} {v:.0f} s" for k, v in timings.items())
+             + f"; total {total:.0f} s ({total / 60:.1f} min)\nBags: {bag_root}\n")
+    print(text)
+    (out / "demo.md").write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,23 @@
+"""The synthesis driver: what it returns is what it scored."""
+import numpy as np
+
+from conftest import plant_for
+from offline_opt.objective import DesignProblem
+from offline_opt.synthesis import Orders, design_grid, synthesise
+
+
+def test_every_start_carries_the_filters_it_was_scored_with():
+    """Starts draw their own filter structure (zeros at the origin, real or complex poles): the best
+    start's theta on start 0's templates is another filter (a BRS-T360 design passed its own sampled
+    check and failed the export's, stop 8 of this project)."""
+    gp = plant_for("omnisens")
+    orders = Orders(K_x=4, K_theta=3, H_x=3, H_theta=1)
+    res = synthesise(gp, orders, gamma=1e6, starts=3, jobs=1, seed=4, max_iter=3)
+    for r in res.starts:
+        assert r.filters is not None
+        prob = DesignProblem(gp, r.filters, gamma=1e6, f_grid=design_grid(), stability_margin=3e-4)
+        assert np.array_equal(prob.pack(), r.theta)
+        if np.isfinite(r.h2_sq):
+            assert np.isclose(prob.exact(r.theta).h2_sq, r.h2_sq, rtol=1e-9)
+    if res.best is not None:
+        assert res.filters is res.best.filters
