@@ -117,8 +117,12 @@ def bands(f, n_avg: int, f_lo: float = 0.0):
     return out
 
 
-def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float = 8.0, force: bool = False,
+def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float | None = None, force: bool = False,
             plot: bool = True) -> dict:
+    """Stream the bag, write asd.json, report.md and the budget plots into ``out``; the result.
+
+    ``discard_s``: the start-up left out; by default :func:`startup_transient_s` of the design.
+    """
     from .configuration import load_configuration
     from .filter_file import load_filters
     from .noise_models import NoiseModels
@@ -127,8 +131,10 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     targets = [out / "asd.json", out / "report.md"]
     if any(t.exists() for t in targets) and not force:
         raise FileExistsError(f"{out}: an analysis is already there (pass --force to overwrite)")
-    welch, fs, counts, custom = stream_bag(bag, nperseg, discard_s)
-    run = json.loads(custom.get("et_isolation.run", "{}") or "{}")
+    if not (bag / "metadata.yaml").exists():
+        raise ConfigError(f"{bag}: no metadata.yaml: not a rosbag2 bag, or one that was never closed "
+                          f"(a run cut short: `etiso` writes metadata.yaml only when the bag is whole)")
+    run = json.loads(run_metadata(bag).get("et_isolation.run", "{}") or "{}")
     config = config or run.get("config")
     filters = filters or run.get("filters")
     if not config:
@@ -136,6 +142,11 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     if not filters or not Path(filters).exists():
         raise ConfigError(f"{bag}: the filters file {filters!r} is not there; pass --filters")
     cfg = load_configuration(config)
+    fs_run = float(run.get("fs_hz", 0.0) or 0.0)
+    auto_discard = discard_s is None
+    if auto_discard:
+        discard_s = startup_transient_s(cfg, load_filters(filters, fs_run), fs_run) if fs_run > 0 else MIN_DISCARD_S
+    welch, fs, counts, _custom = stream_bag(bag, nperseg, discard_s)
     plat = welch.get(PLATFORM)
     if plat is None:
         raise ConfigError(f"{bag}: {PLATFORM}: too short for the analysis ({counts.get(PLATFORM, 0)} samples, "
@@ -158,7 +169,9 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     open_loop = graph.open_loop_psd(fpos)
     result = {"bag": str(bag), "config": cfg.name, "filters": str(filters), "fs_hz": fs,
               "welch": {"window": "hann", "overlap": 0.5, "detrend": "linear", "nperseg": seg,
-                        "segment_s": seg / fs, "averages": n_avg, "discarded_s": discard_s},
+                        "segment_s": seg / fs, "averages": n_avg, "discarded_s": discard_s,
+                        "discard": "auto: ten decay times of the slowest closed-loop mode above "
+                                   f"{TRANSIENT_FLOOR_HZ:g} Hz (at least {MIN_DISCARD_S:g} s)" if auto_discard else "given"},
               "freq_hz": fpos.tolist()}
     agreement = {}
     for i, loop in enumerate(("x", "theta")):
@@ -189,6 +202,29 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     return result
 
 
+MIN_DISCARD_S = 8.0
+TRANSIENT_FLOOR_HZ = 0.1  #: modes below this are slow drifts that the second difference and detrend remove
+
+
+def startup_transient_s(cfg, sos: dict, fs: float, decay_times: float = 10.0, floor_hz: float = TRANSIENT_FLOOR_HZ) -> float:
+    """How long the run's start-up rings: ``decay_times`` decay times of the slowest closed-loop mode above
+    ``floor_hz`` (the graph's sampled loop, :func:`sim_model.sampled_graph_poles`), at least MIN_DISCARD_S.
+
+    The graph starts at rest and the gain ramps in, which kicks every mode.  A
+    lightly damped one (an optimised OmniSens design has zeta = 0.003 at 21 Hz,
+    a 2.5 s decay time) still rings after 8 s; left in, it raised one band by
+    15 dB over a 300 s record.  After ten decay times its power is down e^-20.
+    """
+    from .sim_model import sampled_graph_poles
+
+    z = sampled_graph_poles(cfg, sos, fs)
+    z = z[np.abs(z) > 0]
+    s = np.log(z.astype(complex)) * fs
+    fast = s[(np.abs(s) >= 2 * np.pi * floor_hz) & (s.real < 0)]
+    slowest = float(np.max(-1.0 / fast.real)) if fast.size else 0.0
+    return max(MIN_DISCARD_S, decay_times * slowest)
+
+
 def _band_expected(graph, i: int, fs: float, seg: int, f_bins) -> float:
     """Mean over a band's bins of the Welch estimate the model predicts.
 
@@ -211,7 +247,8 @@ def report_text(r: dict) -> str:
     lines = [f"# Analysis of {r['bag']}", "",
              f"Configuration `{r['config']}`, filters `{r['filters']}`, fs {r['fs_hz']:g} Hz.", "",
              f"Welch: Hann window, {w['nperseg']} samples ({w['segment_s']:g} s) per segment, 50 % overlap, linear "
-             f"detrend, {w['averages']} averages; the first {w['discarded_s']:g} s (the start-up transient) left out. "
+             f"detrend, {w['averages']} averages; the first {w['discarded_s']:.1f} s (the start-up transient; "
+             f"{w.get('discard', 'given')}) left out. "
              "68 % confidence band of an ASD with N effective averages: about x(1 +- 1/sqrt(N)).", "",
              "Agreement of the measured platform ASD with the prediction of the sampled graph, in 1/6-decade bands "
              f"with >= {MIN_AVERAGES} effective averages (half the band's bins x the averages):", "",

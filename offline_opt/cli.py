@@ -188,7 +188,7 @@ def _cmd_analyze(args) -> int:
                 discard_s=args.discard_s)
     w = r["welch"]
     print(f"etiso analyze: {r['bag']} ({r['config']}, fs {r['fs_hz']:g} Hz): Welch {w['nperseg']} samples "
-          f"({w['segment_s']:g} s), {w['averages']} averages")
+          f"({w['segment_s']:g} s), {w['averages']} averages, first {w['discarded_s']:.1f} s left out ({w['discard']})")
     for loop, a in r["agreement"].items():
         print(f"  {loop}: measured vs predicted over {a['band_hz'][0]:.3g}-{a['band_hz'][1]:.3g} Hz "
               f"({len(a['bands'])} bands): median {a['median_db']:+.2f} dB, worst {a['worst_db']:+.2f} dB "
@@ -264,7 +264,8 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--out", required=True, help="folder for asd.json, report.md and the PNGs")
     a.add_argument("--filters", help="filters.json (default: the one the run used, from the bag's metadata)")
     a.add_argument("--config", help="configuration (default: from the bag's metadata)")
-    a.add_argument("--discard-s", type=float, default=8.0, help="start-up transient left out, s")
+    a.add_argument("--discard-s", type=float, default=None,
+                   help="start-up left out, s (default: ten decay times of the slowest closed-loop mode above 0.1 Hz, at least 8 s)")
     a.add_argument("--force", action="store_true", help="overwrite an existing analysis in --out")
     a.set_defaults(func=_cmd_analyze)
     return parser

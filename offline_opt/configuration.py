@@ -101,12 +101,17 @@ class SynthesisParams:
     stability_margin: float  #: every closed-loop pole below -margin (rad/s)
     max_iter: int  #: iterations per local optimisation round
     delay_samples: float  #: actuation delay designed for, in samples of the node rate (compute + ZOH)
+    #: every loop pole p also has Re p + min_damping |Im p| < -margin: a relative margin for fast, lightly
+    #: damped poles, which the discretisation (warping, hold) moves by more than the absolute margin
+    min_damping: float = 0.0
     source: str = ""
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "gamma_theta", "stability_margin", "max_iter")
         if self.delay_samples < 0:
             raise ConfigError(f"{where}: {prefix}.delay_samples: must be >= 0, got {self.delay_samples}")
+        if not 0 <= self.min_damping < 1:
+            raise ConfigError(f"{where}: {prefix}.min_damping: must be in [0, 1), got {self.min_damping}")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

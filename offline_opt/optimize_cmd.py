@@ -61,7 +61,7 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         bar.update(1)
 
     res = synthesise(gp_design, orders, gamma, starts=starts, jobs=jobs, seed=seed, margin=sp.stability_margin,
-                     max_iter=sp.max_iter, progress=progress, sampled=(gp, fs))
+                     max_iter=sp.max_iter, progress=progress, sampled=(gp, fs), min_damping=sp.min_damping)
     if bar is not None:
         bar.close()
     costs = [r.cost for r in res.starts]

@@ -243,13 +243,14 @@ def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_i
 _WORKER: dict = {}
 
 
-def _init_worker(gp, orders, gamma, margin, max_iter, seed, sampled=None):
+def _init_worker(gp, orders, gamma, margin, max_iter, seed, sampled=None, min_damping=0.0):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    _WORKER.update(gp=gp, orders=orders, gamma=gamma, margin=margin, max_iter=max_iter, seed=seed, sampled=sampled)
+    _WORKER.update(gp=gp, orders=orders, gamma=gamma, margin=margin, max_iter=max_iter, seed=seed, sampled=sampled,
+                   min_damping=min_damping)
 
 
-def _problem_for(gp, orders, gamma, margin, filters):
-    return DesignProblem(gp, filters, gamma, f_grid=design_grid(), stability_margin=margin)
+def _problem_for(gp, orders, gamma, margin, filters, min_damping=0.0):
+    return DesignProblem(gp, filters, gamma, f_grid=design_grid(), stability_margin=margin, min_damping=min_damping)
 
 
 def _run_start(index: int) -> StartResult:
@@ -258,7 +259,7 @@ def _run_start(index: int) -> StartResult:
     # Random starts are drawn until the closed loop is stable (at most 50 draws, all seeded).
     for _ in range(50):
         filters = initial_filters(w["gp"], w["orders"], rng, index)
-        problem = _problem_for(w["gp"], w["orders"], w["gamma"], w["margin"], filters)
+        problem = _problem_for(w["gp"], w["orders"], w["gamma"], w["margin"], filters, w["min_damping"])
         if problem.abscissa(problem.pack()) < -w["margin"] or index == 0:
             break
     result = optimise_start(problem, problem.pack(), index, w["max_iter"])
@@ -305,14 +306,14 @@ class SynthesisResult:
 
 def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int = 30, jobs: int = 1,
                seed: int = 0, margin: float = 3e-4, max_iter: int = 100, progress=None,
-               sampled: tuple[GeneralizedPlant, float] | None = None) -> SynthesisResult:
+               sampled: tuple[GeneralizedPlant, float] | None = None, min_damping: float = 0.0) -> SynthesisResult:
     """Run ``starts`` seeded local optimisations on ``jobs`` processes; keep the best feasible one.
 
     ``sampled = (plant, fs)``: a start is feasible only if its filters also
     keep ``plant`` stable when sampled at fs with a one-sample delay.
     """
     t0 = time.perf_counter()
-    args = (gp, orders, gamma, margin, max_iter, seed, sampled)
+    args = (gp, orders, gamma, margin, max_iter, seed, sampled, min_damping)
     results: list[StartResult] = []
     if jobs <= 1:
         _init_worker(*args)

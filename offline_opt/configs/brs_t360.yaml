@@ -64,7 +64,7 @@ fit:
   tilt_eps_hz: 1.0e-4
   g_tilt: 9.81
 synthesis:
-  source: "orders: the paper's Table 2; gamma_theta ours and relaxed, as the paper allows (Sec. 3: theta residual within 150x xi_theta; xi_theta is far lower with the BRS, and 30 was not reached: best stable 101.8 over 4 starts); margin below the slowest tilt-regularisation pole (6.3e-4 rad/s); delay_samples = 1 sample of compute + 1/2 of zero-order hold"
+  source: "orders: the paper's Table 2; gamma_theta ours and relaxed, as the paper allows (Sec. 3: theta residual within 150x xi_theta; xi_theta is far lower with the BRS, and 30 was not reached: best stable 101.8 over 4 starts); margin below the slowest tilt-regularisation pole (6.3e-4 rad/s); delay_samples = 1 sample of compute + 1/2 of zero-order hold; min_damping 0.002, below the ISI modes' own 0.005 so that a mode the loop leaves alone never binds, keeps fast loop poles clear of what the discretisation moves them by (about 0.005 rad/s at 16 Hz, seen)"
   orders:
     K_x: 8
     K_theta: 6
@@ -74,3 +74,4 @@ synthesis:
   stability_margin: 3.0e-4
   max_iter: 100
   delay_samples: 1.5
+  min_damping: 0.002
