@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 from .config import ConfigError
@@ -127,9 +128,14 @@ def _cmd_sim(args) -> int:
         bar = tqdm(total=round(args.duration, 3), desc=f"sim {args.config}", unit="sim-s", file=sys.stderr,
                    position=args.progress_position, bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim-s [{elapsed}<{remaining}]")
 
-        def progress(done, n):
-            bar.n = done / args.fs
-            bar.refresh()
+        shown = [0.0]
+
+        def progress(done, n):  # the runner calls this 20 times a second; a log needs far fewer lines
+            now = time.monotonic()
+            if now - shown[0] >= (0.5 if sys.stderr.isatty() else 15.0) or done >= n:
+                shown[0] = now
+                bar.n = done / args.fs
+                bar.refresh()
     try:
         report = run_sim(args.config, args.filters, args.duration, args.fs, args.seed, args.bag, mode=args.mode,
                          processes=args.processes, window=args.window, allow_network=args.allow_network,

@@ -58,6 +58,10 @@ def filter_record(name: str, sys: StateSpace, fs: float) -> dict:
 
 
 def filters_document(gp: GeneralizedPlant, si: dict[str, StateSpace], fs: float) -> dict:
+    from .engagement import engagement
+
+    records = {name: filter_record(name, sys, fs) for name, sys in si.items()}
+    sos = {name: np.array(r["sos"]) for name, r in records.items()}
     return {
         "format": FORMAT,
         "config": gp.config.name,
@@ -67,7 +71,8 @@ def filters_document(gp: GeneralizedPlant, si: dict[str, StateSpace], fs: float)
                            "y2 = displacement + H_theta (inertial - displacement), likewise y4; "
                            "positive feedback u = K y with the minus signs inside the plant",
         "units": "SI: s in rad/s, roots in rad/s, K_theta N m/rad, K_x N/m, H dimensionless",
-        "filters": {name: filter_record(name, sys, fs) for name, sys in si.items()},
+        "filters": records,
+        "engagement": engagement(gp.config, sos, fs),
     }
 
 

@@ -32,6 +32,26 @@ MAX_FILE_BYTES = 4 * 1024 * 1024
 MAX_SECTIONS = 32  #: per filter: 64 states, far above any design here
 
 
+def load_max_ramp_s(path) -> float | None:
+    """``engagement.max_ramp_s`` of a filters.json (the export's bound on the gain ramp; None: no bound).
+
+    Call after :func:`load_filters`, which validates the file (this key too).
+    """
+    return _max_ramp_s(Path(path), json.loads(Path(path).read_text()))
+
+
+def _max_ramp_s(path: Path, doc: dict) -> float | None:
+    eng = doc.get("engagement")
+    if eng is None:
+        return None
+    value = eng.get("max_ramp_s") if isinstance(eng, dict) else "?"
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
+        raise ConfigError(f"{path}: engagement.max_ramp_s: must be a positive number or null, got {value!r}")
+    return float(value)
+
+
 def load_filters(path, fs: float) -> dict[str, np.ndarray]:
     """The four filters' second-order sections (n, 6), normalised to a0 = 1, validated."""
     path = Path(path)
@@ -53,6 +73,7 @@ def load_filters(path, fs: float) -> dict[str, np.ndarray]:
     if not isinstance(file_fs, (int, float)) or not np.isfinite(file_fs) or abs(file_fs - fs) > 1e-9 * fs:
         raise ConfigError(f"{path}: fs_hz: the filters are discretised at {file_fs!r} Hz, the node runs at {fs:g} Hz "
                           f"(re-export with etiso optimize --fs {fs:g})")
+    _max_ramp_s(path, doc)
     filters = doc.get("filters")
     if not isinstance(filters, dict):
         raise ConfigError(f"{path}: filters: missing or not an object")

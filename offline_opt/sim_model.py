@@ -115,13 +115,14 @@ def sos_to_ss(sos):
     return A, B, C, D
 
 
-def sampled_graph_poles(cfg: Configuration, sos: dict, fs: float) -> np.ndarray:
+def sampled_graph_poles(cfg: Configuration, sos: dict, fs: float, gain: float = 1.0) -> np.ndarray:
     """Poles of the graph's closed loop, noise off: the coupled ISI (cross terms included), ZOH, the sensors'
     tilt coupling, the filters' sections as the controller runs them, one sample of command delay.
 
     The design and its continuous and loop-by-loop sampled checks use the diagonal of the ISI, as the
     paper does.  On the coupled platform a force also tilts it, the tilt reaches the horizontal sensor
     through T, and a loop closes that the design never saw: this is the check that it is held too.
+    ``gain`` scales the commands as the controller's engagement ramp does (0 to 1 over ramp_s).
     """
     g = SampledGraph(cfg, sos, fs)
     Ap, Bp, Cp = g.Ap, g.Bp, g.Cp
@@ -159,5 +160,5 @@ def sampled_graph_poles(cfg: Configuration, sos: dict, fs: float) -> np.ndarray:
     y4 = u3.copy()
     y4[:, S] += cx
     u4 = through("K_x", KX, y4)
-    A[D] = -np.vstack([u4, u2])  # d+ = [-u4, -u2]
+    A[D] = -gain * np.vstack([u4, u2])  # d+ = -gain [u4, u2]
     return np.linalg.eigvals(A)

@@ -67,6 +67,32 @@ def band_rms(freq, asd, lo, hi) -> float:
     return float(np.sqrt(np.trapezoid(a[sel] ** 2, f[sel])))
 
 
+def comparison_figure(out: Path) -> Path:
+    """Platform x of both configurations on one figure (the paper's Fig. 7): measured, predicted, open loop, xi."""
+    from offline_opt.plotting import _pyplot, _save
+
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    for c, cfg in enumerate(CONFIGS):
+        a = json.loads((out / cfg / "analysis" / "asd.json").read_text())
+        f = np.array(a["freq_hz"])
+        for ax, power, unit in ((axes[0], 2, "m/s^2"), (axes[1], 1, "m/s")):
+            conv = (2 * np.pi * f) ** power
+            color = f"C{c}"
+            ax.loglog(f, np.array(a["x_open"]) * conv, color=color, alpha=0.35, lw=0.8, label=f"{cfg} open loop")
+            ax.loglog(f, np.array(a["x_measured"]) * conv, color=color, lw=1.0, label=f"{cfg} measured (bag)")
+            ax.loglog(f, np.array(a["x_predicted"]) * conv, color="k" if c == 0 else "0.45", ls="--", lw=0.8,
+                      label=f"{cfg} predicted")
+            ax.loglog(f, np.array(a["x_xi"]) * conv, color=color, ls=":", lw=1.2, label=f"{cfg} xi")
+            ax.set_xlabel("frequency [Hz]")
+            ax.set_ylabel(f"platform x ASD [{unit}/sqrt(Hz)]")
+            ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=2)
+    fig.suptitle("OmniSens against BRS-T360: platform x in the node graph (lockstep runs) and the model")
+    fig.tight_layout()
+    return _save(plt, fig, out / "omnisens_vs_brs_t360.png", False)
+
+
 def table(out: Path) -> str:
     rows = {}
     for cfg in CONFIGS:
@@ -142,7 +168,8 @@ def main(argv=None) -> int:
                   for cfg in CONFIGS}, {})
     timings["analyse"] = time.perf_counter() - t
 
-    text = table(out)
+    figure = comparison_figure(out)
+    text = table(out) + f"\n  {figure}"
     total = time.perf_counter() - t0
     text += ("\n\nWall time: " + ", ".join(f"{k} {v:.0f} s" for k, v in timings.items())
              + f"; total {total:.0f} s ({total / 60:.1f} min)\nBags: {bag_root}\n")

@@ -8,6 +8,7 @@ import collections
 import json
 import signal
 import subprocess
+import sys
 import time
 
 import numpy as np
@@ -240,3 +241,18 @@ def test_a_node_that_fails_under_processes_stops_the_run_and_is_named(tmp_path, 
     assert res.returncode != 0
     assert "node ground_playback exited with code" in res.stderr
     assert "[ground_playback]" in res.stderr and "not a readable MiniSEED file" in res.stderr
+
+
+def test_the_controller_ramps_no_slower_than_the_filters_allow(tmp_path, nominal_filters, ros_env):
+    """A design's engagement.max_ramp_s (offline_opt.engagement) shortens a slower ramp_s, on configure."""
+    doc = json.loads(nominal_filters["omnisens"].read_text())
+    doc["engagement"]["max_ramp_s"] = 0.05
+    path = tmp_path / "filters.json"
+    path.write_text(json.dumps(doc))
+    code = ("import rclpy; rclpy.init(); from et_isolation_nodes.controller import Controller; "
+            f"c = Controller({{'filters': {str(path)!r}, 'sensors': 'omnisens', 'fs': 1024.0, 'ramp_s': 1.0}}); "
+            "print(c.ramp_s, c.core.ramp_samples); c.destroy_node(); rclpy.shutdown()")
+    res = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["0.05", str(round(0.05 * FS))]
+    assert "shortened" in res.stderr

@@ -155,6 +155,8 @@ def _doc(**override):
     (lambda d: d["filters"]["H_x"].update(sos=[[1.0, 0.0]]), "rows of 6"),
     (lambda d: d["filters"]["K_theta"].update(sos=[[1.0, 0.0, 0.0, 1.0, 0.0, 0.0]] * (MAX_SECTIONS + 1)), "cap"),
     (lambda d: d["filters"]["K_theta"].update(sos=[["a", 0, 0, 1, 0, 0]]), "not a list of numbers"),
+    (lambda d: d.update(engagement={"max_ramp_s": -1.0}), "engagement.max_ramp_s"),
+    (lambda d: d.update(engagement={"max_ramp_s": "fast"}), "engagement.max_ramp_s"),
 ])
 def test_filter_file_errors_name_the_key(tmp_path, mutate, message):
     doc = _doc()
