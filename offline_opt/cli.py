@@ -187,6 +187,17 @@ def _cmd_replay(args) -> int:
     return 0 if same else 1
 
 
+def _cmd_bag_repair(args) -> int:
+    from .bag_repair import repair
+
+    r = repair(args.bag, config=args.config, filters=args.filters, force=args.force)
+    print(f"etiso bag repair: {r['bag']}: {r['messages']} messages kept, up to {r['last_log_time_s']:.3f} s "
+          f"(stopped: {r['stopped_because']}); the damaged file is kept as {r['damaged_copy']}")
+    for topic, n in sorted(r["per_topic"].items()):
+        print(f"  {topic}: {n} messages")
+    return 0
+
+
 def _cmd_analyze(args) -> int:
     from .analysis import analyze
 
@@ -264,6 +275,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sensors", choices=("omnisens", "brs_t360"), help="default: from the bag's metadata")
     p.add_argument("--fs", type=float, help="default: from the bag's metadata")
     p.set_defaults(func=_cmd_replay)
+
+    b = sub.add_parser("bag", help="bag tools").add_subparsers(dest="bag_command", required=True)
+    br = b.add_parser("repair", help="rebuild a crashed recorder's bag: MCAP index and metadata.yaml")
+    br.add_argument("bag")
+    br.add_argument("--config", help="the run's configuration, for the analysis (lost with the crash)")
+    br.add_argument("--filters", help="the run's filters.json, likewise")
+    br.add_argument("--force", action="store_true", help="rebuild a bag that has its metadata.yaml")
+    br.set_defaults(func=_cmd_bag_repair)
 
     a = sub.add_parser("analyze", help="ASDs of a recorded bag beside the model's prediction, the open loop and xi")
     a.add_argument("bag")

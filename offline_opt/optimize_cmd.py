@@ -29,7 +29,7 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
     from .synthesis import Orders, synthesise
 
     out_dir = Path(out)
-    targets = [out_dir / n for n in ("filters.json", "filters_foton.txt", "plant.npz", "summary.json")]
+    targets = [out_dir / n for n in ("filters.json", "filters_foton.txt", "plant.npz", "summary.json", "bode.png")]
     existing = [str(t) for t in targets if t.exists()]
     if existing and not force:
         raise FileExistsError(f"{', '.join(existing)} already exist(s) (pass --force to overwrite)")
@@ -113,7 +113,11 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         "fs_hz": fs,
     }
     write_design(out_dir, gp, doc, summary, overwrite=force)
-    summary["written"] = [str(t) for t in targets]
+    from .plotting import plot_design
+
+    figure = plot_design(gp, filters_scaled, out_dir / "bode.png", overwrite=force,
+                         title=f"{cfg.name}: blends and open-loop gains (h2_cost {best.cost:.4g})")
+    summary["written"] = [str(t) for t in targets if t != figure] + [str(figure)]
     return summary
 
 

@@ -106,3 +106,27 @@ def plot_ground(models, path: Path, overwrite: bool = False, measured=None) -> P
         ax.loglog(measured.freq_hz, measured.displacement_asd, "C2", label=f"{measured.trace_id} p{measured.percentile:g}")
     _style(ax, "ASD")
     return _save(plt, fig, path, overwrite)
+
+
+def plot_design(gp, filters_scaled, path: Path, overwrite: bool = False, title: str = "") -> Path:
+    """The paper's Appendix D: H and 1 - H of both blends, and the open-loop gains K p of both loops
+    (magnitude and phase), with the unity-gain line.  ``filters_scaled`` in P's units, contract order."""
+    plt = _pyplot()
+    f = np.logspace(-3, 2.7, 1200)
+    resp = [k.freqresp(f)[0, 0] for k in filters_scaled]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    for (i, loop), color in zip(((0, "theta"), (2, "x")), ("C0", "C1")):
+        axes[0].loglog(f, np.abs(resp[i]), color=color, label=f"H_{loop} (inertial)")
+        axes[0].loglog(f, np.abs(1 - resp[i]), color=color, ls="--", label=f"1 - H_{loop} (displacement)")
+    for (k, p_name, loop), color in zip(((1, "p_theta", "theta"), (3, "p_x", "x")), ("C0", "C1")):
+        L = resp[k] * gp.blocks[p_name].freqresp(f)[0, 0, :]
+        axes[1].loglog(f, np.abs(L), color=color, label=f"|K_{loop} p_{loop}|")
+        axes[2].semilogx(f, np.degrees(np.unwrap(np.angle(L))), color=color, label=f"K_{loop} p_{loop}")
+    axes[1].axhline(1.0, color="k", lw=0.6)
+    axes[2].axhline(-180.0, color="k", lw=0.6)
+    _style(axes[0], "blend magnitude")
+    _style(axes[1], "open-loop gain")
+    _style(axes[2], "open-loop phase [deg]")
+    if title:
+        fig.suptitle(title)
+    return _save(plt, fig, path, overwrite)

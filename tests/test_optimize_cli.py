@@ -33,3 +33,7 @@ def test_one_start_is_exported_or_rejected_with_a_reason(etiso, env, tmp_path):
         assert s["stable"] and s["hinf_theta"] <= s["gamma_theta"]
         doc = json.loads((out / "filters.json").read_text())
         assert set(doc["filters"]) == {"H_theta", "K_theta", "H_x", "K_x"}
+        assert (out / "bode.png").stat().st_size > 0
+        eng = doc["engagement"]
+        assert eng["max_ramp_s"] is None or eng["max_ramp_s"] > 0
+        assert len(eng["growth_rate_per_s"]) == len(eng["gains"])

@@ -6,6 +6,7 @@ mcap-ros2-support (an independent decoder).
 """
 import collections
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -226,7 +227,9 @@ def test_a_topic_with_the_wrong_type_stops_the_run(tmp_path, nominal_filters, et
         env=ros_env, stdout=subprocess.PIPE, text=True)
     try:
         assert squatter.stdout.readline().strip() == "ready"
-        res = run_sim(etiso, ros_env, "omnisens", nominal_filters["omnisens"], tmp_path / "bag", duration=5.0)
+        # Long enough that discovery of the squatter surely happens during the run (the check runs every
+        # tick; a 5 s run once ended before the other participant was seen): it stops at once when it is.
+        res = run_sim(etiso, ros_env, "omnisens", nominal_filters["omnisens"], tmp_path / "bag", duration=120.0)
     finally:
         squatter.kill()
     assert res.returncode != 0
@@ -256,3 +259,66 @@ def test_the_controller_ramps_no_slower_than_the_filters_allow(tmp_path, nominal
     assert res.returncode == 0, res.stderr
     assert res.stdout.split() == ["0.05", str(round(0.05 * FS))]
     assert "shortened" in res.stderr
+
+
+def _child_running(parent_pid: int, needle: str) -> int | None:
+    """pid of a process under ``parent_pid`` (any depth) whose command line holds ``needle``."""
+    import os as _os
+
+    procs = {}
+    for d in _os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                stat = open(f"/proc/{d}/stat").read()
+                cmd = open(f"/proc/{d}/cmdline", "rb").read().replace(b"\0", b" ").decode(errors="replace")
+            except OSError:
+                continue
+            procs[int(d)] = (int(stat.rsplit(")", 1)[1].split()[1]), cmd)
+    for pid, (_ppid, cmd) in procs.items():
+        p, seen = pid, 0
+        while p in procs and seen < 10:
+            p, seen = procs[p][0], seen + 1
+            if p == parent_pid and needle in cmd:
+                return pid
+    return None
+
+
+def test_a_killed_recorder_leaves_a_bag_that_repair_makes_whole(tmp_path, nominal_filters, etiso, ros_env):
+    """SIGKILL the recorder mid-run (--processes): no metadata.yaml (it never looks whole), the analysis
+    refuses it, `etiso bag repair` keeps every sample up to the last flushed chunk (contiguous from 0 on
+    every topic, read back by rosbags and by mcap-ros2-support) and keeps the damaged file."""
+    bag = tmp_path / "bag"
+    cmd = etiso + ["sim", "omnisens", "--filters", str(nominal_filters["omnisens"]), "--duration", "600",
+                   "--bag", str(bag), "--processes"]
+    proc = subprocess.Popen(cmd, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and not (any(bag.glob("*.mcap")) and
+                                                 next(bag.glob("*.mcap")).stat().st_size > 2_000_000):
+        time.sleep(0.2)
+    recorder = _child_running(proc.pid, "node recorder")
+    assert recorder is not None
+    os.kill(recorder, signal.SIGKILL)
+    killed_at = time.monotonic()
+    _out, err = proc.communicate(timeout=60)
+    assert proc.returncode != 0 and "recorder" in err
+    assert not (bag / "metadata.yaml").exists()
+    res = subprocess.run(etiso + ["analyze", str(bag), "--out", str(tmp_path / "an")], env=ros_env,
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "metadata.yaml" in res.stderr
+    res = subprocess.run(etiso + ["bag", "repair", str(bag), "--config", "omnisens",
+                                  "--filters", str(nominal_filters["omnisens"])], env=ros_env,
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert (bag / "metadata.yaml").exists() and (bag / f"{bag.name}.mcap.damaged").exists()
+    data = read_all(bag, "omnisens")
+    counts, indices = mcap_counts(bag)
+    lengths = {}
+    for topic, channels in data.items():
+        n = next(iter(channels.values())).size
+        assert counts[topic] == n and indices[topic] == list(range(n)), topic
+        lengths[topic] = n
+    # every topic reaches to within one flush of the others: nothing but the last flush_s is lost
+    assert min(lengths.values()) > 1024 and max(lengths.values()) - min(lengths.values()) < 4096, lengths
+    assert time.monotonic() - killed_at < 120
+    again = subprocess.run(etiso + ["bag", "repair", str(bag)], env=ros_env, capture_output=True, text=True)
+    assert again.returncode == 2 and "nothing to repair" in again.stderr

@@ -1,13 +1,17 @@
 """recorder: every topic of the run into a rosbag2 bag (MCAP storage plus metadata.yaml), with rosbags.
 
 Messages are taken serialised (raw CDR, as rclpy received them) and written
-with their header stamp as the log time, so a lockstep run's bag is the same
-bytes for the same seed.  The MCAP file is flushed every ``flush_s`` seconds
-and at every 1 MiB chunk; metadata.yaml is written only when the bag is
-closed (at the end, or on SIGINT), so a bag cut short by a crash never looks
-whole.  ``bag`` must not exist yet.  ``run_info`` (JSON: config, filters,
-fs, seed, mode) goes into metadata.yaml's custom_data for the analysis.  /sim/recorded reports how far every
-SampleBlock topic is written, so the runner can wait for the record.
+with their header stamp as the log time, so a lockstep run's messages are the
+same bytes for the same seed (the chunking follows the wall clock).  Every
+``flush_s`` seconds (and at every 1 MiB) the pending chunk is closed and
+written out: a chunk on disk is what survives a crash, so a killed recorder
+loses at most the last ``flush_s`` of wall time (``etiso bag repair`` rebuilds
+the rest).  metadata.yaml is written only when the bag is closed (at the end,
+or on SIGINT/SIGTERM), so a bag cut short by a crash never looks whole.
+``bag`` must not exist yet.  ``run_info`` (JSON: config, filters, fs, seed,
+mode) goes into metadata.yaml's custom_data for the analysis.  /sim/recorded
+reports how far every SampleBlock topic is written, so the runner can wait for
+the record.
 """
 from __future__ import annotations
 
@@ -83,6 +87,8 @@ class Recorder(Node):
     def flush(self) -> None:
         storage = self.writer.storage
         if storage is not None:
+            if storage.chunk.bio.tell():
+                storage.close_chunk()  # rosbags' MCAP writer keeps the chunk in memory until 1 MiB
             storage.bio.flush()
         if self.counts:
             self.report(min(self.counts.values()) - 1)
