@@ -18,7 +18,6 @@ import argparse
 import datetime
 import json
 import os
-import random
 import subprocess
 import sys
 import time
@@ -154,9 +153,10 @@ def main(argv=None) -> int:
     timings["optimise"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    ids = random.SystemRandom().sample(range(1, 101), len(CONFIGS))
-    envs = {cfg: dict(os.environ, ROS_DOMAIN_ID=str(i), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-            for cfg, i in zip(CONFIGS, ids)}
+    # No ROS_DOMAIN_ID (even the caller's): each run reserves a domain of its own (et_isolation_nodes.domain),
+    # so the two runs never see each other, nor any other run on this machine.
+    base_env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    envs = {cfg: dict(base_env, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST") for cfg in CONFIGS}
     run_parallel({cfg: cli + ["sim", cfg, "--filters", str(out / cfg / "design" / "filters.json"),
                               "--duration", f"{args.duration:g}", "--fs", f"{args.fs:g}", "--seed", str(args.seed),
                               "--bag", str(bag_root / cfg), "--progress", "--progress-position", str(i)]

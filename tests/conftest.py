@@ -61,13 +61,14 @@ def nominal_filters(tmp_path_factory):
 
 @pytest.fixture()
 def ros_env(env):
-    """A ROS environment of its own: localhost discovery and a domain id no other test run shares."""
+    """A ROS environment of its own: localhost discovery and a domain id that no other run on this machine
+    holds (et_isolation_nodes.domain: a test once recorded a concurrent run's commands into its bag)."""
     pytest.importorskip("rclpy", reason="the ros extra is not installed")
+    from et_isolation_nodes.domain import release_domain_id, reserve_domain_id
+
+    domain = reserve_domain_id()
     e = dict(env)
     e["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    e["ROS_DOMAIN_ID"] = str(1 + (os.getpid() + ros_env.counter) % 100)
-    ros_env.counter += 1
-    return e
-
-
-ros_env.counter = 0
+    e["ROS_DOMAIN_ID"] = str(domain)
+    yield e
+    release_domain_id(domain)

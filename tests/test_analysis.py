@@ -16,8 +16,9 @@ pytestmark = pytest.mark.ros
 def run60(tmp_path_factory, nominal_filters, etiso):
     """60 s of OmniSens in lockstep with the nominal filters, and its analysis."""
     d = tmp_path_factory.mktemp("analysis")
-    env = dict(os.environ, PYTHONPATH=str(ROOT), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               ROS_DOMAIN_ID=str(1 + (os.getpid() + 50) % 100))
+    # no ROS_DOMAIN_ID: each `etiso sim` reserves a domain no other run on the machine holds
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    env.update(PYTHONPATH=str(ROOT), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     bag = d / "bag"
     res = subprocess.run(etiso + ["sim", "omnisens", "--filters", str(nominal_filters["omnisens"]), "--duration", "60",
                                   "--bag", str(bag)], env=env, capture_output=True, text=True, timeout=600)

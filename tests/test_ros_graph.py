@@ -65,8 +65,9 @@ def composed_runs(tmp_path_factory, nominal_filters, etiso):
     from tests.conftest import ROOT
 
     d = tmp_path_factory.mktemp("bags")
-    env = dict(os.environ, PYTHONPATH=str(ROOT), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               ROS_DOMAIN_ID=str(1 + os.getpid() % 100))
+    # no ROS_DOMAIN_ID: each `etiso sim` reserves a domain no other run on the machine holds
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    env.update(PYTHONPATH=str(ROOT), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     out = {}
     for name, seed in (("a", 0), ("b", 0), ("c", 1)):
         out[name] = (d / name, report_of(run_sim(etiso, env, "omnisens", nominal_filters["omnisens"], d / name,

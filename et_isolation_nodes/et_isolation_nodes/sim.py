@@ -9,7 +9,6 @@ Run from a shell (needs the ros extra)::
 from __future__ import annotations
 
 import os
-import random
 import sys
 import time
 from pathlib import Path
@@ -17,6 +16,7 @@ from pathlib import Path
 from offline_opt.config import ConfigError
 
 from . import common
+from .domain import reserve_domain_id
 from .graph import build_graph, expected_counts
 
 
@@ -50,7 +50,7 @@ def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, ba
     n = int(round(duration * fs))
     if domain_id is None:  # the caller's ROS_DOMAIN_ID if set (to meet real sensors), else one of our own
         env_id = os.environ.get("ROS_DOMAIN_ID", "")
-        domain_id = int(env_id) if env_id.isdigit() else random.SystemRandom().randrange(1, 101)
+        domain_id = int(env_id) if env_id.isdigit() else reserve_domain_id()  # held until this process ends
     if not allow_network:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)

@@ -1,0 +1,133 @@
+"""Faults on a running controller node: its sensor input goes stale, NaN and Inf, bad indices, saturation.
+
+The real controller runs as its own process (`etiso node controller`, external inputs, realtime missing
+detection); this test is the rig: it publishes the HoQI and OmniSens topics and the step grants sample
+by sample, injects the faults, and reads the commands and the status back.
+"""
+import math
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+FS = 1024.0
+DROP = (500, 530)  # OmniSens silent (its node killed): HoQI and the grants go on
+NAN_AT, INF_AT = 1000, 1001
+DUPLICATE_AT, DISORDER_AT = 1200, 1300
+BIG = (1500, 1520)  # a huge disturbance on the inertial sensor (in band of K_x): the command clips
+N = 2200
+
+
+@pytest.fixture()
+def controller(tmp_path, nominal_filters, etiso, ros_env, monkeypatch):
+    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        monkeypatch.setenv(k, ros_env[k])
+    proc = subprocess.Popen(etiso + ["node", "controller", "--ros-args", "-p", f"filters:={nominal_filters['omnisens']}",
+                                     "-p", "sensors:=omnisens", "-p", "external_inputs:=true", "-p", "fs:=1024.0",
+                                     "-p", "missing_after:=2", "-p", "status_every:=16", "-p", "ramp_s:=0.05",
+                                     "-p", "force_limit_n:=50.0"],
+                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    yield proc
+    proc.terminate()
+    proc.wait(timeout=20)
+
+
+def test_the_controller_survives_the_faults(controller, nominal_filters):
+    pytest.importorskip("rclpy")
+    import rclpy
+    from msgs_schema.msg import ControllerStatus, SampleBlock, Step
+    from rclpy.experimental import EventsExecutor
+    from rclpy.task import Future
+
+    from et_isolation_nodes import common
+
+    filters_path = nominal_filters["omnisens"]
+    rclpy.init()
+    node = rclpy.create_node("fault_rig")
+    try:
+        hoqi = node.create_publisher(SampleBlock, common.HOQI, common.DATA_QOS)
+        omni = node.create_publisher(SampleBlock, common.OMNISENS, common.DATA_QOS)
+        step = node.create_publisher(Step, common.STEP, common.DATA_QOS)
+        commands: dict[int, tuple] = {}
+        statuses = []
+        node.create_subscription(SampleBlock, common.COMMAND,
+                                 lambda m: commands.update(common.block_samples(m)), common.DATA_QOS)
+        node.create_subscription(ControllerStatus, common.STATUS, statuses.append, common.DATA_QOS)
+        ex = EventsExecutor()
+        ex.add_node(node)
+        idle = Future()
+
+        def spin(seconds):
+            ex.spin_until_future_complete(idle, timeout_sec=seconds)
+
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (node.count_subscribers(common.OMNISENS) and
+                                                    node.count_subscribers(common.STEP) and
+                                                    node.count_publishers(common.COMMAND)):
+            spin(0.1)
+        assert node.count_subscribers(common.OMNISENS), "the controller never subscribed"
+        spin(1.0)
+        rng = np.random.default_rng(3)
+
+        def block(index, values, channels=("x", "theta")):
+            return common.make_block(SampleBlock, index, FS, channels, ("m", "rad"), values, "rig")
+
+        sent = []  # what the controller should have seen per sample (None: missing)
+        for k in range(N):
+            x = 1e-7 * rng.standard_normal()
+            disp = x
+            hoqi.publish(block(k, (disp, 0.0)))
+            if k == DUPLICATE_AT:
+                hoqi.publish(block(k, (disp, 0.0)))
+            if k == DISORDER_AT:
+                hoqi.publish(block(k - 50, (disp, 0.0)))
+            if not DROP[0] <= k < DROP[1]:
+                value = math.nan if k == NAN_AT else math.inf if k == INF_AT else 0.1 if BIG[0] <= k < BIG[1] else x
+                omni.publish(block(k, (value, 0.0)))
+            sent.append(None if DROP[0] <= k < DROP[1] else (disp, 0.0, value, 0.0))
+            s = Step()
+            s.index = k
+            step.publish(s)
+            until = time.monotonic() + 10
+            while k - 2 not in commands and k >= 2 and time.monotonic() < until:
+                spin(0.005)
+        until = time.monotonic() + 10
+        while len(commands) < N - 2 and time.monotonic() < until:
+            spin(0.05)
+        spin(0.5)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+    missing = [k for k in range(N - 2) if k not in commands]
+    assert not missing, f"no command for samples {missing[:10]}..."
+    cmd = np.array([commands[k] for k in range(N - 2)])
+    assert np.all(np.isfinite(cmd)), "a non-finite command left the controller"
+    last = statuses[-1]
+    assert last.missing_inputs >= DROP[1] - DROP[0] - 2  # every silent sample seen as missing ...
+    assert last.safe_entries >= 1  # ... and the safe state entered
+    # the safe state within 10 + 2 control periods of the input going stale: zero output
+    assert np.all(cmd[DROP[0] + 12:DROP[1] - 2] == 0.0)
+    # recovery, ramped in: the command is back and not zero well after the drop
+    assert np.any(cmd[DROP[1] + 100:NAN_AT] != 0.0)
+    assert last.nonfinite_inputs == 2 and last.duplicates >= 1 and last.disordered >= 1
+    assert last.saturations >= 1 and np.max(np.abs(cmd[BIG[0]:BIG[1], 0])) == pytest.approx(50.0)
+    assert last.state == "active"
+    # The same inputs through the controller's maths offline: the node's commands, to float64; and with no
+    # limit at all, the same commands once the clipping is over (no wind-up: the filters never saw the clip).
+    from offline_opt.controller_core import ControllerCore
+    from offline_opt.filter_file import load_filters
+
+    def offline(limit):
+        core = ControllerCore(load_filters(filters_path, FS), FS, force_limit_n=limit, torque_limit_nm=1000.0,
+                              ramp_s=0.05)
+        core.activate()
+        return np.array([core.update(v) for v in sent[:N - 2]])
+
+    assert np.array_equal(offline(50.0), cmd)
+    unclipped = offline(1e12)
+    assert np.max(np.abs(unclipped[BIG[0]:BIG[1], 0])) > 50.0
+    within = np.abs(unclipped[:, 0]) <= 50.0
+    clear = BIG[1] + int(np.argmax(np.all(np.lib.stride_tricks.sliding_window_view(within[BIG[1]:], 50), axis=1)))
+    assert clear < N - 200  # the linear command came back within the limit ...
+    assert np.array_equal(unclipped[clear:], cmd[clear:])  # ... and from then on the clipped run is the same
