@@ -1,8 +1,9 @@
 """Benchmark: `etiso analyze` on a synthetic bag of every channel the graph records.
 
-Writes a bag as the recorder would (rosbags, MCAP, blocks of 32 samples, the
-OmniSens graph's topics: ground, platform, HoQI, OmniSens, command, and the
-controller's status once a second), with seeded noise in place of physics, and
+Writes a bag as the recorder would (rosbags, MCAP, the OmniSens graph's
+topics and message sizes: ground in blocks of 32 samples; platform, HoQI,
+OmniSens and command one sample per message; the controller's status once a
+second), with seeded noise in place of physics, and
 times `etiso analyze` on it as a separate process (imports included), with its
 peak resident memory.  Two lengths, so that memory that grows with the record
 shows.  The agreement figures are meaningless here (the data are not the
@@ -38,10 +39,18 @@ TOPICS = {  # topic -> (channels, units)
     "/sensors/omnisens": (("x", "theta"), ("m", "rad")),
     "/controller/command": (("force_x", "torque_y"), ("N", "N*m")),
 }
-BLOCK = 32
 
 
-def write_bag(path: Path, seconds: float, fs: float, filters: Path, seed: int = 0) -> int:
+def write_bag(path: Path, seconds: float, fs: float, filters: Path, seed: int = 0, block: int = 0) -> int:
+    """The graph's record: ground in blocks of 32 samples, platform, sensors and command one sample per
+    message (the loop advances a sample at a time), the status once a second.  ``block`` > 0 puts every
+    topic in blocks of that many samples instead (a cheaper record than the graph writes).
+
+    One message per topic is serialised by rosbags; the others are that message with its stamp, index
+    and samples patched in (their CDR layout is fixed), which is what makes an hour writable in minutes.
+    """
+    import struct
+
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     from offline_opt.bag_io import typestore_with_schema
@@ -53,30 +62,50 @@ def write_bag(path: Path, seconds: float, fs: float, filters: Path, seed: int = 
     Time = store.types["builtin_interfaces/msg/Time"]
     rng = np.random.default_rng(seed)
     n = int(round(seconds * fs))
+    marker = 0x1122334455667788
+
+    def template(channels, units, m):
+        msg = Block(header=Header(stamp=Time(sec=0, nanosec=0), frame_id="bench"), first_index=marker,
+                    sample_rate_hz=fs, channels=list(channels), units=list(units), samples_per_channel=m,
+                    data=np.zeros(2 * m))
+        raw = bytearray(store.serialize_cdr(msg, "msgs_schema/msg/SampleBlock"))
+        return raw, raw.index(struct.pack("<Q", marker))
+
     run_info = json.dumps({"config": "omnisens", "filters": str(filters), "fs_hz": fs, "seed": seed,
                            "mode": "lockstep", "synthetic": True})
     written = 0
+    scale = {"/controller/command": 1e-3}
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as wr:
         wr.set_custom_data("et_isolation.run", run_info)
         conns = {t: wr.add_connection(t, "msgs_schema/msg/SampleBlock", typestore=store) for t in TOPICS}
         status_conn = wr.add_connection("/controller/status", "msgs_schema/msg/ControllerStatus", typestore=store)
-        scale = {"/controller/command": 1e-3}
-        for first in range(0, n, BLOCK):
-            m = min(BLOCK, n - first)
-            ns = int(first * 1e9 / fs)
-            stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-            for topic, (channels, units) in TOPICS.items():
-                data = rng.standard_normal(m * 2) * scale.get(topic, 1e-9)
-                msg = Block(header=Header(stamp=stamp, frame_id="bench"), first_index=first, sample_rate_hz=fs,
-                            channels=list(channels), units=list(units), samples_per_channel=m, data=data)
-                wr.write(conns[topic], ns, store.serialize_cdr(msg, "msgs_schema/msg/SampleBlock"))
-                written += 1
-            if first % int(fs) < BLOCK:
-                st = Status(header=Header(stamp=stamp, frame_id="bench"), index=first, state="active", gain=1.0,
-                            nonfinite_inputs=0, missing_inputs=0, safe_entries=0, saturations=0, index_gaps=0,
-                            duplicates=0, disordered=0)
-                wr.write(status_conn, ns, store.serialize_cdr(st, "msgs_schema/msg/ControllerStatus"))
-                written += 1
+        sizes = {t: block or (32 if t == "/ground/motion" else 1) for t in TOPICS}
+        templates = {}
+        for first in range(0, n, 32):
+            values = {t: rng.standard_normal((min(32, n - first), 2)) * scale.get(t, 1e-9) for t in TOPICS}
+            for k in range(first, min(first + 32, n)):
+                for topic, (channels, units) in TOPICS.items():
+                    size = sizes[topic]
+                    if k % size:
+                        continue
+                    m = min(size, n - k)
+                    if (topic, m) not in templates:
+                        templates[(topic, m)] = template(channels, units, m)
+                    raw, at = templates[(topic, m)]
+                    ns = int(k * 1e9 / fs)
+                    raw[4:12] = struct.pack("<iI", ns // 1_000_000_000, ns % 1_000_000_000)
+                    raw[at:at + 8] = struct.pack("<Q", k)
+                    raw[len(raw) - 16 * m:] = values[topic][k - first:k - first + m].tobytes()
+                    wr.write(conns[topic], ns, bytes(raw))
+                    written += 1
+                if k % int(fs) == 0:
+                    ns = int(k * 1e9 / fs)
+                    st = Status(header=Header(stamp=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000),
+                                              frame_id="bench"), index=k, state="active", gain=1.0,
+                                nonfinite_inputs=0, missing_inputs=0, safe_entries=0, saturations=0, index_gaps=0,
+                                duplicates=0, disordered=0)
+                    wr.write(status_conn, ns, store.serialize_cdr(st, "msgs_schema/msg/ControllerStatus"))
+                    written += 1
     return written
 
 
@@ -105,6 +134,8 @@ def main(argv=None) -> int:
     ap.add_argument("--short-fraction", type=float, default=0.1, help="the second bag's length, as a fraction")
     ap.add_argument("--fs", type=float, default=1024.0)
     ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--block", type=int, default=0,
+                    help="every topic in blocks of this many samples (default 0: as the graph records)")
     args = ap.parse_args(argv)
     from offline_opt.nominal import nominal_filters_document
 
@@ -116,7 +147,7 @@ def main(argv=None) -> int:
         for seconds in (args.hours * 3600 * args.short_fraction, args.hours * 3600):
             bag = tmp / f"bag_{int(seconds)}s"
             t0 = time.perf_counter()
-            count = write_bag(bag, seconds, args.fs, filters)
+            count = write_bag(bag, seconds, args.fs, filters, block=args.block)
             t_write = time.perf_counter() - t0
             size = sum(p.stat().st_size for p in bag.iterdir()) / 2**20
             walls, mems = [], []

@@ -38,54 +38,63 @@ DB_PER_SIGMA = 10 / np.log(10)
 
 def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
     """Welch per channel of every SampleBlock topic: {topic: {channel: StreamingWelch}}, fs, samples per topic."""
-    from .bag_io import open_reader, parse_sample_block
+    from .bag_io import SampleBlockParser, bag_info, stream_messages
     from .streaming_welch import StreamingWelch
 
-    reader = open_reader(bag)
+    info = bag_info(bag)
+    topics = {t for t, (msgtype, _n) in info["topics"].items() if msgtype.endswith("/SampleBlock")}
+    if PLATFORM not in topics:
+        raise ConfigError(f"{bag}: no {PLATFORM} topic: the analysis needs the platform's motion "
+                          f"(the bag has {sorted(topics) or 'no SampleBlock topic'})")
+    welch, expected, fs = {}, {}, None
+    parser = SampleBlockParser()
+    pending: dict[str, list] = {}  # samples gathered per topic, fed to Welch in batches (numpy per call)
+    batch = 8192
+
+    def feed(topic, blocks):
+        data = np.concatenate(blocks)
+        for i, ch in enumerate(welch[topic]):
+            welch[topic][ch].feed(data[:, i])
+
     try:
-        conns = [c for c in reader.connections if c.msgtype.endswith("/SampleBlock")]
-        topics = {c.topic for c in conns}
-        if PLATFORM not in topics:
-            raise ConfigError(f"{bag}: no {PLATFORM} topic: the analysis needs the platform's motion "
-                              f"(the bag has {sorted(topics) or 'no SampleBlock topic'})")
-        welch, expected, fs, units = {}, {}, None, {}
-        try:
-            for conn, _t, raw in reader.messages(connections=conns):
-                first, rate, channels, n, data = parse_sample_block(raw)
-                if fs is None:
-                    fs = rate
-                    seg = nperseg or default_nperseg(fs, total_samples(bag, PLATFORM, reader))
-                    discard = int(round(discard_s * fs))
-                nxt = expected.get(conn.topic, 0)
-                if first != nxt:
-                    raise ConfigError(f"{bag}: {conn.topic}: sample {first} where {nxt} was expected (a gap)")
-                expected[conn.topic] = first + n
-                if first + n <= discard:
-                    continue
-                if first < discard:
-                    data = data[discard - first:]
-                per = welch.get(conn.topic)
-                if per is None:
-                    per = welch[conn.topic] = {ch: StreamingWelch(fs, seg, PREWHITEN) for ch in channels}
-                for i, ch in enumerate(channels):
-                    per[ch].feed(data[:, i])
-        except ConfigError:
-            raise
-        except Exception as exc:  # rosbags' own errors for a cut or corrupt MCAP
-            raise ConfigError(f"{bag}: the MCAP data cannot be read to its end ({type(exc).__name__}: {exc}); "
-                              f"a truncated bag?") from None
-    finally:
-        reader.close()
-    custom = run_metadata(bag)
-    return welch, fs, expected, custom
+        for topic, _t, raw in stream_messages(bag, topics):
+            first, rate, channels, n, data = parser.parse(raw)
+            if fs is None:
+                fs = rate
+                seg = nperseg or default_nperseg(fs, total_samples(info, PLATFORM, fs))
+                discard = int(round(discard_s * fs))
+            nxt = expected.get(topic, 0)
+            if first != nxt:
+                raise ConfigError(f"{bag}: {topic}: sample {first} where {nxt} was expected (a gap)")
+            expected[topic] = first + n
+            if first + n <= discard:
+                continue
+            if first < discard:
+                data = data[discard - first:]
+            if topic not in welch:
+                welch[topic] = {ch: StreamingWelch(fs, seg, PREWHITEN) for ch in channels}
+                pending[topic] = []
+            blocks = pending[topic]
+            blocks.append(np.array(data))  # a copy: a view would keep its whole chunk alive
+            if len(blocks) >= batch:
+                feed(topic, blocks)
+                blocks.clear()
+        for topic, blocks in pending.items():
+            if blocks:
+                feed(topic, blocks)
+    except ConfigError:
+        raise
+    except Exception as exc:  # a cut or corrupt MCAP
+        raise ConfigError(f"{bag}: the MCAP data cannot be read to its end ({type(exc).__name__}: {exc}); "
+                          f"a truncated bag?") from None
+    return welch, fs, expected, info["custom_data"]
 
 
-def total_samples(bag, topic, reader) -> int:
-    """Messages recorded on a topic (from the bag's index), as a stand-in for its length in samples."""
-    for c in reader.connections:
-        if c.topic == topic:
-            return int(c.msgcount)
-    return 0
+def total_samples(info: dict, topic: str, fs: float = 0.0) -> int:
+    """The record's length in samples, from metadata.yaml: its duration times fs (the topic's message
+    count where that is larger: a message may hold one sample or a block)."""
+    count = info["topics"].get(topic, ("", 0))[1]
+    return max(count, int(round(info["duration_ns"] / 1e9 * fs)) + 1 if fs > 0 else 0)
 
 
 def default_nperseg(fs: float, n_samples: int) -> int:

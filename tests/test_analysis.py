@@ -100,3 +100,36 @@ def test_bad_bags_are_refused(run60, tmp_path, case, etiso, nominal_filters):
     assert res.returncode == 2, res.stderr
     assert expect in res.stderr and "Traceback" not in res.stderr
     assert not (out / "asd.json").exists()
+
+
+def test_the_streamed_mcap_reads_what_rosbags_reads(tmp_path):
+    """bag_io.stream_messages (our record-by-record MCAP reader, one chunk in memory) against rosbags'
+    Reader: the same raw messages per topic, in the same order; a cut chunk is an error, not an end."""
+    import importlib.util
+
+    from offline_opt.bag_io import open_reader, stream_messages
+
+    spec = importlib.util.spec_from_file_location("bench_analysis", ROOT / "benchmarks" / "analysis.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    bag = tmp_path / "bag"
+    bench.write_bag(bag, 12.0, 256.0, tmp_path / "filters.json")
+    topics = set(bench.TOPICS)
+    ours: dict = {}
+    for topic, _t, raw in stream_messages(bag, topics):
+        ours.setdefault(topic, []).append(bytes(raw))
+    reader = open_reader(bag)
+    theirs: dict = {}
+    try:
+        for conn, _t, raw in reader.messages():
+            if conn.topic in topics:
+                theirs.setdefault(conn.topic, []).append(bytes(raw))
+    finally:
+        reader.close()
+    assert ours.keys() == topics and ours == theirs
+    (mcap,) = bag.glob("*.mcap")
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="cut|past the end"):
+        for _ in stream_messages(bag, topics):
+            pass
