@@ -105,13 +105,9 @@ def default_nperseg(fs: float, n_samples: int) -> int:
 
 def run_metadata(bag) -> dict:
     """custom_data of the bag's metadata.yaml (the recorder writes the run's description there)."""
-    import yaml
+    from .bag_io import bag_info
 
-    try:
-        info = yaml.safe_load((Path(bag) / "metadata.yaml").read_text()) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f"{bag}/metadata.yaml: unreadable ({exc})") from None
-    return (info.get("rosbag2_bagfile_information") or {}).get("custom_data") or {}
+    return bag_info(bag)["custom_data"]
 
 
 def bands(f, n_avg: int, f_lo: float = 0.0):
@@ -140,9 +136,6 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     targets = [out / "asd.json", out / "report.md"]
     if any(t.exists() for t in targets) and not force:
         raise FileExistsError(f"{out}: an analysis is already there (pass --force to overwrite)")
-    if not (bag / "metadata.yaml").exists():
-        raise ConfigError(f"{bag}: no metadata.yaml: not a rosbag2 bag, or one that was never closed "
-                          f"(a run cut short: `etiso` writes metadata.yaml only when the bag is whole)")
     run = json.loads(run_metadata(bag).get("et_isolation.run", "{}") or "{}")
     config = config or run.get("config")
     filters = filters or run.get("filters")

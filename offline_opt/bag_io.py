@@ -70,11 +70,7 @@ def open_reader(path):
     from rosbags.rosbag2 import Reader
 
     path = Path(path)
-    if not path.is_dir():
-        raise ConfigError(f"{path}: not a bag directory")
-    if not (path / "metadata.yaml").exists():
-        raise ConfigError(f"{path}: no metadata.yaml: the bag was not closed (a crashed run?); "
-                          f"try: etiso bag repair {path}")
+    bag_info(path)  # a folder with a readable metadata.yaml, or a clear error
     try:
         reader = Reader(path)
         reader.open()

@@ -131,5 +131,4 @@ def test_the_streamed_mcap_reads_what_rosbags_reads(tmp_path):
     data = mcap.read_bytes()
     mcap.write_bytes(data[: len(data) // 2])
     with pytest.raises(ValueError, match="cut|past the end"):
-        for _ in stream_messages(bag, topics):
-            pass
+        sum(1 for _ in stream_messages(bag, topics))
