@@ -140,7 +140,8 @@ def test_realtime_reports_deadlines_and_latency(tmp_path, nominal_filters, etiso
     assert report["mode"] == "realtime" and isinstance(report["missed_deadlines"], int)
     lat = report["latency_ms"]
     assert 0 < lat["median"] <= lat["p99"] <= lat["max"]
-    assert 1.5 < report["wall_s"] < 30  # paced by the wall clock: not faster than real time
+    wall = report["wall_s"]
+    assert wall > 1.5 and wall < 30  # paced by the wall clock: 3 sim-s take at least half that, not faster
 
 
 @pytest.mark.parametrize("case", ["missing_filters", "wrong_fs", "bag_exists", "not_json"])
