@@ -70,6 +70,11 @@ def main(argv=None) -> int:
             growth = mem[-1][1] - mem[0][1]
             print(f"memory growth from {mem[0][0]:.0f} s to {mem[-1][0]:.0f} s: {growth:+.1f} MiB "
                   f"(peak {max(m for _t, m in mem):.1f} MiB); target < 20 MB: {'met' if growth < 20 else 'NOT met'}")
+            # The DDS histories (KEEP_LAST 10 000 messages a writer) fill in the first minutes (the block
+            # topics last); growth after that is what a longer run would add.
+            half = [(t, m) for t, m in mem if t >= mem[-1][0] / 2]
+            print(f"memory growth over the second half ({half[0][0]:.0f} s to {half[-1][0]:.0f} s): "
+                  f"{half[-1][1] - half[0][1]:+.1f} MiB")
         info = bag_info(bag)
         n = int(round(args.duration * args.fs))
         for topic, (_type, count) in sorted(info["topics"].items()):

@@ -131,3 +131,111 @@ def test_the_controller_survives_the_faults(controller, nominal_filters):
     clear = BIG[1] + int(np.argmax(np.all(np.lib.stride_tricks.sliding_window_view(within[BIG[1]:], 50), axis=1)))
     assert clear < N - 200  # the linear command came back within the limit ...
     assert np.array_equal(unclipped[clear:], cmd[clear:])  # ... and from then on the clipped run is the same
+
+
+KILL, RESTART, N_KILL = 400, 460, 1100  # the OmniSens node SIGKILLed at sample 400, a new one from 460
+
+
+def test_a_killed_sensor_node_is_seen_stale_and_a_restarted_one_is_ramped_back_in(controller, etiso, ros_env):
+    """The OmniSens *node* (its own process, fed the platform's motion by the rig) is killed mid-run and
+    started again: the controller sees the stale input, goes to its safe state (zero output) and counts
+    it, and ramps back in on the new node's samples."""
+    pytest.importorskip("rclpy")
+    import rclpy
+    from msgs_schema.msg import ControllerStatus, SampleBlock, Step
+    from rclpy.experimental import EventsExecutor
+    from rclpy.task import Future
+
+    from et_isolation_nodes import common
+
+    def start_sensor():
+        return subprocess.Popen(etiso + ["node", "omnisens_sensor", "--ros-args", "-p", "config:=omnisens",
+                                         "-p", "fs:=1024.0", "-p", "seed:=4"],
+                                env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+    sensor = start_sensor()
+    rclpy.init()
+    node = rclpy.create_node("sensor_kill_rig")
+    try:
+        platform = node.create_publisher(SampleBlock, common.PLATFORM, common.DATA_QOS)
+        hoqi = node.create_publisher(SampleBlock, common.HOQI, common.DATA_QOS)
+        step = node.create_publisher(Step, common.STEP, common.DATA_QOS)
+        commands: dict[int, tuple] = {}
+        statuses = []
+        node.create_subscription(SampleBlock, common.COMMAND,
+                                 lambda m: commands.update(common.block_samples(m)), common.DATA_QOS)
+        node.create_subscription(ControllerStatus, common.STATUS, statuses.append, common.DATA_QOS)
+        ex = EventsExecutor()
+        ex.add_node(node)
+        idle = Future()
+
+        def spin(seconds):
+            ex.spin_until_future_complete(idle, timeout_sec=seconds)
+
+        def wait_for_graph(what):
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and not (node.count_subscribers(common.PLATFORM) and
+                                                        node.count_publishers(common.OMNISENS) and
+                                                        node.count_subscribers(common.STEP)):
+                spin(0.1)
+            assert node.count_publishers(common.OMNISENS), f"no OmniSens node on the graph ({what})"
+            spin(1.0)
+
+        wait_for_graph("first start")
+        rng = np.random.default_rng(5)
+        status_at_restart = None
+        for k in range(N_KILL):
+            if k == KILL:
+                sensor.kill()  # SIGKILL: no goodbye on the graph, the samples just stop
+                sensor.wait(timeout=20)
+            if k == RESTART:
+                sensor = start_sensor()
+                wait_for_graph("restarted")
+                status_at_restart = len(statuses)
+            x = 1e-7 * rng.standard_normal()
+            platform.publish(common.make_block(SampleBlock, k, FS, ("x", "theta"), ("m", "rad"), (x, 0.0), "rig"))
+            hoqi.publish(common.make_block(SampleBlock, k, FS, ("x", "theta"), ("m", "rad"), (x, 0.0), "rig"))
+            s = Step()
+            s.index = k
+            step.publish(s)
+            until = time.monotonic() + 10
+            while k >= 2 and k - 2 not in commands and time.monotonic() < until:
+                spin(0.005)
+        until = time.monotonic() + 10
+        while len(commands) < N_KILL - 2 and time.monotonic() < until:
+            spin(0.05)
+        spin(0.5)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+        sensor.kill()
+        sensor.wait(timeout=20)
+    missing = [k for k in range(N_KILL - 2) if k not in commands]
+    assert not missing, f"no command for samples {missing[:10]}..."
+    cmd = np.array([commands[k] for k in range(N_KILL - 2)])
+    assert np.all(np.isfinite(cmd))
+    assert np.any(cmd[KILL - 100:KILL - 2] != 0.0)  # the loop was running before the kill
+    # stale within 10 control periods (missing_after = 2 grants, +2 of slack): the safe state, zero output
+    assert np.all(cmd[KILL + 12:RESTART] == 0.0)
+    last = statuses[-1]
+    assert last.missing_inputs >= RESTART - KILL - 2 and last.safe_entries >= 1
+    # The new node's samples bring the loop back, ramped: a gain between 0 and 1 on the way, then 1.
+    after = statuses[status_at_restart:]
+    assert any(0.0 < s.gain < 1.0 for s in after), [round(s.gain, 3) for s in after]
+    assert last.state == "active" and last.gain == 1.0
+    assert np.any(cmd[RESTART + 200:] != 0.0)
+
+
+def test_a_sensor_started_late_begins_at_the_first_sample_it_is_sent(ros_env):
+    """Restarted after more than a history's depth of samples, a sensor node is sent sample 12 345 first:
+    it must publish from there, not wait for sample 0 forever."""
+    import sys
+
+    code = ("import rclpy; rclpy.init(); from msgs_schema.msg import SampleBlock; from et_isolation_nodes import common; "
+            "from et_isolation_nodes.omnisens_sensor import OmnisensSensor; n = OmnisensSensor({}); out = []; "
+            "n.pub.publish = lambda k, v, n_=1: out.append(k); "
+            "[n.on_platform(common.make_block(SampleBlock, k, 1024.0, ('x', 'theta'), ('m', 'rad'), (0.0, 0.0), 'rig')) "
+            "for k in (12345, 12346, 12347)]; print(out); n.destroy_node(); rclpy.shutdown()")
+    res = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[12345, 12346, 12347]"

@@ -40,13 +40,19 @@ class SensorNode(Node):
         raise NotImplementedError
 
     def on_platform(self, msg) -> None:
+        if self.k == 0 and not self.platform and msg.first_index > 0:
+            # Started late (restarted after a crash): begin at the first sample the graph still sends,
+            # rather than wait for sample 0 forever.
+            self.k = int(msg.first_index)
+            self.ground = {i: v for i, v in self.ground.items() if i >= self.k}
         for i, v in common.block_samples(msg):
             self.platform[i] = v
         self.emit()
 
     def on_ground(self, msg) -> None:
         for i, v in common.block_samples(msg):
-            self.ground[i] = v
+            if i >= self.k:
+                self.ground[i] = v
         self.emit()
 
     def emit(self) -> None:

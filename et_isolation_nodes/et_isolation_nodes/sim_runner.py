@@ -24,6 +24,10 @@ from rclpy.node import Node
 from . import common
 
 
+#: Grant times kept for the latest this many samples; far more than can be in flight (the backlog).
+GRANT_RING = 1 << 16
+
+
 class SimRunner(Node):
     def __init__(self, n_samples: int, fs: float, expected: dict, mode: str = "lockstep", window: int = 1,
                  backlog: int = 8192, stall_timeout_s: float = 30.0, match_timeout_s: float = 60.0, progress=None):
@@ -49,7 +53,9 @@ class SimRunner(Node):
         self.t_start = self.t_end = None
         self.last_progress = time.monotonic()
         self.created = time.monotonic()
-        self.grant_times = np.zeros(self.n)
+        # A ring, not one slot per sample: a zeroed array of n is committed page by page as the run goes
+        # (8 bytes a sample, 29 MB an hour), and only the samples in flight need their grant time.
+        self.grant_times = np.zeros(GRANT_RING)
         self.latency = np.full(self.n, np.nan)
         self.missed = 0
         self.max_abs_command = 0.0
@@ -120,7 +126,7 @@ class SimRunner(Node):
         m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(k * 1e9 / self.fs), 1_000_000_000)
         m.index = k
         m.node = "sim_runner"
-        self.grant_times[k] = time.perf_counter()
+        self.grant_times[k % GRANT_RING] = time.perf_counter()
         self.step_pub.publish(m)
 
     def grant(self) -> None:
@@ -153,8 +159,8 @@ class SimRunner(Node):
         now = time.perf_counter()
         for i, values in common.block_samples(msg):
             self.acked = max(self.acked, i)
-            if 0 <= i < self.n:
-                self.latency[i] = now - self.grant_times[i]
+            if 0 <= i < self.n and self.granted - i < GRANT_RING:
+                self.latency[i] = now - self.grant_times[i % GRANT_RING]
             self.max_abs_command = max(self.max_abs_command, max(abs(v) for v in values))
         self.last_progress = time.monotonic()
         if self.mode == "lockstep":
