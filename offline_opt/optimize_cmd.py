@@ -122,15 +122,21 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
 
 
 def _riccati(gp) -> dict:
-    """The full-order Riccati H2 baseline, or why it could not be had."""
-    from .riccati import riccati_h2
+    """The full-order Riccati H2 baseline: python-control's h2syn, then our own split solve; or why not."""
+    from .riccati import h2syn_baseline, riccati_h2
 
-    try:
-        r = riccati_h2(gp)
-        return {"riccati_h2_cost": r["h2_cost"], "riccati_states": r["controller_states"], "riccati_rho": r["rho"],
-                "riccati_note": f"h2syn (SB10HD), cheap-control penalty rho = {r['rho']:g}, rescored by {r['method']}"}
-    except Exception as exc:  # slycot raises its own arithmetic errors when a Riccati equation fails
-        return {"riccati_h2_cost": None, "riccati_note": f"h2syn (SB10HD) failed: {str(exc).strip()}"}
+    notes = []
+    for name, solve in (("h2syn (SB10HD)", h2syn_baseline), ("split Riccati (offline_opt.riccati)", riccati_h2)):
+        try:
+            r = solve(gp)
+        except Exception as exc:  # slycot raises its own arithmetic errors when a Riccati equation fails
+            notes.append(f"{name} failed: {str(exc).strip()[:600]}")
+            continue
+        if r["stable"]:
+            return {"riccati_h2_cost": r["h2_cost"], "riccati_states": r["controller_states"], "riccati_rho": r["rho"],
+                    "riccati_note": "; ".join(notes + [f"{name}: rho = {r['rho']:g}, re-scored by {r['method']}"])}
+        notes.append(f"{name}: the controller does not stabilise P")
+    return {"riccati_h2_cost": None, "riccati_note": "; ".join(notes)}
 
 
 def _spread(costs):
