@@ -66,17 +66,31 @@ def main(argv=None) -> int:
               f"({args.duration / wall:.2f}x real time)")
         for t, m in samples[:: max(1, len(samples) // 12)]:
             print(f"  t = {t:7.0f} s  RSS {m:7.1f} MiB")
+        info = bag_info(bag)
+        n = int(round(args.duration * args.fs))
         if len(mem) >= 2:
             growth = mem[-1][1] - mem[0][1]
             print(f"memory growth from {mem[0][0]:.0f} s to {mem[-1][0]:.0f} s: {growth:+.1f} MiB "
-                  f"(peak {max(m for _t, m in mem):.1f} MiB); target < 20 MB: {'met' if growth < 20 else 'NOT met'}")
-            # The DDS histories (KEEP_LAST 10 000 messages a writer) fill in the first minutes (the block
-            # topics last); growth after that is what a longer run would add.
+                  f"(peak {max(m for _t, m in mem):.1f} MiB)")
+            # The DDS histories (KEEP_LAST, DATA_QOS.depth messages a writer and a reader) are allocated as
+            # they fill: the block topics (the most samples a message) fill last, after depth x block / fs
+            # of sim time.  Growth after that is what a longer run would add.
+            from et_isolation_nodes.common import DATA_QOS
+
+            # (a topic that never reaches the depth, the 1 Hz status, never fills: its whole record is small)
+            block = max((n / count for _type, count in info["topics"].values() if count >= DATA_QOS.depth),
+                        default=1.0)
+            fill_wall = DATA_QOS.depth * block / args.fs / (args.duration / wall)
+            steady = [(t, m) for t, m in mem if t >= fill_wall]
+            if len(steady) >= 2:
+                g = steady[-1][1] - steady[0][1]
+                print(f"histories full after {DATA_QOS.depth * block / args.fs:.0f} s of sim time ({fill_wall:.0f} s wall); "
+                      f"growth from then to the end ({steady[0][0]:.0f} s to {steady[-1][0]:.0f} s): {g:+.1f} MiB, "
+                      f"range {min(m for _t, m in steady):.1f} to {max(m for _t, m in steady):.1f} MiB; "
+                      f"target < 20 MB: {'met' if g < 20 else 'NOT met'}")
             half = [(t, m) for t, m in mem if t >= mem[-1][0] / 2]
             print(f"memory growth over the second half ({half[0][0]:.0f} s to {half[-1][0]:.0f} s): "
                   f"{half[-1][1] - half[0][1]:+.1f} MiB")
-        info = bag_info(bag)
-        n = int(round(args.duration * args.fs))
         for topic, (_type, count) in sorted(info["topics"].items()):
             print(f"  {topic}: {count} messages")
         parser, blocks = SampleBlockParser(), []

@@ -92,6 +92,27 @@ def _cmd_ground_asd(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from .order_sweep import run_sweep
+
+    run_sweep(args.config, args.starts, args.jobs, args.seed, args.out, args.fs, args.force, tol=args.tol)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _cmd_siso_mimo(args) -> int:
+    from .siso_mimo import run_siso_mimo
+
+    try:
+        doc = run_siso_mimo(args.config, args.starts, args.jobs, args.seed, args.out, args.fs, args.force)
+    except RuntimeError as exc:
+        print(f"etiso siso-mimo: {exc}", file=sys.stderr)
+        return 3
+    for path in doc["written"]:
+        print(f"wrote {path}")
+    return 0
+
+
 def _cmd_optimize(args) -> int:
     from .optimize_cmd import DesignRejected, run_optimize
 
@@ -237,6 +258,27 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--force", action="store_true", help="overwrite an existing design in --out")
     o.add_argument("--quiet", action="store_true", help="no progress bar")
     o.set_defaults(func=_cmd_optimize)
+
+    w = sub.add_parser("sweep", help="order sweep: raise the filters' orders until the cost improves by < 2 %")
+    w.add_argument("config", help="omnisens, brs_t360 or a YAML path")
+    w.add_argument("--starts", type=int, default=2, help="seeded starts per trial")
+    w.add_argument("--jobs", type=int, default=1)
+    w.add_argument("--seed", type=int, default=0)
+    w.add_argument("--fs", type=float, default=1024.0, help="node rate of the sampled feasibility check")
+    w.add_argument("--tol", type=float, default=0.02, help="stop when no raise improves the cost by this fraction")
+    w.add_argument("--out", required=True, help="the sweep's JSON (every trial, the chosen orders)")
+    w.add_argument("--force", action="store_true", help="overwrite --out")
+    w.set_defaults(func=_cmd_sweep)
+
+    v = sub.add_parser("siso-mimo", help="the theta loop designed alone (SISO) against the joint design (MIMO)")
+    v.add_argument("config", help="omnisens, brs_t360 or a YAML path")
+    v.add_argument("--starts", type=int, default=4, help="seeded starts of each design")
+    v.add_argument("--jobs", type=int, default=1)
+    v.add_argument("--seed", type=int, default=0)
+    v.add_argument("--fs", type=float, default=1024.0, help="node rate of the sampled check and the prediction")
+    v.add_argument("--out", required=True, help="folder for siso_mimo.json and siso_mimo.png")
+    v.add_argument("--force", action="store_true", help="overwrite them")
+    v.set_defaults(func=_cmd_siso_mimo)
 
     g = sub.add_parser("ground-asd", help="percentile ground ASD from MiniSEED + response (obspy PPSD)")
     g.add_argument("mseed")

@@ -45,11 +45,16 @@ class DesignProblem:
 
     def __init__(self, gp: GeneralizedPlant, filters: list[TunableFilter], gamma: float,
                  f_grid: np.ndarray | None = None, stability_margin: float = 1e-4, min_damping: float = 0.0,
-                 coupled: bool = True):
+                 coupled: bool = True, objective_output: int = 1, fixed: tuple = ()):
+        """``objective_output``: 1 minimises the H2 norm of z2 (the paper's design), 0 that of z1 (a
+        theta loop designed on its own: the SISO comparison).  ``fixed``: indices of filters whose
+        parameters are held at their current values (bounds lb = ub)."""
         if [f.kind for f in filters] != ["H", "K", "H", "K"]:
             raise ValueError("filters must be [H_theta, K_theta, H_x, K_x]")
         self.gp = gp
         self.filters = filters
+        self.objective_output = int(objective_output)
+        self.fixed = tuple(fixed)
         self.gamma = float(gamma)
         self.margin = stability_margin
         self.min_damping = float(min_damping)
@@ -84,7 +89,10 @@ class DesignProblem:
         return [theta[s] for s in self.slices]
 
     def bounds(self):
-        return [b for flt in self.filters for b in flt.bounds()]
+        out = []
+        for i, flt in enumerate(self.filters):
+            out += [(float(v), float(v)) for v in flt.params] if i in self.fixed else list(flt.bounds())
+        return out
 
     # -- grid evaluation -------------------------------------------------------------------------
     def add_constraint_frequencies(self, f_hz) -> None:
@@ -98,7 +106,7 @@ class DesignProblem:
         self.quad_w = np.concatenate([self.quad_w, np.zeros(f_new.size)])
 
     def grid(self, theta, grad: bool = True):
-        """(J, dJ, c, dc): grid H2^2 of z2, and c_k = |T_z1(j w_k)|^2 / gamma^2 with Jacobian."""
+        """(J, dJ, c, dc): grid H2^2 of z2 (or z1: objective_output), and c_k = |T_z1(j w_k)|^2 / gamma^2 with Jacobian."""
         nf = self.f.size
         Kv = np.empty((nf, N_U), complex)
         dK = []
@@ -113,7 +121,8 @@ class DesignProblem:
         M = np.linalg.inv(eye - P22 @ Kd)
         T = P11 + P12 @ Kd @ M @ P21  # (nf, 2, 6)
         pw = np.sum(np.abs(T) ** 2, axis=2)  # (nf, 2)
-        Jv = float(np.sum(self.quad_w * pw[:, 1]))
+        o = self.objective_output
+        Jv = float(np.sum(self.quad_w * pw[:, o]))
         c = pw[:, 0] / self.gamma**2
         if not grad:
             return Jv, None, c, None
@@ -125,7 +134,7 @@ class DesignProblem:
         for i, sl in enumerate(self.slices):
             # d ||T_r||^2 / dK_i = 2 Re(conj(T_r) . a_ri b_i) dK_i
             g = a[:, :, i] * np.einsum("kj,krj->kr", b[:, i, :], np.conj(T))  # (nf, 2)
-            dJ[sl] = 2 * np.real((self.quad_w * g[:, 1]) @ dK[i])
+            dJ[sl] = 2 * np.real((self.quad_w * g[:, o]) @ dK[i])
             dc[:, sl] = 2 * np.real(g[:, 0][:, None] * dK[i]) / self.gamma**2
         return Jv, dJ, c, dc
 
@@ -250,12 +259,12 @@ class DesignProblem:
         return float(values[i]), jac[i]
 
     def exact(self, theta) -> Scores:
-        """Exact H2^2 (Lyapunov), exact H-infinity of z1 (AB13DD) and the spectral abscissa."""
+        """Exact H2^2 of the objective's output (Lyapunov), exact H-infinity of z1 (AB13DD), spectral abscissa."""
         cl = self._scaled_closed_loop(theta)
         abscissa = self.abscissa(theta)
         if abscissa >= 0:
             return Scores(float("inf"), float("inf"), abscissa)
-        h2_sq, _method = h2_squared(cl, output=1)
+        h2_sq, _method = h2_squared(cl, output=self.objective_output)
         peak, f_peak = hinf_norm(cl.A, cl.B, cl.C[0:1], cl.D[0:1], with_frequency=True)
         return Scores(h2_sq, peak, abscissa, f_peak)
 

@@ -130,3 +130,19 @@ def plot_design(gp, filters_scaled, path: Path, overwrite: bool = False, title: 
     if title:
         fig.suptitle(title)
     return _save(plt, fig, path, overwrite)
+
+
+def plot_siso_mimo(name: str, f, curves: dict, open_loop, xi: dict, path: Path, overwrite: bool = False) -> Path:
+    """The paper's Fig. 8 and its x counterpart: the theta residual (left) and the platform x (right) of the
+    SISO and the MIMO design, with the open loop and xi.  ``curves[design]``: ASDs [x, theta], SI."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    for ax, row, loop, unit in ((axes[0], 1, "theta", "rad"), (axes[1], 0, "x", "m")):
+        for (design, asd), color in zip(curves.items(), ("C3", "C0")):
+            ax.loglog(f, asd[row], color=color, label=f"{design}")
+        ax.loglog(f, open_loop[row], color="0.5", lw=0.8, label="open loop")
+        ax.loglog(f, xi[loop], color="k", ls=":", label=f"xi_{loop} (acausal optimum)")
+        _style(ax, f"{loop} ASD [{unit}/rtHz]")
+    axes[0].set_title(f"{name}: theta residual, SISO against MIMO")
+    axes[1].set_title(f"{name}: what each theta loop leaves in x")
+    return _save(plt, fig, path, overwrite)

@@ -160,3 +160,27 @@ def test_coupled_loop_poles_match_the_sampled_graph(name):
         assert np.min(np.abs(s - lam)) <= 0.01 * abs(lam) + 1e-3, lam
         checked += 1
     assert checked >= 6
+
+
+def test_the_theta_objective_and_held_filters():
+    """objective_output = 0 (the SISO comparison's theta design) scores z1: its grid integral equals the
+    exact H2 norm of z1, its gradient matches finite differences and is zero for the x loop's filters
+    (z1 does not see them); ``fixed`` filters get equal bounds at their values."""
+    base = _problem("omnisens", wide=True)
+    prob = DesignProblem(base.gp, base.filters, gamma=30.0, f_grid=base.f, stability_margin=3e-4,
+                         objective_output=0, fixed=(2, 3))
+    th = prob.pack()
+    J, dJ, _c, _dc = prob.grid(th)
+    assert J == pytest.approx(prob.exact(th).h2_sq, rel=2e-3)
+    assert J != pytest.approx(base.grid(th, grad=False)[0], rel=0.1)  # not z2's
+    assert np.all(np.abs(dJ[prob.slices[2].start:]) <= 1e-10 * np.abs(dJ).max())
+    for i in range(prob.slices[1].stop):
+        h = 1e-6 * max(1.0, abs(th[i]))
+        e = np.zeros_like(th)
+        e[i] = h
+        fd = (prob.grid(th + e, grad=False)[0] - prob.grid(th - e, grad=False)[0]) / (2 * h)
+        assert fd == pytest.approx(dJ[i], rel=1e-4, abs=1e-7 * np.abs(dJ).max())
+    bounds = prob.bounds()
+    held = range(prob.slices[2].start, th.size)
+    assert all(bounds[i] == (th[i], th[i]) for i in held)
+    assert bounds[:prob.slices[1].stop] == base.bounds()[:prob.slices[1].stop]

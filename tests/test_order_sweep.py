@@ -1,0 +1,66 @@
+"""The order sweep's rule (offline_opt.order_sweep), on a synthesis stand-in whose cost is a known function
+of the orders: raise the filter whose raise helps most, stop below a 2 % improvement, raise on while
+nothing is feasible."""
+import dataclasses
+import subprocess
+
+import pytest
+
+from offline_opt import order_sweep
+from offline_opt.synthesis import Orders
+
+
+class _Fake:
+    def __init__(self, cost_of):
+        self.cost_of, self.calls = cost_of, []
+
+    def __call__(self, gp, orders, gamma, **kw):
+        self.calls.append(orders)
+        cost = self.cost_of(orders)
+        best = None if cost is None else type("B", (), {"cost": cost})()
+        start = type("S", (), {"feasible": cost is not None})()
+        return type("R", (), {"best": best, "starts": [start] * kw["starts"]})()
+
+
+def _run(monkeypatch, cost_of, **kw):
+    fake = _Fake(cost_of)
+    monkeypatch.setattr(order_sweep, "synthesise", fake)
+    chosen, history = order_sweep.sweep_orders(None, 30.0, sampled=None, starts=2, **kw)
+    return chosen, history, fake
+
+
+def test_the_sweep_raises_the_best_filter_and_stops_below_two_percent(monkeypatch):
+    # K_x is worth raising up to 5 (10 % a step), K_theta once (5 %), the blends never (1 %).
+    def cost(o):
+        return 100.0 * 0.9 ** min(o.K_x - 2, 3) * 0.95 ** min(o.K_theta - 2, 1) * 0.99 ** (o.H_x + o.H_theta - 2)
+
+    chosen, history, _ = _run(monkeypatch, cost)
+    assert chosen == Orders(K_x=5, K_theta=3, H_x=1, H_theta=1)
+    assert history[0].raised == "start" and history[0].orders == order_sweep.MINIMAL
+    assert len(history) == 1 + 4 * 5  # five rounds of four trials; the fifth found nothing worth 2 %
+
+
+def test_nothing_feasible_at_first_raises_on_until_something_is(monkeypatch):
+    def cost(o):
+        return None if o.K_x + o.K_theta < 6 else 50.0
+
+    chosen, history, _ = _run(monkeypatch, cost)
+    assert chosen.K_x + chosen.K_theta == 6
+    assert all(s.cost == float("inf") for s in history[:5])
+
+
+def test_the_ceiling_ends_the_sweep(monkeypatch):
+    chosen, _history, fake = _run(monkeypatch, lambda o: 100.0 / sum(dataclasses.astuple(o)), max_order=3)
+    assert max(dataclasses.astuple(chosen)) <= 3
+    assert all(max(dataclasses.astuple(o)) <= 3 for o in fake.calls)
+
+
+@pytest.mark.parametrize("command,name", [("sweep", "sweep.json"), ("siso-mimo", "siso_mimo.json")])
+def test_the_design_studies_refuse_to_overwrite(tmp_path, etiso, command, name):
+    target = tmp_path / name
+    target.write_text("{}")
+    out = str(target) if command == "sweep" else str(tmp_path)
+    res = subprocess.run(etiso + [command, "omnisens", "--out", out], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2, res.stderr
+    assert "already exist" in res.stderr and "--force" in res.stderr and "Traceback" not in res.stderr
+    assert target.read_text() == "{}"
