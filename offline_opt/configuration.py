@@ -104,10 +104,15 @@ class SynthesisParams:
     #: every loop pole p also has Re p + min_damping |Im p| < -margin: a relative margin for fast, lightly
     #: damped poles, which the discretisation (warping, hold) moves by more than the absolute margin
     min_damping: float = 0.0
+    #: |1 / (1 + K p)| <= max_sensitivity on the design grid, for each loop (0: no bound); 3 keeps
+    #: a phase margin of at least 19 degrees and a gain margin of 3.5 dB on the design plant
+    max_sensitivity: float = 0.0
     source: str = ""
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "gamma_theta", "stability_margin", "max_iter")
+        if not (self.max_sensitivity == 0 or self.max_sensitivity > 1):
+            raise ConfigError(f"{where}: {prefix}.max_sensitivity: must be 0 (off) or > 1, got {self.max_sensitivity}")
         if self.delay_samples < 0:
             raise ConfigError(f"{where}: {prefix}.delay_samples: must be >= 0, got {self.delay_samples}")
         if not 0 <= self.min_damping < 1:

@@ -80,6 +80,9 @@ class DesignProblem:
         cfg = getattr(gp, "config", None)
         eps_hz = cfg.fit.tilt_eps_hz if cfg is not None else 1.0e-4
         self.coupled_floor = 2 * np.pi * 10 * eps_hz  #: rad/s
+        #: the loops' sensitivity bound (configuration's synthesis.max_sensitivity; 0: none)
+        self.max_sensitivity = float(getattr(getattr(cfg, "synthesis", None), "max_sensitivity", 0.0) or 0.0)
+        self._p_grid = None
 
     # -- parameters ------------------------------------------------------------------------------
     def pack(self) -> np.ndarray:
@@ -137,6 +140,36 @@ class DesignProblem:
             dJ[sl] = 2 * np.real((self.quad_w * g[:, o]) @ dK[i])
             dc[:, sl] = 2 * np.real(g[:, 0][:, None] * dK[i]) / self.gamma**2
         return Jv, dJ, c, dc
+
+    def sensitivity(self, theta):
+        """(g, dg): g = ln(S_max^2 |1 + K p|^2) >= 0 on every grid frequency, theta loop then x loop.
+
+        |S| = 1 / |1 + K p| of each SISO loop (u = -K y on p, with any design delay), the log keeping
+        a constraint that spans ten decades of loop gain well scaled for SLSQP.
+        """
+        if self._p_grid is None or self._p_grid[0].size != self.f.size:
+            self._p_grid = [self.gp.blocks[name].freqresp(self.f)[0, 0, :] for _, _, name in self.LOOPS]
+        nf = self.f.size
+        g = np.empty(2 * nf)
+        dg = np.zeros((2 * nf, self.n_params))
+        for j, ((_, k_index, _), p) in enumerate(zip(self.LOOPS, self._p_grid)):
+            r, J = self.filters[k_index].response_and_jac(self.split(theta)[k_index], self.f)
+            one_plus_L = 1.0 + r * p
+            mag2 = np.abs(one_plus_L) ** 2
+            g[j * nf:(j + 1) * nf] = np.log(self.max_sensitivity ** 2 * mag2)
+            dg[j * nf:(j + 1) * nf, self.slices[k_index]] = (
+                2 * np.real(np.conj(one_plus_L)[:, None] * p[:, None] * J) / mag2[:, None])
+        return g, dg
+
+    def sensitivity_peaks(self, theta) -> tuple[float, float]:
+        """max |S| on the grid of the theta loop and of the x loop."""
+        if self._p_grid is None or self._p_grid[0].size != self.f.size:
+            self._p_grid = [self.gp.blocks[name].freqresp(self.f)[0, 0, :] for _, _, name in self.LOOPS]
+        out = []
+        for (_, k_index, _), p in zip(self.LOOPS, self._p_grid):
+            r = self.filters[k_index].response_and_jac(self.split(theta)[k_index], self.f)[0]
+            out.append(float(np.max(1.0 / np.abs(1.0 + r * p))))
+        return out[0], out[1]
 
     # -- exact evaluation ------------------------------------------------------------------------
     def closed_loop(self, theta):

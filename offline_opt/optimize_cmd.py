@@ -69,10 +69,13 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         reached = min((r.hinf_theta for r in res.starts if np.isfinite(r.hinf_theta) and r.abscissa < -sp.stability_margin),
                       default=float("inf"))
         sampled_out = sum(np.isfinite(r.discrete_radius) and r.discrete_radius >= 1.0 for r in res.starts)
+        sens_out = sum(sp.max_sensitivity > 0 and r.hinf_theta <= gamma and max(r.sensitivity_peaks) > sp.max_sensitivity
+                       for r in res.starts)
         raise DesignRejected(f"no start met ||T_z1||_inf < gamma_theta = {gamma:g} with a loop stable in continuous "
                              f"time and sampled at {fs:g} Hz; the best H-infinity norm reached on a stable loop is "
                              f"{reached:.4g}; {sampled_out} start(s) met it but went unstable when sampled "
-                             f"(loop by loop, or on the coupled ISI of the node graph)")
+                             f"(loop by loop, or on the coupled ISI of the node graph); {sens_out} met it with a "
+                             f"sensitivity peak above max_sensitivity = {sp.max_sensitivity:g}")
     best = res.best
     filters_scaled = [flt.ss().real() for flt in res.filters]
     dcheck = discrete_check(gp, filters_scaled, fs)
@@ -96,6 +99,8 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         "design_delay_s": sp.delay_samples / fs,
         "stable": True,
         "closed_loop_abscissa_rad_s": best.abscissa,
+        "max_sensitivity": sp.max_sensitivity,
+        "sensitivity_peaks_design": {"theta": best.sensitivity_peaks[0], "x": best.sensitivity_peaks[1]},
         "starts": starts,
         "feasible_starts": sum(r.feasible for r in res.starts),
         "costs_per_start": [c if np.isfinite(c) else None for c in costs],

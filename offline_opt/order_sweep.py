@@ -3,10 +3,12 @@
 Greedy, one filter at a time: from the current orders, each of the four is
 raised by one in turn (a synthesis of ``starts`` seeded starts each, on the
 same design plant and constraints as ``etiso optimize``), and the raise that
-lowers the best feasible H2 cost most is kept.  The sweep stops when no raise
-improves the cost by ``tol`` (2 %) or more, and reports the last orders that
-did; a step with no feasible design at all (the H-infinity bound on theta not
-met) raises on, since a higher order may reach it.
+lowers the best feasible H2 cost most is taken.  Each start is a local
+optimum, so one raise that does not pay does not end the sweep: it stops when
+``patience`` (2) rounds in a row have not improved on the best cost so far by
+``tol`` (2 %), and reports the orders of that best cost.  A round with no
+feasible design at all (the H-infinity bound on theta not met) raises on,
+since a higher order may reach it.
 
 Examples
 --------
@@ -43,8 +45,9 @@ def _best_cost(res) -> float:
 
 def sweep_orders(gp_design, gamma: float, *, sampled, starts: int = 2, jobs: int = 1, seed: int = 0,
                  margin: float = 3e-4, max_iter: int = 100, min_damping: float = 0.0, tol: float = 0.02,
-                 start: Orders = MINIMAL, max_order: int = 10, log=None) -> tuple[Orders, list[SweepStep]]:
-    """The chosen orders and every synthesis the sweep ran (the accepted ones in order, then the last trials)."""
+                 start: Orders = MINIMAL, max_order: int = 10, patience: int = 2,
+                 log=None) -> tuple[Orders, list[SweepStep]]:
+    """The chosen orders and every synthesis the sweep ran, in order."""
     def run(orders: Orders, raised: str) -> SweepStep:
         t0 = time.perf_counter()
         res = synthesise(gp_design, orders, gamma, starts=starts, jobs=jobs, seed=seed, margin=margin,
@@ -58,6 +61,7 @@ def sweep_orders(gp_design, gamma: float, *, sampled, starts: int = 2, jobs: int
 
     current = run(start, "start")
     history = [current]
+    chosen, stale = current, 0
     while True:
         trials = []
         for name in ("K_x", "K_theta", "H_x", "H_theta"):
@@ -65,15 +69,18 @@ def sweep_orders(gp_design, gamma: float, *, sampled, starts: int = 2, jobs: int
             if value <= max_order:
                 trials.append(run(dataclasses.replace(current.orders, **{name: value}), name))
         if not trials:
-            return current.orders, history
+            return chosen.orders, history
         history.extend(trials)
         best = min(trials, key=lambda s: s.cost)
-        if not np.isfinite(current.cost):
-            if not np.isfinite(best.cost):
-                current = min(trials, key=lambda s: sum(s.orders.as_list()))  # none feasible yet: raise on
-                continue
-        elif not best.cost < current.cost * (1.0 - tol):
-            return current.orders, history
+        if not np.isfinite(best.cost):  # none feasible yet: raise on, the smallest total order first
+            current = min(trials, key=lambda s: sum(s.orders.as_list()))
+            continue
+        if best.cost < chosen.cost * (1.0 - tol):
+            chosen, stale = best, 0
+        else:
+            stale += 1  # a raise that did not pay; look further before stopping (starts are local optima)
+            if stale >= patience:
+                return chosen.orders, history
         current = best
 
 

@@ -146,6 +146,8 @@ class StartResult:
     #: the start's own filters with ``theta`` set: their structure (how many zeros at the origin, real or
     #: complex poles) is drawn per start, so theta means nothing on another start's templates
     filters: list | None = None
+    #: max |1 / (1 + K p)| of the theta and the x loop on the design grid (design plant, with its delay)
+    sensitivity_peaks: tuple = (float("nan"), float("nan"))
 
     @property
     def cost(self) -> float:
@@ -193,6 +195,15 @@ def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_i
     def abscissa(th):
         return float(np.max(loops(th)[0]))
 
+    sens_cache: dict = {}
+
+    def sens(th):
+        key = th.tobytes()
+        if key not in sens_cache:
+            sens_cache.clear()
+            sens_cache[key] = problem.sensitivity(th)
+        return sens_cache[key]
+
     for attempt in range(4):
         scale = (problem.gamma / gamma_grid) ** 2
         # SLSQP may end (or wander) outside the feasible set: keep the best stable
@@ -201,19 +212,25 @@ def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_i
 
         def track(th):
             J, _, c, _ = grid(th)
-            key = (max(float(np.max(c)) * scale - 1.0, 0.0), J)
+            violation = max(float(np.max(c)) * scale - 1.0, 0.0)
+            if problem.max_sensitivity > 0:
+                violation = max(violation, -float(np.min(sens(th)[0])))
+            key = (violation, J)
             if key < best["key"] and abscissa(th) < -problem.margin:
                 best.update(key=key, theta=th.copy())
 
         track(theta)
+        constraints = [
+            {"type": "ineq", "fun": lambda th: 1.0 - scale * grid(th)[2], "jac": lambda th: -scale * grid(th)[3]},
+            {"type": "ineq", "fun": lambda th: -(loops(th)[0] + problem.margin) / margin_scale,
+             "jac": lambda th: -loops(th)[1] / margin_scale},
+        ]
+        if problem.max_sensitivity > 0:
+            constraints.append({"type": "ineq", "fun": lambda th: sens(th)[0], "jac": lambda th: sens(th)[1]})
         res = scipy.optimize.minimize(
             lambda th: (grid(th)[0] / J0, grid(th)[1] / J0), theta, jac=True, method="SLSQP",
             bounds=problem.bounds(),
-            constraints=[
-                {"type": "ineq", "fun": lambda th: 1.0 - scale * grid(th)[2], "jac": lambda th: -scale * grid(th)[3]},
-                {"type": "ineq", "fun": lambda th: -(loops(th)[0] + problem.margin) / margin_scale,
-                 "jac": lambda th: -loops(th)[1] / margin_scale},
-            ],
+            constraints=constraints,
             options={"maxiter": max_iter, "ftol": 1e-9}, callback=track)
         nit += int(res.nit)
         nfev += int(res.nfev)
@@ -233,10 +250,12 @@ def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_i
         if attempt >= 1:
             gamma_grid = gamma_grid * problem.gamma / exact.z1_peak * 0.98
     J_grid = problem.grid(theta, grad=False)[0]
+    peaks = problem.sensitivity_peaks(theta)
     feasible = bool(exact.abscissa < -problem.margin and exact.z1_peak <= problem.gamma * (1 + 1e-6)
-                    and np.isfinite(exact.h2_sq) and exact.h2_sq > 0 and np.all(np.isfinite(theta)))
+                    and np.isfinite(exact.h2_sq) and exact.h2_sq > 0 and np.all(np.isfinite(theta))
+                    and (problem.max_sensitivity == 0 or max(peaks) <= problem.max_sensitivity * (1 + 1e-3)))
     return StartResult(index, theta, J_grid, exact.h2_sq, exact.z1_peak, exact.abscissa, feasible, nit, nfev,
-                       message, time.perf_counter() - t0)
+                       message, time.perf_counter() - t0, sensitivity_peaks=peaks)
 
 
 # -- parallel driver ------------------------------------------------------------------------------

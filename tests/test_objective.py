@@ -184,3 +184,25 @@ def test_the_theta_objective_and_held_filters():
     held = range(prob.slices[2].start, th.size)
     assert all(bounds[i] == (th[i], th[i]) for i in held)
     assert bounds[:prob.slices[1].stop] == base.bounds()[:prob.slices[1].stop]
+
+
+def test_the_sensitivity_constraint_and_its_gradient():
+    """g = ln(S_max^2 |1 + K p|^2) per loop and frequency; its Jacobian against finite differences; the
+    peaks are 1 / min |1 + K p| of each loop (direct evaluation of K and p)."""
+    base = _problem("brs_t360")
+    prob = DesignProblem(base.gp, base.filters, gamma=30.0, stability_margin=3e-4)
+    prob.max_sensitivity = 3.0
+    th = prob.pack()
+    g, dg = prob.sensitivity(th)
+    nf = prob.f.size
+    for j, (k_index, p_name) in enumerate(((1, "p_theta"), (3, "p_x"))):
+        K = prob.filters[k_index].ss(prob.split(th)[k_index]).real().freqresp(prob.f)[0, 0]  # via its state space
+        p = prob.gp.blocks[p_name].freqresp(prob.f)[0, 0]
+        assert np.allclose(g[j * nf:(j + 1) * nf], np.log(9.0 * np.abs(1 + K * p) ** 2), rtol=1e-8, atol=1e-8)
+        assert prob.sensitivity_peaks(th)[j] == pytest.approx(np.max(1 / np.abs(1 + K * p)), rel=1e-8)
+    for i in range(th.size):
+        h = 1e-6 * max(1.0, abs(th[i]))
+        e = np.zeros_like(th)
+        e[i] = h
+        fd = (prob.sensitivity(th + e)[0] - prob.sensitivity(th - e)[0]) / (2 * h)
+        assert np.allclose(fd, dg[:, i], rtol=1e-4, atol=1e-6 * max(1.0, np.abs(dg).max()))

@@ -37,7 +37,7 @@ def test_the_sweep_raises_the_best_filter_and_stops_below_two_percent(monkeypatc
     chosen, history, _ = _run(monkeypatch, cost)
     assert chosen == Orders(K_x=5, K_theta=3, H_x=1, H_theta=1)
     assert history[0].raised == "start" and history[0].orders == order_sweep.MINIMAL
-    assert len(history) == 1 + 4 * 5  # five rounds of four trials; the fifth found nothing worth 2 %
+    assert len(history) == 1 + 4 * 6  # six rounds of four trials; the last two found nothing worth 2 %
 
 
 def test_nothing_feasible_at_first_raises_on_until_something_is(monkeypatch):
@@ -64,3 +64,12 @@ def test_the_design_studies_refuse_to_overwrite(tmp_path, etiso, command, name):
     assert res.returncode == 2, res.stderr
     assert "already exist" in res.stderr and "--force" in res.stderr and "Traceback" not in res.stderr
     assert target.read_text() == "{}"
+
+
+def test_one_raise_that_does_not_pay_does_not_end_the_sweep(monkeypatch):
+    # Raising K_x once is worthless (a poor local optimum), twice is worth 30 %: the sweep looks past it.
+    def cost(o):
+        return {2: 100.0, 3: 100.0}.get(o.K_x, 70.0) * (1.0 + 0.001 * (o.K_theta + o.H_x + o.H_theta))
+
+    chosen, _history, _ = _run(monkeypatch, cost)
+    assert chosen.K_x >= 4

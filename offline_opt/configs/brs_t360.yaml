@@ -75,3 +75,4 @@ synthesis:
   max_iter: 100
   delay_samples: 1.5
   min_damping: 0.002
+  max_sensitivity: 3.0
