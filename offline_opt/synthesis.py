@@ -175,7 +175,7 @@ def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_i
     margin_scale = 1e-3
 
     def grid(th):
-        key = th.tobytes()
+        key = (th.tobytes(), problem.f.size)
         if key not in cache:
             cache.clear()
             cache[key] = problem.grid(th)
@@ -198,7 +198,7 @@ def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_i
     sens_cache: dict = {}
 
     def sens(th):
-        key = th.tobytes()
+        key = (th.tobytes(), problem.f.size)  # the constraint grows with the grid (peak refinement)
         if key not in sens_cache:
             sens_cache.clear()
             sens_cache[key] = problem.sensitivity(th)

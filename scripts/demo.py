@@ -34,9 +34,22 @@ def etiso() -> list[str]:
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "offline_opt.cli"]
 
 
-def run(cmd, **kw) -> None:
-    print("$ " + " ".join(cmd), flush=True)
-    subprocess.run(cmd, check=True, **kw)
+def optimise(cli, cfg: str, args, design: Path, attempts: int = 3) -> None:
+    """etiso optimize; a rejected design (exit 3: no start met every constraint) is tried again with
+    twice the starts, so the demo is not at the mercy of a few local optima.  Other failures stop it."""
+    starts = args.starts
+    for attempt in range(attempts):
+        cmd = cli + ["optimize", cfg, "--starts", str(starts), "--jobs", str(args.jobs), "--seed",
+                     str(args.seed + 1000 * attempt), "--fs", f"{args.fs:g}", "--out", str(design)]
+        print("$ " + " ".join(cmd), flush=True)
+        code = subprocess.run(cmd).returncode
+        if code == 0:
+            return
+        if code != 3:
+            raise SystemExit(f"demo: etiso optimize {cfg} failed (exit {code})")
+        print(f"demo: {cfg}: no feasible design in {starts} starts; trying {2 * starts} with another seed", flush=True)
+        starts *= 2
+    raise SystemExit(f"demo: etiso optimize {cfg}: no feasible design after {attempts} attempts")
 
 
 def run_parallel(cmds: dict[str, list[str]], env: dict[str, dict]) -> None:
@@ -148,8 +161,7 @@ def main(argv=None) -> int:
 
     t = time.perf_counter()
     for cfg in CONFIGS:
-        run(cli + ["optimize", cfg, "--starts", str(args.starts), "--jobs", str(args.jobs), "--seed", str(args.seed),
-                   "--fs", f"{args.fs:g}", "--out", str(out / cfg / "design")])
+        optimise(cli, cfg, args, out / cfg / "design")
     timings["optimise"] = time.perf_counter() - t
 
     t = time.perf_counter()

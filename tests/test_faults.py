@@ -239,3 +239,22 @@ def test_a_sensor_started_late_begins_at_the_first_sample_it_is_sent(ros_env):
     res = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "[12345, 12346, 12347]"
+
+
+@pytest.mark.parametrize("allow_network,expected", [(False, "LOCALHOST"), (True, "SUBNET")])
+def test_dds_stays_on_this_machine_unless_told(tmp_path, nominal_filters, monkeypatch, allow_network, expected):
+    """`etiso sim` puts DDS discovery on localhost whatever the caller's environment says; leaving the
+    machine takes --allow-network (allow_network=True)."""
+    pytest.importorskip("rclpy")
+    import os
+
+    from et_isolation_nodes import sim
+
+    seen = {}
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
+    monkeypatch.setenv("ROS_DOMAIN_ID", "77")
+    monkeypatch.setattr(sim, "_run_composed", lambda *a, **k: seen.update(
+        range=os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]) or {})
+    sim.run_sim("omnisens", str(nominal_filters["omnisens"]), 1.0, 1024.0, 0, str(tmp_path / "bag"),
+                allow_network=allow_network)
+    assert seen["range"] == expected

@@ -21,3 +21,19 @@ def test_every_start_carries_the_filters_it_was_scored_with():
             assert np.isclose(prob.exact(r.theta).h2_sq, r.h2_sq, rtol=1e-9)
     if res.best is not None:
         assert res.filters is res.best.filters
+
+
+def test_a_start_with_the_sensitivity_bound_survives_peak_refinement():
+    """The refinement adds frequencies to the grid between SLSQP rounds; every constraint must grow with it
+    (a cached sensitivity constraint of the old size once broke the second round)."""
+    from offline_opt.synthesis import initial_filters, optimise_start
+
+    gp = plant_for("omnisens")
+    orders = Orders(K_x=4, K_theta=3, H_x=3, H_theta=1)
+    prob = DesignProblem(gp, initial_filters(gp, orders, np.random.default_rng(0), 0), gamma=2.0,
+                         f_grid=design_grid(), stability_margin=3e-4)
+    prob.max_sensitivity = 3.0
+    n0 = prob.f.size
+    res = optimise_start(prob, prob.pack(), 0, max_iter=5)
+    assert prob.f.size > n0  # the grid missed the exact peak at least once and was refined
+    assert np.all(np.isfinite(res.theta)) and len(res.sensitivity_peaks) == 2
