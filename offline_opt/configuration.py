@@ -96,7 +96,7 @@ class OrdersParams:
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class SynthesisParams:
-    orders: OrdersParams  #: states of each filter (the paper's Table 2 for this configuration)
+    orders: OrdersParams  #: states of each filter (from etiso sweep; the paper's Table 2 in order_sweep.PAPER_TABLE_2)
     gamma_theta: float  #: bound gamma_1 on ||T_w->z1||_inf
     stability_margin: float  #: every closed-loop pole below -margin (rad/s)
     max_iter: int  #: iterations per local optimisation round
@@ -107,10 +107,15 @@ class SynthesisParams:
     #: |1 / (1 + K p)| <= max_sensitivity on the design grid, for each loop (0: no bound); 3 keeps
     #: a phase margin of at least 19 degrees and a gain margin of 3.5 dB on the design plant
     max_sensitivity: float = 0.0
+    #: the damping cone of the loop the ISI's cross terms close (at least min_damping): its poles are
+    #: resonances of the real platform that P, with the ISI's diagonal only, does not weigh
+    coupled_min_damping: float = 0.0
     source: str = ""
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "gamma_theta", "stability_margin", "max_iter")
+        if not 0 <= self.coupled_min_damping < 1:
+            raise ConfigError(f"{where}: {prefix}.coupled_min_damping: must be in [0, 1), got {self.coupled_min_damping}")
         if not (self.max_sensitivity == 0 or self.max_sensitivity > 1):
             raise ConfigError(f"{where}: {prefix}.max_sensitivity: must be 0 (off) or > 1, got {self.max_sensitivity}")
         if self.delay_samples < 0:

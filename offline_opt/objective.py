@@ -82,6 +82,11 @@ class DesignProblem:
         self.coupled_floor = 2 * np.pi * 10 * eps_hz  #: rad/s
         #: the loops' sensitivity bound (configuration's synthesis.max_sensitivity; 0: none)
         self.max_sensitivity = float(getattr(getattr(cfg, "synthesis", None), "max_sensitivity", 0.0) or 0.0)
+        #: the coupled loop's damping cone (configuration's synthesis.coupled_min_damping), at least min_damping:
+        #: the paper's SISO loops never see its poles, and a stable but lightly damped one is a resonance
+        #: of the real platform that no H2 cost on P counts
+        self.coupled_min_damping = max(self.min_damping, float(
+            getattr(getattr(cfg, "synthesis", None), "coupled_min_damping", 0.0) or 0.0))
         self._p_grid = None
 
     # -- parameters ------------------------------------------------------------------------------
@@ -231,7 +236,7 @@ class DesignProblem:
 
     def _scored(self, ev, loop: int):
         """The damped real parts the constraint holds; on the coupled loop, only of poles above the floor."""
-        d = self._damped(ev)
+        d = self._damped(ev, loop)
         if loop == 2:
             d = np.where(np.abs(ev) >= self.coupled_floor, d, -np.inf)
         return d
@@ -248,8 +253,11 @@ class DesignProblem:
     def _matrix(self, theta, i: int):
         return self.coupled_matrix(theta) if i == 2 else self.loop_matrix(theta, i)
 
-    def _damped(self, ev):
-        return ev.real + self.min_damping * np.abs(ev.imag)
+    def _zeta(self, loop: int) -> float:
+        return self.coupled_min_damping if loop == 2 else self.min_damping
+
+    def _damped(self, ev, loop: int = 0):
+        return ev.real + self._zeta(loop) * np.abs(ev.imag)
 
     def abscissa(self, theta) -> float:
         """Largest real part of the closed loop's parameter-dependent poles (rad/s).
@@ -274,8 +282,8 @@ class DesignProblem:
             j = int(np.argmax(self._scored(ev, i)))
             u, v = vr[:, j], vl[:, j]
             denom = np.conj(v) @ u
-            values[i] = self._damped(ev[j])
-            sign = self.min_damping * np.sign(ev[j].imag)
+            values[i] = self._damped(ev[j], i)
+            sign = self._zeta(i) * np.sign(ev[j].imag)
             params = range(self.slices[1].start, theta.size) if i == 2 else range(
                 self.slices[self.LOOPS[i][1]].start, self.slices[self.LOOPS[i][1]].stop)
             for m in params:

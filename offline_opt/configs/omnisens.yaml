@@ -63,12 +63,12 @@ fit:
   tilt_eps_hz: 1.0e-4
   g_tilt: 9.81
 synthesis:
-  source: "orders: the paper's Table 2; gamma_theta ours (theta residual within 30x xi_theta at every frequency); margin below the slowest tilt-regularisation pole (6.3e-4 rad/s); delay_samples = 1 sample of compute + 1/2 of zero-order hold; min_damping 0.002, below the ISI modes' own 0.005 so that a mode the loop leaves alone never binds, keeps fast loop poles clear of what the discretisation moves them by (about 0.005 rad/s at 16 Hz, seen)"
+  source: "orders: etiso sweep (2 starts a trial, max_sensitivity 3: best cost 5768; the paper's Table 2 orders K_x/K_theta/H_x/H_theta = 6/4/6/1 gave 56 620 starts with our optimiser); gamma_theta ours (theta residual within 30x xi_theta at every frequency); margin below the slowest tilt-regularisation pole (6.3e-4 rad/s); delay_samples = 1 sample of compute + 1/2 of zero-order hold; max_sensitivity 3 keeps at least 19 deg of phase margin on the delayed design plant (without it the x loop kept 0.3 deg when sampled); min_damping 0.002, below the ISI modes' own 0.005 so that a mode the loop leaves alone never binds, keeps fast loop poles clear of what the discretisation moves them by (about 0.005 rad/s at 16 Hz, seen)"
   orders:
-    K_x: 6
-    K_theta: 4
-    H_x: 6
-    H_theta: 1
+    K_x: 4
+    K_theta: 3
+    H_x: 2
+    H_theta: 3
   gamma_theta: 30.0
   stability_margin: 3.0e-4
   max_iter: 100
