@@ -92,6 +92,20 @@ def _cmd_ground_asd(args) -> int:
     return 0
 
 
+def _design_study(sub, name: str, help_text: str, starts: int, starts_help: str, out_help: str, func):
+    """A design study's parser: the arguments `etiso sweep` and `etiso siso-mimo` share."""
+    p = sub.add_parser(name, help=help_text)
+    p.add_argument("config", help="omnisens, brs_t360 or a YAML path")
+    p.add_argument("--starts", type=int, default=starts, help=starts_help)
+    p.add_argument("--jobs", type=int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--fs", type=float, default=1024.0, help="node rate of the sampled check")
+    p.add_argument("--out", required=True, help=out_help)
+    p.add_argument("--force", action="store_true", help="overwrite --out")
+    p.set_defaults(func=func)
+    return p
+
+
 def _cmd_sweep(args) -> int:
     from .order_sweep import run_sweep
 
@@ -259,26 +273,11 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--quiet", action="store_true", help="no progress bar")
     o.set_defaults(func=_cmd_optimize)
 
-    w = sub.add_parser("sweep", help="order sweep: raise the filters' orders until the cost improves by < 2 %")
-    w.add_argument("config", help="omnisens, brs_t360 or a YAML path")
-    w.add_argument("--starts", type=int, default=2, help="seeded starts per trial")
-    w.add_argument("--jobs", type=int, default=1)
-    w.add_argument("--seed", type=int, default=0)
-    w.add_argument("--fs", type=float, default=1024.0, help="node rate of the sampled feasibility check")
+    w = _design_study(sub, "sweep", "order sweep: raise the filters' orders until the cost improves by < 2 %",
+                      2, "seeded starts per trial", "the sweep's JSON (every trial, the chosen orders)", _cmd_sweep)
     w.add_argument("--tol", type=float, default=0.02, help="stop when no raise improves the cost by this fraction")
-    w.add_argument("--out", required=True, help="the sweep's JSON (every trial, the chosen orders)")
-    w.add_argument("--force", action="store_true", help="overwrite --out")
-    w.set_defaults(func=_cmd_sweep)
-
-    v = sub.add_parser("siso-mimo", help="the theta loop designed alone (SISO) against the joint design (MIMO)")
-    v.add_argument("config", help="omnisens, brs_t360 or a YAML path")
-    v.add_argument("--starts", type=int, default=4, help="seeded starts of each design")
-    v.add_argument("--jobs", type=int, default=1)
-    v.add_argument("--seed", type=int, default=0)
-    v.add_argument("--fs", type=float, default=1024.0, help="node rate of the sampled check and the prediction")
-    v.add_argument("--out", required=True, help="folder for siso_mimo.json and siso_mimo.png")
-    v.add_argument("--force", action="store_true", help="overwrite them")
-    v.set_defaults(func=_cmd_siso_mimo)
+    _design_study(sub, "siso-mimo", "the theta loop designed alone (SISO) against the joint design (MIMO)",
+                  4, "seeded starts of each design", "folder for siso_mimo.json and siso_mimo.png", _cmd_siso_mimo)
 
     g = sub.add_parser("ground-asd", help="percentile ground ASD from MiniSEED + response (obspy PPSD)")
     g.add_argument("mseed")

@@ -289,6 +289,17 @@ def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None =
     return GeneralizedPlant(P, INPUTS, OUTPUTS, blocks, fits, oust, to_si, cfg)
 
 
+def design_plants(cfg: Configuration, fs: float) -> tuple[GeneralizedPlant, GeneralizedPlant]:
+    """(design plant, physical plant) at node rate ``fs``, one set of fits for both.
+
+    The design plant carries the node's actuation delay (``synthesis.delay_samples``, Pade) so that a
+    design keeps its margins when sampled; the physical one, without it, is the contract's (export,
+    exact checks, the discrete check with the exact delay).
+    """
+    gp_design = build_generalized_plant(cfg, actuation_delay_s=cfg.synthesis.delay_samples / fs)
+    return gp_design, build_generalized_plant(cfg, fits=gp_design.fits)
+
+
 def lft_matrices(P: StateSpace, Ak, Bk, Ck, Dk, n_u: int = 4):
     """Closed-loop (A, B, C, D) of P with u = K y, K = (Ak, Bk, Ck, Dk) (positive interconnection).
 

@@ -25,7 +25,7 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
     from .configuration import load_configuration
     from .discrete import discrete_check
     from .export import filters_document, si_filters, write_design
-    from .genplant import build_generalized_plant
+    from .genplant import design_plants
     from .synthesis import Orders, synthesise
 
     out_dir = Path(out)
@@ -41,10 +41,7 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
     sp = cfg.synthesis
     gamma = float(gamma if gamma is not None else sp.gamma_theta)
     t0 = time.perf_counter()
-    # Design on P with the node's actuation delay (Pade), export P without it: the
-    # contract's plant is the physical one; the discrete check uses the exact delay.
-    gp_design = build_generalized_plant(cfg, actuation_delay_s=sp.delay_samples / fs)
-    gp = build_generalized_plant(cfg, fits=gp_design.fits)
+    gp_design, gp = design_plants(cfg, fs)
     orders = Orders(**dataclasses.asdict(sp.orders))
 
     bar = None

@@ -110,7 +110,7 @@ def run_sweep(config: str, starts: int, jobs: int, seed: int, out: str, fs: floa
     from .atomic import write_text_atomic
     from .config import ConfigError
     from .configuration import load_configuration
-    from .genplant import build_generalized_plant
+    from .genplant import design_plants
 
     if Path(out).exists() and not force:
         raise FileExistsError(f"{out} already exists (pass --force to overwrite)")
@@ -118,8 +118,7 @@ def run_sweep(config: str, starts: int, jobs: int, seed: int, out: str, fs: floa
         raise ConfigError("--starts and --jobs: must be at least 1")
     cfg = load_configuration(config)
     sp = cfg.synthesis
-    gp_design = build_generalized_plant(cfg, actuation_delay_s=sp.delay_samples / fs)
-    gp = build_generalized_plant(cfg, fits=gp_design.fits)
+    gp_design, gp = design_plants(cfg, fs)
     t0 = time.perf_counter()
     log(f"{cfg.name}: order sweep, {starts} start(s) per trial, stop below {100 * tol:g} % improvement")
     chosen, history = sweep_orders(gp_design, sp.gamma_theta, sampled=(gp, fs), starts=starts, jobs=jobs, seed=seed,

@@ -106,7 +106,7 @@ def run_siso_mimo(config: str, starts: int, jobs: int, seed: int, out: str, fs: 
     from .config import ConfigError
     from .configuration import load_configuration
     from .export import filters_document, si_filters
-    from .genplant import build_generalized_plant
+    from .genplant import design_plants
     from .sim_model import SampledGraph
 
     out_dir = Path(out)
@@ -118,8 +118,7 @@ def run_siso_mimo(config: str, starts: int, jobs: int, seed: int, out: str, fs: 
         raise ConfigError("--starts and --jobs: must be at least 1")
     cfg = load_configuration(config)
     sp = cfg.synthesis
-    gp_design = build_generalized_plant(cfg, actuation_delay_s=sp.delay_samples / fs)
-    gp = build_generalized_plant(cfg, fits=gp_design.fits)
+    gp_design, gp = design_plants(cfg, fs)
     orders = Orders(**dataclasses.asdict(sp.orders))
     t0 = time.perf_counter()
     log(f"{cfg.name}: SISO ({starts} starts: theta loop for z1, then x for z2) ...")

@@ -33,75 +33,100 @@ def controller(tmp_path, nominal_filters, etiso, ros_env, monkeypatch):
     proc.wait(timeout=20)
 
 
+class _Rig:
+    """The test as the rest of the graph: publishes sample blocks and step grants, hears the controller's
+    commands and statuses, and spins its own executor."""
+
+    def __init__(self, name: str, topics):
+        import rclpy
+        from msgs_schema.msg import ControllerStatus, SampleBlock, Step
+        from rclpy.experimental import EventsExecutor
+        from rclpy.task import Future
+
+        from et_isolation_nodes import common
+
+        self.common, self.SampleBlock, self.Step = common, SampleBlock, Step
+        rclpy.init()
+        self.node = rclpy.create_node(name)
+        self.pubs = {t: self.node.create_publisher(SampleBlock, t, common.DATA_QOS) for t in topics}
+        self.step_pub = self.node.create_publisher(Step, common.STEP, common.DATA_QOS)
+        self.commands: dict[int, tuple] = {}
+        self.statuses = []
+        self.node.create_subscription(SampleBlock, common.COMMAND,
+                                      lambda m: self.commands.update(common.block_samples(m)), common.DATA_QOS)
+        self.node.create_subscription(ControllerStatus, common.STATUS, self.statuses.append, common.DATA_QOS)
+        self.ex = EventsExecutor()
+        self.ex.add_node(self.node)
+        self._idle = Future()
+
+    def spin(self, seconds: float) -> None:
+        self.ex.spin_until_future_complete(self._idle, timeout_sec=seconds)
+
+    def wait_for(self, ready, what: str, timeout: float = 60.0) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and not ready():
+            self.spin(0.1)
+        assert ready(), what
+        self.spin(1.0)
+
+    def publish(self, topic: str, index: int, values) -> None:
+        self.pubs[topic].publish(self.common.make_block(self.SampleBlock, index, FS, ("x", "theta"), ("m", "rad"),
+                                                        values, "rig"))
+
+    def grant(self, k: int) -> None:
+        """Grant sample k and wait (10 s at most) for the command of sample k - 2."""
+        s = self.Step()
+        s.index = k
+        self.step_pub.publish(s)
+        until = time.monotonic() + 10
+        while k >= 2 and k - 2 not in self.commands and time.monotonic() < until:
+            self.spin(0.005)
+
+    def drain(self, n: int) -> np.ndarray:
+        """Wait for the commands of samples 0..n-1; all of them, as an array."""
+        until = time.monotonic() + 10
+        while len(self.commands) < n and time.monotonic() < until:
+            self.spin(0.05)
+        self.spin(0.5)
+        missing = [k for k in range(n) if k not in self.commands]
+        assert not missing, f"no command for samples {missing[:10]}..."
+        return np.array([self.commands[k] for k in range(n)])
+
+    def close(self) -> None:
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.shutdown()
+
+
 def test_the_controller_survives_the_faults(controller, nominal_filters):
     pytest.importorskip("rclpy")
-    import rclpy
-    from msgs_schema.msg import ControllerStatus, SampleBlock, Step
-    from rclpy.experimental import EventsExecutor
-    from rclpy.task import Future
-
     from et_isolation_nodes import common
 
     filters_path = nominal_filters["omnisens"]
-    rclpy.init()
-    node = rclpy.create_node("fault_rig")
+    rig = _Rig("fault_rig", (common.HOQI, common.OMNISENS))
     try:
-        hoqi = node.create_publisher(SampleBlock, common.HOQI, common.DATA_QOS)
-        omni = node.create_publisher(SampleBlock, common.OMNISENS, common.DATA_QOS)
-        step = node.create_publisher(Step, common.STEP, common.DATA_QOS)
-        commands: dict[int, tuple] = {}
-        statuses = []
-        node.create_subscription(SampleBlock, common.COMMAND,
-                                 lambda m: commands.update(common.block_samples(m)), common.DATA_QOS)
-        node.create_subscription(ControllerStatus, common.STATUS, statuses.append, common.DATA_QOS)
-        ex = EventsExecutor()
-        ex.add_node(node)
-        idle = Future()
-
-        def spin(seconds):
-            ex.spin_until_future_complete(idle, timeout_sec=seconds)
-
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not (node.count_subscribers(common.OMNISENS) and
-                                                    node.count_subscribers(common.STEP) and
-                                                    node.count_publishers(common.COMMAND)):
-            spin(0.1)
-        assert node.count_subscribers(common.OMNISENS), "the controller never subscribed"
-        spin(1.0)
+        rig.wait_for(lambda: (rig.node.count_subscribers(common.OMNISENS) and rig.node.count_subscribers(common.STEP)
+                              and rig.node.count_publishers(common.COMMAND)), "the controller never subscribed")
         rng = np.random.default_rng(3)
-
-        def block(index, values, channels=("x", "theta")):
-            return common.make_block(SampleBlock, index, FS, channels, ("m", "rad"), values, "rig")
-
         sent = []  # what the controller should have seen per sample (None: missing)
         for k in range(N):
             x = 1e-7 * rng.standard_normal()
             disp = x
-            hoqi.publish(block(k, (disp, 0.0)))
+            rig.publish(common.HOQI, k, (disp, 0.0))
             if k == DUPLICATE_AT:
-                hoqi.publish(block(k, (disp, 0.0)))
+                rig.publish(common.HOQI, k, (disp, 0.0))
             if k == DISORDER_AT:
-                hoqi.publish(block(k - 50, (disp, 0.0)))
+                rig.publish(common.HOQI, k - 50, (disp, 0.0))
             if not DROP[0] <= k < DROP[1]:
                 value = math.nan if k == NAN_AT else math.inf if k == INF_AT else 0.1 if BIG[0] <= k < BIG[1] else x
-                omni.publish(block(k, (value, 0.0)))
+                rig.publish(common.OMNISENS, k, (value, 0.0))
             sent.append(None if DROP[0] <= k < DROP[1] else (disp, 0.0, value, 0.0))
-            s = Step()
-            s.index = k
-            step.publish(s)
-            until = time.monotonic() + 10
-            while k - 2 not in commands and k >= 2 and time.monotonic() < until:
-                spin(0.005)
-        until = time.monotonic() + 10
-        while len(commands) < N - 2 and time.monotonic() < until:
-            spin(0.05)
-        spin(0.5)
+            rig.grant(k)
+        cmd = rig.drain(N - 2)
+        statuses = rig.statuses
     finally:
-        node.destroy_node()
-        rclpy.shutdown()
-    missing = [k for k in range(N - 2) if k not in commands]
-    assert not missing, f"no command for samples {missing[:10]}..."
-    cmd = np.array([commands[k] for k in range(N - 2)])
+        rig.close()
     assert np.all(np.isfinite(cmd)), "a non-finite command left the controller"
     last = statuses[-1]
     assert last.missing_inputs >= DROP[1] - DROP[0] - 2  # every silent sample seen as missing ...
@@ -141,11 +166,6 @@ def test_a_killed_sensor_node_is_seen_stale_and_a_restarted_one_is_ramped_back_i
     started again: the controller sees the stale input, goes to its safe state (zero output) and counts
     it, and ramps back in on the new node's samples."""
     pytest.importorskip("rclpy")
-    import rclpy
-    from msgs_schema.msg import ControllerStatus, SampleBlock, Step
-    from rclpy.experimental import EventsExecutor
-    from rclpy.task import Future
-
     from et_isolation_nodes import common
 
     def start_sensor():
@@ -154,34 +174,14 @@ def test_a_killed_sensor_node_is_seen_stale_and_a_restarted_one_is_ramped_back_i
                                 env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
     sensor = start_sensor()
-    rclpy.init()
-    node = rclpy.create_node("sensor_kill_rig")
+    rig = _Rig("sensor_kill_rig", (common.PLATFORM, common.HOQI))
+
+    def graph_ready():
+        return (rig.node.count_subscribers(common.PLATFORM) and rig.node.count_publishers(common.OMNISENS)
+                and rig.node.count_subscribers(common.STEP))
+
     try:
-        platform = node.create_publisher(SampleBlock, common.PLATFORM, common.DATA_QOS)
-        hoqi = node.create_publisher(SampleBlock, common.HOQI, common.DATA_QOS)
-        step = node.create_publisher(Step, common.STEP, common.DATA_QOS)
-        commands: dict[int, tuple] = {}
-        statuses = []
-        node.create_subscription(SampleBlock, common.COMMAND,
-                                 lambda m: commands.update(common.block_samples(m)), common.DATA_QOS)
-        node.create_subscription(ControllerStatus, common.STATUS, statuses.append, common.DATA_QOS)
-        ex = EventsExecutor()
-        ex.add_node(node)
-        idle = Future()
-
-        def spin(seconds):
-            ex.spin_until_future_complete(idle, timeout_sec=seconds)
-
-        def wait_for_graph(what):
-            deadline = time.monotonic() + 60
-            while time.monotonic() < deadline and not (node.count_subscribers(common.PLATFORM) and
-                                                        node.count_publishers(common.OMNISENS) and
-                                                        node.count_subscribers(common.STEP)):
-                spin(0.1)
-            assert node.count_publishers(common.OMNISENS), f"no OmniSens node on the graph ({what})"
-            spin(1.0)
-
-        wait_for_graph("first start")
+        rig.wait_for(graph_ready, "no OmniSens node on the graph (first start)")
         rng = np.random.default_rng(5)
         status_at_restart = None
         for k in range(N_KILL):
@@ -190,29 +190,18 @@ def test_a_killed_sensor_node_is_seen_stale_and_a_restarted_one_is_ramped_back_i
                 sensor.wait(timeout=20)
             if k == RESTART:
                 sensor = start_sensor()
-                wait_for_graph("restarted")
-                status_at_restart = len(statuses)
+                rig.wait_for(graph_ready, "no OmniSens node on the graph (restarted)")
+                status_at_restart = len(rig.statuses)
             x = 1e-7 * rng.standard_normal()
-            platform.publish(common.make_block(SampleBlock, k, FS, ("x", "theta"), ("m", "rad"), (x, 0.0), "rig"))
-            hoqi.publish(common.make_block(SampleBlock, k, FS, ("x", "theta"), ("m", "rad"), (x, 0.0), "rig"))
-            s = Step()
-            s.index = k
-            step.publish(s)
-            until = time.monotonic() + 10
-            while k >= 2 and k - 2 not in commands and time.monotonic() < until:
-                spin(0.005)
-        until = time.monotonic() + 10
-        while len(commands) < N_KILL - 2 and time.monotonic() < until:
-            spin(0.05)
-        spin(0.5)
+            rig.publish(common.PLATFORM, k, (x, 0.0))
+            rig.publish(common.HOQI, k, (x, 0.0))
+            rig.grant(k)
+        cmd = rig.drain(N_KILL - 2)
+        statuses = rig.statuses
     finally:
-        node.destroy_node()
-        rclpy.shutdown()
+        rig.close()
         sensor.kill()
         sensor.wait(timeout=20)
-    missing = [k for k in range(N_KILL - 2) if k not in commands]
-    assert not missing, f"no command for samples {missing[:10]}..."
-    cmd = np.array([commands[k] for k in range(N_KILL - 2)])
     assert np.all(np.isfinite(cmd))
     assert np.any(cmd[KILL - 100:KILL - 2] != 0.0)  # the loop was running before the kill
     # stale within 10 control periods (missing_after = 2 grants, +2 of slack): the safe state, zero output
