@@ -146,18 +146,22 @@ class DesignProblem:
             dc[:, sl] = 2 * np.real(g[:, 0][:, None] * dK[i]) / self.gamma**2
         return Jv, dJ, c, dc
 
+    def _loop_plants(self):
+        """p_theta and p_x on the grid, computed again only when the grid has grown (peak refinement)."""
+        if self._p_grid is None or self._p_grid[0].size != self.f.size:
+            self._p_grid = [self.gp.blocks[name].freqresp(self.f)[0, 0, :] for _, _, name in self.LOOPS]
+        return self._p_grid
+
     def sensitivity(self, theta):
         """(g, dg): g = ln(S_max^2 |1 + K p|^2) >= 0 on every grid frequency, theta loop then x loop.
 
         |S| = 1 / |1 + K p| of each SISO loop (u = -K y on p, with any design delay), the log keeping
         a constraint that spans ten decades of loop gain well scaled for SLSQP.
         """
-        if self._p_grid is None or self._p_grid[0].size != self.f.size:
-            self._p_grid = [self.gp.blocks[name].freqresp(self.f)[0, 0, :] for _, _, name in self.LOOPS]
         nf = self.f.size
         g = np.empty(2 * nf)
         dg = np.zeros((2 * nf, self.n_params))
-        for j, ((_, k_index, _), p) in enumerate(zip(self.LOOPS, self._p_grid)):
+        for j, ((_, k_index, _), p) in enumerate(zip(self.LOOPS, self._loop_plants())):
             r, J = self.filters[k_index].response_and_jac(self.split(theta)[k_index], self.f)
             one_plus_L = 1.0 + r * p
             mag2 = np.abs(one_plus_L) ** 2
@@ -168,10 +172,8 @@ class DesignProblem:
 
     def sensitivity_peaks(self, theta) -> tuple[float, float]:
         """max |S| on the grid of the theta loop and of the x loop."""
-        if self._p_grid is None or self._p_grid[0].size != self.f.size:
-            self._p_grid = [self.gp.blocks[name].freqresp(self.f)[0, 0, :] for _, _, name in self.LOOPS]
         out = []
-        for (_, k_index, _), p in zip(self.LOOPS, self._p_grid):
+        for (_, k_index, _), p in zip(self.LOOPS, self._loop_plants()):
             r = self.filters[k_index].response_and_jac(self.split(theta)[k_index], self.f)[0]
             out.append(float(np.max(1.0 / np.abs(1.0 + r * p))))
         return out[0], out[1]

@@ -20,6 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from .analysis import band_rms
 from .objective import DesignProblem
 from .synthesis import (COUPLED_RESOLUTION, Orders, coupled_radius, design_grid, initial_filters, optimise_start,
                         synthesise)
@@ -89,11 +90,6 @@ def _theta_cost(gp_design, filters, margin, min_damping) -> float:
     p = DesignProblem(gp_design, filters, GAMMA_OFF, f_grid=design_grid(), stability_margin=margin,
                       min_damping=min_damping, objective_output=0)
     return float(np.sqrt(p.exact(p.pack()).h2_sq))
-
-
-def band_rms(f, asd, lo: float, hi: float) -> float:
-    m = (f >= lo) & (f <= hi)
-    return float(np.sqrt(np.trapezoid(asd[m] ** 2, f[m])))
 
 
 def run_siso_mimo(config: str, starts: int, jobs: int, seed: int, out: str, fs: float = 1024.0,

@@ -73,12 +73,6 @@ def run_parallel(cmds: dict[str, list[str]], env: dict[str, dict]) -> None:
         raise SystemExit(f"demo: failed: {', '.join(failed)}")
 
 
-def band_rms(freq, asd, lo, hi) -> float:
-    f, a = np.asarray(freq), np.asarray(asd)
-    sel = (f >= lo) & (f <= hi)
-    return float(np.sqrt(np.trapezoid(a[sel] ** 2, f[sel])))
-
-
 def comparison_figure(out: Path) -> Path:
     """Platform x of both configurations on one figure (the paper's Fig. 7): measured, predicted, open loop, xi."""
     from offline_opt.plotting import _pyplot, _save
@@ -106,6 +100,8 @@ def comparison_figure(out: Path) -> Path:
 
 
 def table(out: Path) -> str:
+    from offline_opt.analysis import band_rms
+
     rows = {}
     for cfg in CONFIGS:
         s = json.loads((out / cfg / "design" / "summary.json").read_text())
