@@ -32,10 +32,15 @@ def main() -> int:
             wall, evals = s["synthesis_wall_s"], s["evaluations"]
             spread = s["cost_spread"]
             extra = (f"h2_cost {s['h2_cost']:.5g} hinf_theta {s['hinf_theta']:.4g}; feasible {s['feasible_starts']}/"
-                     f"{s['starts']}; cost min/median/max {spread['min']:.4g}/{spread['median']:.4g}/{spread['max']:.4g}")
+                     f"{s['starts']}; cost min/median/max {spread['min']:.4g}/{spread['median']:.4g}/{spread['max']:.4g}; "
+                     f"whole command {time.perf_counter() - t0:.1f} s (plant, synthesis, checks, bounds, export)")
+            if s.get("riccati_h2_cost"):
+                extra += (f"; full-order H2 infimum {s['riccati_h2_cost']:.5g} (ours {s['h2_cost'] / s['riccati_h2_cost']:.3g}x), "
+                          f"x loop with our theta loop {s['riccati_x_loop_h2_cost']:.5g} "
+                          f"({s['h2_cost'] / s['riccati_x_loop_h2_cost']:.3g}x)")
         except DesignRejected as exc:
             status, wall, evals, extra = "rejected", time.perf_counter() - t0, float("nan"), str(exc)
-        print(f"{name}: {status}; wall {wall:.1f} s (target 60 s); "
+        print(f"{name}: {status}; synthesis wall {wall:.1f} s (target 60 s); "
               f"{evals / wall if evals == evals else float('nan'):.1f} evaluations/s; {extra}")
     return 0
 

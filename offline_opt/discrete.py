@@ -119,7 +119,17 @@ def loop_margins(L: np.ndarray, f: np.ndarray) -> dict:
     """Unity-gain frequencies, phase margin (deg) and gain margin (dB) of a loop gain on a grid.
 
     With our positive interconnection the loop gain of negative feedback is K p
-    (the minus sign is in P), so the critical point is -1.
+    (the minus sign is in P), so the critical point is -1.  With several
+    crossings, the phase margin is the one of the crossing nearest -180 deg,
+    signed (MATLAB ``margin``'s convention): a crossing at +69 deg is 111 deg
+    from the critical point, not a margin of -111.
+
+    Examples
+    --------
+    >>> f = np.logspace(-1, 2, 3001)
+    >>> L = 10.0 / (1j * f) * np.exp(-1j * np.pi / 3)  # crosses 1 at 10 Hz with phase -150 deg
+    >>> round(loop_margins(L, f)["phase_margin_deg"], 3)
+    30.0
     """
     mag = np.abs(L)
     ph = np.unwrap(np.angle(L))
@@ -130,7 +140,8 @@ def loop_margins(L: np.ndarray, f: np.ndarray) -> dict:
         fu = float(np.exp(np.log(f[i]) + t * (np.log(f[i + 1]) - np.log(f[i]))))
         phase = ph[i] + t * (ph[i + 1] - ph[i])
         ugf.append(fu)
-        pm = min(pm, float(np.degrees((phase % (2 * np.pi)) - np.pi)))
+        crossing = float(np.degrees((phase % (2 * np.pi)) - np.pi))
+        pm = crossing if abs(crossing) < abs(pm) else pm
     gm = np.inf
     wrapped = (ph + np.pi) % (2 * np.pi) - np.pi  # phase relative to -180 deg crossing at 0
     for i in np.nonzero(np.diff(np.sign(wrapped)))[0]:

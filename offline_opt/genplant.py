@@ -190,8 +190,7 @@ def fit_colouring_filters(cfg: Configuration, models: NoiseModels | None = None)
     return fits
 
 
-def _times_s_squared(fit: AsdFit, f_lo_hz: float, also: OustaloupWeight | None = None,
-                     origin_zero_hz: float = 0.0) -> StateSpace:
+def _times_s_squared(fit: AsdFit, f_lo_hz: float, also: OustaloupWeight | None = None) -> StateSpace:
     """W_p = s^2 W_acc, realised as [W_acc (s + a)(s + b)] then [s^2 / ((s + a)(s + b))].
 
     An exact identity; with a, b at the bottom of the band the double zero at
@@ -202,8 +201,7 @@ def _times_s_squared(fit: AsdFit, f_lo_hz: float, also: OustaloupWeight | None =
     zeros, poles, gain = np.concatenate([fit.zeros, [-a, -b]]), fit.poles, fit.gain
     if also is not None:  # one cascade for the product (a series of two loses digits)
         zeros, poles, gain = np.concatenate([zeros, also.zeros]), np.concatenate([poles, also.poles]), gain * also.gain
-    z0 = -2 * np.pi * origin_zero_hz  # 0: exact; > 0 only for the Riccati baseline (offline_opt.riccati)
-    return zpk_to_ss(zeros, poles, gain).series(zpk_to_ss([z0, z0], [-a, -b], 1.0))
+    return zpk_to_ss(zeros, poles, gain).series(zpk_to_ss([0.0, 0.0], [-a, -b], 1.0))
 
 
 def _diagonal(a: StateSpace, b: StateSpace) -> StateSpace:
@@ -222,7 +220,7 @@ def actuation_delay(delay_s: float) -> StateSpace:
 
 
 def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None = None,
-                            actuation_delay_s: float = 0.0, weight_origin_zero_hz: float = 0.0) -> GeneralizedPlant:
+                            actuation_delay_s: float = 0.0) -> GeneralizedPlant:
     """Assemble P (Appendix C) for a configuration, prescaled for conditioning.
 
     ``actuation_delay_s`` > 0 puts a first-order Pade delay on the actuator
@@ -230,10 +228,6 @@ def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None =
     zero-order hold), so that a design made on P keeps its margins at the
     node rate.  The blending inputs u1 and u3 are computed in the same
     sample as the blend they join, so they are not delayed.
-
-    ``weight_origin_zero_hz`` > 0 moves W_x's double zero from the origin to
-    -2 pi that: only for the Riccati baseline, whose equations have no
-    stabilising solution with a zero of u -> z2 on the imaginary axis.
     """
     models = NoiseModels(cfg)
     fits = fits or fit_colouring_filters(cfg, models)
@@ -263,7 +257,7 @@ def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None =
         blocks["p_coupled"] = _diagonal(delay, delay).series(blocks["p_coupled"])
     blocks |= {
         "W_theta": _times_s_squared(fits["W_theta"], cfg.fit.band_hz[0]),
-        "W_x": _times_s_squared(fits["W_x"], cfg.fit.band_hz[0], also=oust, origin_zero_hz=weight_origin_zero_hz),
+        "W_x": _times_s_squared(fits["W_x"], cfg.fit.band_hz[0], also=oust),
         "T": tilt_coupling_ss(cfg.fit.g_tilt, cfg.fit.tilt_eps_hz),
     }
     net = _Interconnection(INPUTS)

@@ -110,7 +110,7 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         "wall_s": time.perf_counter() - t0,
         "synthesis_wall_s": res.wall_s,
         "evaluations": int(sum(r.nfev for r in res.starts)),
-        **_riccati(gp),
+        **_riccati(gp_design, gp, filters_scaled, sp.delay_samples / fs),
         "discrete": dcheck,
         "fs_hz": fs,
     }
@@ -123,22 +123,40 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
     return summary
 
 
-def _riccati(gp) -> dict:
-    """The full-order Riccati H2 baseline: python-control's h2syn, then our own split solve; or why not."""
-    from .riccati import h2syn_baseline, riccati_h2
+def _riccati(gp_design, gp, filters_scaled, delay_s: float) -> dict:
+    """The full-order H2 bounds on z2 (offline_opt.riccati), and what python-control's h2syn makes of P.
 
-    notes = []
-    for name, solve in (("h2syn (SB10HD)", h2syn_baseline), ("split Riccati (offline_opt.riccati)", riccati_h2)):
-        try:
-            r = solve(gp)
-        except Exception as exc:  # slycot raises its own arithmetic errors when a Riccati equation fails
-            notes.append(f"{name} failed: {str(exc).strip()[:600]}")
-            continue
-        if r["stable"]:
-            return {"riccati_h2_cost": r["h2_cost"], "riccati_states": r["controller_states"], "riccati_rho": r["rho"],
-                    "riccati_note": "; ".join(notes + [f"{name}: rho = {r['rho']:g}, re-scored by {r['method']}"])}
-        notes.append(f"{name}: the controller does not stabilise P")
-    return {"riccati_h2_cost": None, "riccati_note": "; ".join(notes)}
+    h2_cost is the design plant's (its Pade actuation delay included), so the bounds it is set
+    against are too; the physical plant's bound, without the delay, is given beside them.
+    """
+    from .riccati import acausal_h2, full_order_h2, h2syn_baseline, x_loop_h2
+
+    out = {}
+    try:
+        r = h2syn_baseline(gp)
+        out["h2syn_note"] = (f"h2syn (SB10HD), rho {r['rho']:g}: cost {r['h2_cost']:.6g}" if r["stable"]
+                             else "h2syn (SB10HD): its controller does not stabilise P")
+    except Exception as exc:  # slycot raises its own arithmetic errors when a Riccati equation fails
+        out["h2syn_note"] = f"h2syn (SB10HD) failed: {str(exc).strip()[:300]}"
+    try:
+        full = full_order_h2(gp_design, delay_s)
+        x_loop = x_loop_h2(gp_design, filters_scaled, delay_s)
+        no_delay = full_order_h2(gp)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        return out | {"riccati_h2_cost": None, "riccati_note": f"the full-order bound failed: {exc}"}
+    return out | {
+        "riccati_h2_cost": full["h2_cost"],
+        "riccati_states": full["estimator_states"],
+        "riccati_x_loop_h2_cost": x_loop["h2_cost"],
+        "riccati_h2_cost_without_delay": no_delay["h2_cost"],
+        "acausal_h2_cost": acausal_h2(gp),
+        "riccati_note": ("full-order H2 infima on z2 of the design plant (its actuation delay included), the "
+                         "cheap-control limit (approached, not attained by a proper controller), from the "
+                         "filter Riccati equation in 256-bit arithmetic: riccati_h2_cost with y1..y4; "
+                         "riccati_x_loop_h2_cost over x controllers from y3, y4 with this design's theta loop "
+                         "closed; riccati_h2_cost_without_delay on the physical plant; acausal_h2_cost the "
+                         "non-causal bound"),
+    }
 
 
 def _spread(costs):

@@ -1,55 +1,75 @@
-"""Peer baseline: the full-order (unstructured) H2-optimal controller, from two Riccati equations.
+"""Peer baseline: the full-order (unstructured) H2 optimum on z2, from a Riccati equation in multiprecision.
 
-The unconstrained H2 problem on z2 alone, a full controller from the four
-measurements to the two actuators (u2, u4; the blending inputs u1 and u3 only
-add to measurements the controller already has): a lower bound for the
-structured, fixed-order design, which must also meet the H-infinity bound on z1.
+The unconstrained H2 problem on z2 alone, any controller of any order from the
+measurements to the actuators, is the lower bound for the structured,
+fixed-order design (which must also meet the H-infinity bound on z1).
 
-Why not ``control.h2syn`` (SLICOT SB10HD) alone: on this plant it fails ("X-Riccati
-not solved"), and so does SciPy's ``solve_continuous_are`` ("eigenvalues too close
-to the imaginary axis").  P holds modes that one Riccati equation cannot see:
-copies of the ISI's lightly damped resonances (zeta = 0.005) driven only by the
-ground (uncontrollable from u) or only by u (unseen by the noise), and the tilt
-regularisation's poles at 1e-4 Hz, unobservable from z2.  Each gives the
-Hamiltonian a pair +-lambda within rounding of the axis.  They are stable, so the
-Riccati solution is known on them in closed form: zero on the unobservable
-part, a Sylvester and a Lyapunov equation on the uncontrollable part.
-:func:`care` splits them off (structurally: a permutation of the states) and
-solves the Riccati equation on the rest only, as in Zhou, Doyle and
-Glover, *Robust and Optimal Control* (1996), section 13.
+Why one Riccati equation, not two.  z2 = W_x (x_dist - p_x u4) depends on the
+controls through u4 alone (u2 moves theta, which z2 never sees; a controller
+knows its own u, so the tilt it causes in y3 tells it nothing), P is stable,
+and u4 -> z2 = -W_x p_x has no zero in the open right half-plane (checked).
+Then, in the Youla form T = P11 + P12 Q P21 over stable Q, the products P12 Q
+are dense in H2 (an outer function is cyclic: Beurling's theorem), so the
+infimum over controllers is the H2 optimal *estimation* error of z2 from y:
+``trace(C1 Y C1')`` with Y the stabilising solution of the filter Riccati
+equation (Zhou, Doyle and Glover, *Robust and Optimal Control*, 1996,
+section 14.5, output estimation).  The control Riccati equation only says how
+fast a cheap (D12 = 0) controller approaches it; the infimum is not attained
+by a proper controller, and any realised one costs more.
 
-D12 = 0 here (z2 holds no control effort): a penalty ``rho u`` is added (the
-cheap-control regularisation) and the controller is re-scored on P without it;
-:func:`riccati_h2` does so for a decreasing rho and keeps the best.
+The design plant also holds the actuation delay as a first-order Pade factor,
+an all-pass A_p with a zero at +2/tau; then u4 -> z2 = A_p O with O outer, and
+the infimum adds the anticausal part of A_p~ P11 to the estimation error of its
+causal part (:func:`_z2_infimum`).  Both limits are checked against h2syn's
+controller as its control penalty goes to zero (``tests/test_riccati.py``).
+
+Why multiprecision.  In double precision both python-control's ``h2syn``
+(SLICOT SB10HD: "X-Riccati not solved") and SciPy's Schur solver fail on P, and
+so did our own split, Newton-refined double solve (an estimator gain of 4e22 in
+P's units and a covariance with negative trace): P's noise inputs span
+B1 ~ 2e8 against sensor floors D21 ~ 1e-5 and its poles go from 1e-4 Hz to
+5 kHz.  Here the Hamiltonian's matrix sign function (Newton iteration with
+norm scaling, Roberts 1971 and Byers 1987) runs in 256-bit binary arithmetic
+(python-flint's arb matrices, each step rounded to its midpoint), after a
+structural reduction to the states the noise reaches and z2 or y see.  The
+residual of the Riccati equation, computed in the same precision, is
+returned and checked.
 
 Examples
 --------
 >>> import numpy as np
->>> X = care(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]]), np.eye(1))
->>> round(float(X[0, 0]), 6)  # -2x - x^2 + 1 = 0
-0.414214
+>>> X, residual = care_multiprecision(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]]))
+>>> round(float(X[0, 0]), 12), residual < 1e-30   # -2x - x^2 + 1 = 0
+(0.414213562373, True)
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
-import scipy.linalg as sl
 
 from .genplant import GeneralizedPlant, lft_matrices
 from .statespace import StateSpace
 
 U_THETA, U_X = 7, 9  #: columns of u2 and u4 in P's inputs
 N_W = 6
+PREC_BITS = 256
 
 
-def _staircase(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, int]:
-    """Permutation Z and k: Z' A Z = [[A_c, *], [0, A_u]], Z' B = [B_c; 0], the first k states reachable from B.
+def _flint():
+    try:
+        import flint
+    except ImportError as exc:  # pragma: no cover - a declared dependency
+        raise ImportError("the Riccati baseline needs python-flint (pip install python-flint)") from exc
+    return flint
 
-    Structural reachability on the zero pattern (state j drives state i if A[i, j] != 0): P is an
-    interconnection of blocks, so its uncontrollable and unobservable parts are exact zeros, and a
-    permutation finds them with no rank decision.  (An orthogonal staircase, SLICOT AB01ND, mixes
-    entries from 1e-4 to 1e5 and misjudges the ranks here.)
+
+def _reached(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """States structurally reachable from B through A's zero pattern (state j drives i if A[i, j] != 0).
+
+    P is an interconnection of blocks, so what the noise cannot reach, or the outputs cannot see, is
+    an exact zero pattern: a graph search finds it with no rank decision.
     """
-    n = A.shape[0]
     reached = np.any(B != 0, axis=1)
     frontier = reached.copy()
     drives = A != 0
@@ -57,122 +77,251 @@ def _staircase(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, int]:
         new = np.any(drives[:, frontier], axis=1) & ~reached
         reached |= new
         frontier = new
-    order = np.concatenate([np.flatnonzero(reached), np.flatnonzero(~reached)])
-    return np.eye(n)[:, order], int(reached.sum())
+    return reached
 
 
-def care(A: np.ndarray, B: np.ndarray, C: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """Stabilising X of A'X + XA - X B R^-1 B' X + C'C = 0, with stable modes split off first.
-
-    Needs every mode of A that (A, B) cannot control, or C cannot see, to be
-    stable (here A is stable: the plant's open loop).
-    """
-    n = A.shape[0]
-    # unobservable part: X = 0 there
-    Zo, ko = _staircase(A.T, C.T)
-    Ao, Bo, Co = Zo.T @ A @ Zo, Zo.T @ B, C @ Zo
-    if ko < n and np.max(np.linalg.eigvals(Ao[ko:, ko:]).real, initial=-np.inf) >= 0:
-        raise np.linalg.LinAlgError("an unobservable mode is not stable: no stabilising Riccati solution")
-    A1, B1, C1 = Ao[:ko, :ko], Bo[:ko], Co[:, :ko]
-    # uncontrollable (but observable) part: Sylvester and Lyapunov equations
-    Zc, kc = _staircase(A1, B1)
-    A2, B2, C2 = Zc.T @ A1 @ Zc, Zc.T @ B1, C1 @ Zc
-    Acc, Acu, Auu = A2[:kc, :kc], A2[:kc, kc:], A2[kc:, kc:]
-    Bc, Cc, Cu = B2[:kc], C2[:, :kc], C2[:, kc:]
-    if kc < ko and np.max(np.linalg.eigvals(Auu).real) >= 0:
-        raise np.linalg.LinAlgError("an uncontrollable mode is not stable: (A, B) is not stabilisable")
-    Rinv = np.linalg.inv(R)
-    X = np.zeros((ko, ko))
-    if kc:
-        Xc = _care_minimal(Acc, Bc, Cc, R)
-        X[:kc, :kc] = Xc
-        if kc < ko:
-            Acl = Acc - Bc @ Rinv @ Bc.T @ Xc
-            Xcu = sl.solve_sylvester(Acl.T, Auu, -(Xc @ Acu + Cc.T @ Cu))
-            G = Xcu.T @ Bc @ Rinv @ Bc.T @ Xcu
-            Q = Acu.T @ Xcu + Xcu.T @ Acu - G + Cu.T @ Cu
-            Xuu = sl.solve_continuous_lyapunov(Auu.T, -(Q + Q.T) / 2)
-            X[:kc, kc:], X[kc:, :kc], X[kc:, kc:] = Xcu, Xcu.T, Xuu
-    elif ko:
-        X = sl.solve_continuous_lyapunov(A1.T, -C1.T @ C1)
-    Xo = Zc @ X @ Zc.T
-    full = np.zeros((n, n))
-    full[:ko, :ko] = Xo
-    out = Zo @ full @ Zo.T
-    return (out + out.T) / 2
+def _arb(M):
+    return _flint().arb_mat(np.atleast_2d(np.asarray(M, dtype=float)).tolist())
 
 
-def _lyapunov_refined(M: np.ndarray, Q: np.ndarray, steps: int = 2) -> np.ndarray:
-    """X of M'X + XM + Q = 0, refined with its residual (Bartels-Stewart loses digits on P's spread)."""
-    X = sl.solve_continuous_lyapunov(M.T, -Q)
-    for _ in range(steps):
-        X = X + sl.solve_continuous_lyapunov(M.T, -(M.T @ X + X @ M + Q))
-    return (X + X.T) / 2
+def _mid(M):
+    return M.mid()
 
 
-def _care_minimal(A, B, C, R, newton_steps: int = 30) -> np.ndarray:
-    """The Riccati solution of a controllable and observable (A, B, C): Schur, then Newton.
+def _to_numpy(M) -> np.ndarray:
+    return np.array([[float(v.mid()) for v in row] for row in M.tolist()])
 
-    In diagonally scaled coordinates (P's states span many decades; where A is stable, the scaling
-    also gives both Gramians the same diagonal, as in
-    :func:`offline_opt.statespace.balanced_gramians`), SciPy's Schur solution is the start, or, if
-    the Schur method fails and A is stable, the zero gain.  Newton-Kleinman steps (a Lyapunov
-    equation each, refined) then take the residual down: a Schur solution alone left 9e-2 here.
-    """
-    from .statespace import balanced_gramians, equilibrating_scale
 
-    stable = np.max(np.linalg.eigvals(A).real) < 0
-    Rh = np.linalg.cholesky(R)
-    d = balanced_gramians(A, B @ np.linalg.inv(Rh).T, C)[5] if stable else equilibrating_scale(A, B, C)
-    As, Bs, Cs = A * d[None, :] / d[:, None], B / d[:, None], C * d[None, :]  # x = diag(d) x_s
-    Q = Cs.T @ Cs
+def _inv(Z):
+    """Z^-1 in floating point at the context's precision (arb's certified inverse widens the balls)."""
+    n = Z.nrows()
+    Zi = Z.mid().solve(_flint().arb_mat(n, n, [1 if i == j else 0 for i in range(n) for j in range(n)]),
+                       algorithm="approx")
+    if not np.all(np.isfinite(_to_numpy(Zi))):
+        raise np.linalg.LinAlgError("a singular matrix in the sign iteration: an eigenvalue on the imaginary axis")
+    return Zi.mid()
+
+
+def _sign(H, prec_bits: int, max_steps: int = 200):
+    """sign(H) by the scaled Newton iteration Z <- (c Z + (c Z)^-1) / 2, c = sqrt(|Z^-1| / |Z|)."""
+    tol = 2.0 ** (-prec_bits / 2)
+    Z = H
+    for _ in range(max_steps):
+        Zi = _inv(Z)
+        nz, nzi = np.abs(_to_numpy(Z)).sum(), np.abs(_to_numpy(Zi)).sum()
+        c = _flint().arb(float(np.sqrt(nzi / nz)))
+        Z_next = _mid((Z * c + Zi * (1 / c)) * _flint().arb(0.5))
+        change = np.abs(_to_numpy(Z_next - Z)).sum() / np.abs(_to_numpy(Z_next)).sum()
+        Z = Z_next
+        if change < tol:
+            return _mid((Z + _inv(Z)) * _flint().arb(0.5))  # quadratic: one step more is converged
+    raise np.linalg.LinAlgError(f"the sign iteration did not converge in {max_steps} steps")
+
+
+@contextmanager
+def _precision(bits: int):
+    flint = _flint()
+    old = flint.ctx.prec
+    flint.ctx.prec = bits
     try:
-        X = sl.solve_continuous_are(As, Bs, Q, R)
-    except (np.linalg.LinAlgError, ValueError):
-        if not stable:
-            raise
-        X = _lyapunov_refined(As, Q)  # Kleinman from F = 0
-    best, best_res = X, care_residual(As, Bs, Cs, R, X)
-    for _ in range(newton_steps):
-        F = -np.linalg.solve(R, Bs.T @ X)
-        Acl = As + Bs @ F
-        if np.max(np.linalg.eigvals(Acl).real) >= 0:
-            break
-        X = _lyapunov_refined(Acl, Q + F.T @ R @ F)
-        res = care_residual(As, Bs, Cs, R, X)
-        if not res < best_res:
-            break
-        best, best_res = X, res
-        if res < 1e-12:
-            break
-    return best / d[:, None] / d[None, :]
+        yield flint
+    finally:
+        flint.ctx.prec = old
 
 
-def care_residual(A, B, C, R, X) -> float:
-    """||A'X + XA - X B R^-1 B' X + C'C|| relative to its largest term (rounding gives ~1e-16 x cond)."""
-    AX, XGX, Q = A.T @ X, X @ B @ np.linalg.solve(R, B.T @ X), C.T @ C
-    res = AX + AX.T - XGX + Q
-    return float(np.linalg.norm(res) / max(np.linalg.norm(AX), np.linalg.norm(XGX), np.linalg.norm(Q)))
+def care_multiprecision(A, G, Q, prec_bits: int = PREC_BITS) -> tuple[np.ndarray, float]:
+    """Stabilising X of A'X + XA - X G X + Q = 0 (G, Q symmetric), and its relative residual.
 
-
-def h2_controller(A, B1, B2, C1, C2, D21, rho: float):
-    """The full-order H2 controller (Ak, Bk, Ck) of x' = Ax + B1 w + B2 u, z = [C1 x; rho u], y = C2 x + D21 w.
-
-    Positive interconnection u = K y.  Also returns the two Riccati residuals.
+    A, G, Q: arrays, or python-flint ``arb_mat`` (to keep digits computed upstream).  The
+    residual is ||A'X + XA - XGX + Q|| over the largest of its terms, in ``prec_bits``
+    arithmetic.  Raises ``LinAlgError`` if the Hamiltonian has eigenvalues on the imaginary axis.
     """
-    R_x = rho ** 2 * np.eye(B2.shape[1])
-    X = care(A, B2, C1, R_x)
-    F = -np.linalg.solve(R_x, B2.T @ X)
-    # the filter Riccati: the dual problem, once the noise cross term is taken out
-    R_y = D21 @ D21.T
-    S = B1 @ D21.T
-    Aj = A - S @ np.linalg.solve(R_y, C2)
-    proj = np.eye(D21.shape[1]) - D21.T @ np.linalg.solve(R_y, D21)
-    Bj = B1 @ proj
-    Y = care(Aj.T, C2.T, Bj.T, R_y)
-    L = -(Y @ C2.T + S) @ np.linalg.inv(R_y)
-    Ak = A + B2 @ F + L @ C2
-    return Ak, -L, F, (care_residual(A, B2, C1, R_x, X), care_residual(Aj.T, C2.T, Bj.T, R_y, Y))
+    with _precision(prec_bits) as flint:
+        Aa, Ga, Qa = (m if isinstance(m, flint.arb_mat) else _arb(m) for m in (A, G, Q))
+        n = Aa.nrows()
+        H = _block([[Aa, -Ga], [-Qa, -Aa.transpose()]])
+        W = _sign(H, prec_bits)
+        I = flint.arb_mat(n, n)
+        for i in range(n):
+            I[i, i] = 1
+        W11, W12, W21, W22 = (_sub(W, r, c, n) for r, c in ((0, 0), (0, 1), (1, 0), (1, 1)))
+        M, N = _block([[W12], [W22 + I]]), _block([[W11 + I], [W21]])  # M X = -N (Byers)
+        Mt = M.transpose()
+        X = _mid(_mid(Mt * M).solve(_mid(-(Mt * N)), algorithm="approx"))
+        X = _mid((X + X.transpose()) * flint.arb(0.5))
+        AX, XGX = Aa.transpose() * X, X * Ga * X
+        res = _to_numpy(_mid(AX + AX.transpose() - XGX + Qa))
+        scale = max(np.abs(_to_numpy(m)).max() for m in (AX, XGX, Qa))
+        return _to_numpy(X), float(np.abs(res).max() / scale)
+
+
+def _block(rows):
+    flint = _flint()
+    nr = [r[0].nrows() for r in rows]
+    nc = [m.ncols() for m in rows[0]]
+    out = flint.arb_mat(sum(nr), sum(nc))
+    r0 = 0
+    for row, h in zip(rows, nr):
+        c0 = 0
+        for m, w in zip(row, nc):
+            for i in range(h):
+                for j in range(w):
+                    out[r0 + i, c0 + j] = m[i, j]
+            c0 += w
+        r0 += h
+    return out
+
+
+def _sub(M, r: int, c: int, n: int):
+    out = _flint().arb_mat(n, n)
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = M[r * n + i, c * n + j]
+    return out
+
+
+def h2_estimation_infimum(A, B1, C1, C2, D21, prec_bits: int = PREC_BITS) -> dict:
+    """min over causal estimators of ||z - z_hat||_2, z = C1 x, from y = C2 x + D21 w (x' = Ax + B1 w).
+
+    ``sqrt(trace(C1 Y C1'))`` with Y the filter Riccati solution, the noise cross term
+    B1 D21' taken out first.  Needs A stable on the states that are kept and D21 D21' invertible.
+    """
+    keep = _reached(A, B1) & _reached(A.T, np.vstack([C1, C2]).T)
+    A, B1, C1, C2 = A[np.ix_(keep, keep)], B1[keep], C1[:, keep], C2[:, keep]
+    Ry = D21 @ D21.T
+    if np.linalg.matrix_rank(Ry) < Ry.shape[0]:
+        raise ValueError("D21 D21' is singular: a measurement without noise of its own")
+    with _precision(prec_bits):
+        # the cross term B1 D21' taken out, in the working precision (G and Q must stay symmetric)
+        Aa, B1a, C2a, Da = _arb(A), _arb(B1), _arb(C2), _arb(D21)
+        Ri = _arb(Ry).inv()
+        Aj = _mid(Aa - B1a * Da.transpose() * Ri * C2a)
+        Bj = _mid(B1a - B1a * Da.transpose() * Ri * Da)
+        G, Q = _mid(C2a.transpose() * Ri * C2a), _mid(Bj * Bj.transpose())
+        # the dual: Aj Y + Y Aj' - Y C2' Ry^-1 C2 Y + Bj Bj' = 0
+        Y, residual = care_multiprecision(Aj.transpose(), G, Q, prec_bits)
+    cost_sq = float(np.trace(C1 @ Y @ C1.T))
+    if not residual < 1e-20 or not cost_sq >= 0:
+        raise np.linalg.LinAlgError(f"the filter Riccati solution is not accurate (residual {residual:.2g})")
+    return {"cost": float(np.sqrt(cost_sq)), "states": int(keep.sum()), "residual": residual}
+
+
+def _check_cheap_control_applies(P: StateSpace, gp: GeneralizedPlant, delay_s: float) -> None:
+    """P stable, z2 reached from the controls through u4 only, and u4 -> z2 outer but for the delay's zero."""
+    if not np.max(np.linalg.eigvals(P.A).real) < 0:
+        raise ValueError("the infimum is the estimation bound only for a stable plant")
+    others = [c for c in range(N_W, P.B.shape[1]) if c != U_X]
+    reach = _reached(P.A, P.B[:, others])
+    if np.any(P.C[1, reach] != 0) or np.any(P.D[1, others] != 0):
+        raise ValueError("z2 depends on a control other than u4")
+    zeros = np.concatenate([gp.fits["W_x"].zeros, gp.weight_alpha.zeros, _siso_zeros(gp.blocks["p_x"])])
+    if delay_s > 0:  # the Pade delay's own zero at +2 / tau is the all-pass factor, taken out exactly
+        a = 2.0 / delay_s
+        zeros = np.delete(zeros, np.argmin(np.abs(zeros - a))) if np.min(np.abs(zeros - a)) < 1e-6 * a else zeros
+    if np.any(zeros.real > 1e-9 * np.maximum(1.0, np.abs(zeros))):
+        raise ValueError("u4 -> z2 has a right-half-plane zero other than a declared delay's: "
+                         "the estimation bound is not the infimum")
+
+
+def _siso_zeros(sys: StateSpace) -> np.ndarray:
+    """Finite transmission zeros of a SISO system (the Rosenbrock pencil's finite eigenvalues)."""
+    import scipy.linalg as sl
+
+    n = sys.nstates
+    M = np.block([[sys.A, sys.B], [sys.C, sys.D]])
+    N = np.zeros_like(M)
+    N[:n, :n] = np.eye(n)
+    ev = sl.eigvals(M, N)
+    return ev[np.isfinite(ev)]
+
+
+def _z2_infimum(A, B1, C1, C2, D21, delay_s: float, prec_bits: int) -> dict:
+    """Infimum on z2 when u4 -> z2 = (1 - s tau/2) / (1 + s tau/2) O(s), O outer (tau = ``delay_s``, 0: none).
+
+    With the all-pass factor A_p, ||P11 + A_p O Q P21|| = ||A_p~ P11 + O Q P21|| (A_p~ is an isometry
+    on L2).  With a = 2 / tau, A_p~ P11 = 2 a P11(a) / (a - s) (anticausal, energy 2 a |P11(a)|^2)
+    plus C1 (sI - A)^-1 (aI - A)^-1 (aI + A) B1 (causal): the estimation problem of that signal,
+    whose states are a second copy of A driven by the Cayley-transformed B1.
+    """
+    if delay_s <= 0:
+        return h2_estimation_infimum(A, B1, C1, C2, D21, prec_bits)
+    a = 2.0 / delay_s
+    target = _reached(A.T, C1.T)  # only what z2 sees needs the second copy
+    At, B1t, C1t = A[np.ix_(target, target)], B1[target], C1[:, target]
+    with _precision(prec_bits) as flint:
+        n = At.shape[0]
+        I = flint.arb_mat(n, n, [a if i == j else 0 for i in range(n) for j in range(n)])
+        Aa, Ba, Ca = _arb(At), _arb(B1t), _arb(C1t)
+        MinvB = _mid(I - Aa).solve(Ba, algorithm="approx")
+        p11_a = _to_numpy(Ca * MinvB)
+        B_cayley = _to_numpy(_mid(I - Aa).solve(_mid((I + Aa) * Ba), algorithm="approx"))
+    anticausal_sq = float(2 * a * np.sum(p11_a ** 2))
+    m = A.shape[0]
+    A2 = np.block([[At, np.zeros((n, m))], [np.zeros((m, n)), A]])
+    r = h2_estimation_infimum(A2, np.vstack([B_cayley, B1]), np.hstack([C1t, np.zeros((1, m))]),
+                              np.hstack([np.zeros((C2.shape[0], n)), C2]), D21, prec_bits)
+    return r | {"cost": float(np.sqrt(anticausal_sq + r["cost"] ** 2)), "anticausal_cost": float(np.sqrt(anticausal_sq))}
+
+
+def full_order_h2(gp: GeneralizedPlant, delay_s: float = 0.0, prec_bits: int = PREC_BITS) -> dict:
+    """The full-order H2 infimum on z2 of ``gp``, the controller seeing all four measurements.
+
+    ``delay_s``: the Pade actuation delay that ``gp`` was built with (the design plant), 0 for none.
+
+    Examples
+    --------
+    >>> from offline_opt.configuration import load_configuration
+    >>> from offline_opt.genplant import build_generalized_plant
+    >>> r = full_order_h2(build_generalized_plant(load_configuration("omnisens")))  # doctest: +SKIP
+    >>> r["h2_cost"], r["estimator_states"]  # doctest: +SKIP
+    (48.39..., 69)
+    """
+    P = gp.ss
+    _check_cheap_control_applies(P, gp, delay_s)
+    r = _z2_infimum(P.A, P.B[:, :N_W], P.C[1:2], P.C[2:], P.D[2:, :N_W], delay_s, prec_bits)
+    return {"h2_cost": r["cost"], "estimator_states": r["states"], "residual": r["residual"],
+            "measurements": ["y1", "y2", "y3", "y4"], "delay_s": delay_s}
+
+
+def x_loop_h2(gp: GeneralizedPlant, filters: list[StateSpace], delay_s: float = 0.0,
+              prec_bits: int = PREC_BITS) -> dict:
+    """The H2 infimum on z2 over x controllers of any order from y3 and y4, the design's theta loop closed.
+
+    The information our x loop has (a blend and K_x are one controller from y3, y4 to u4, of
+    any transfer function when the orders are free), so its cost against this says what the
+    fixed orders give away.  ``filters`` = [H_theta, K_theta, H_x, K_x] in P's units.
+    """
+    from .statespace import block_diag
+
+    P = gp.ss
+    _check_cheap_control_applies(P, gp, delay_s)
+    rows = [0, 1, 4, 5, 2, 3]  # z1 z2 y3 y4 | y1 y2
+    cols = list(range(N_W)) + [8, 9, 6, 7]  # w, u3 u4 | u1 u2
+    Pp = StateSpace(P.A, P.B[:, cols], P.C[rows], P.D[np.ix_(rows, cols)])
+    K = block_diag(filters[0], filters[1])
+    Pt = StateSpace(*lft_matrices(Pp, K.A, K.B, K.C, K.D, 2))  # inputs w, u3, u4; outputs z1, z2, y3, y4
+    if not np.max(np.linalg.eigvals(Pt.A).real) < 0:
+        raise ValueError("the design's theta loop is not stable")
+    r = _z2_infimum(Pt.A, Pt.B[:, :N_W], Pt.C[1:2], Pt.C[2:], Pt.D[2:, :N_W], delay_s, prec_bits)
+    return {"h2_cost": r["cost"], "estimator_states": r["states"], "residual": r["residual"],
+            "measurements": ["y3", "y4"], "delay_s": delay_s}
+
+
+def acausal_h2(gp: GeneralizedPlant, f_hz: np.ndarray | None = None) -> float:
+    """The non-causal (Wiener) bound on z2: the integral of S_zz - S_zy S_yy^-1 S_yz over frequency.
+
+    No causal controller does better; the causal infimum :func:`full_order_h2` lies between this and
+    any design's cost.  On a log grid (default 1e-6 to 1e5 Hz, 200 points a decade), trapezoid rule.
+    """
+    f = np.logspace(-6, 5, 2201) if f_hz is None else np.asarray(f_hz, dtype=float)
+    Pf = gp.ss.freqresp(f)
+    a, M = Pf[1, :N_W], Pf[2:, :N_W]
+    dens = np.empty(f.size)
+    for i in range(f.size):
+        s_zy = a[:, i] @ M[:, :, i].conj().T
+        dens[i] = np.real(a[:, i] @ a[:, i].conj() - s_zy @ np.linalg.solve(M[:, :, i] @ M[:, :, i].conj().T,
+                                                                               s_zy.conj()))
+    return float(np.sqrt(2.0 * np.trapezoid(np.maximum(dens, 0.0), f)))
 
 
 def h2syn_baseline(gp: GeneralizedPlant, rho: float = 1e-6) -> dict:
@@ -196,54 +345,3 @@ def h2syn_baseline(gp: GeneralizedPlant, rho: float = 1e-6) -> dict:
     h2_sq, method = h2_squared(cl, output=0) if stable else (float("inf"), "unstable")
     return {"h2_cost": float(np.sqrt(h2_sq)), "controller_states": int(K.nstates), "rho": rho, "stable": stable,
             "method": method}
-
-
-def riccati_h2(gp: GeneralizedPlant, rhos=(1e2, 1.0, 1e-2, 1e-4), zero_hz=(1e-5,)) -> dict:
-    """Full-order H2 synthesis on z2 of ``gp``: the best cost, re-scored on ``gp`` itself, and how it was found.
-
-    Two regularisations, each swept towards its limit: the control penalty ``rho`` (D12 = 0) and
-    W_x's double zero moved from the origin to -2 pi ``zero_hz`` (u -> z2 has that zero on the
-    imaginary axis, where the control Riccati equation has no stabilising solution).  Every
-    controller is scored on the unregularised plant; the infimum is approached, not reached.
-    """
-    from .genplant import build_generalized_plant
-    from .objective import h2_squared
-
-    P = gp.ss
-    P_z2 = StateSpace(P.A, P.B, P.C[1:], P.D[1:])
-    tried = []
-    for fz in zero_hz:
-        Pe = build_generalized_plant(gp.config, fits=gp.fits, weight_origin_zero_hz=fz).ss
-        A, B, C, D = Pe.A, Pe.B, Pe.C, Pe.D
-        B1, B2 = B[:, :N_W], B[:, [U_THETA, U_X]]
-        C1, C2, D21 = C[1:2], C[2:], D[2:, :N_W]
-        if np.any(D[1:2, :N_W]) or np.any(D[2:, [U_THETA, U_X]]):
-            raise ValueError("riccati_h2 expects D11 = 0 on z2 and D22 = 0 from u2, u4")
-        for rho in rhos:
-            entry = {"rho": rho, "zero_hz": fz}
-            try:
-                Ak, Bk, F, residuals = h2_controller(A, B1, B2, C1, C2, D21, rho)
-            except (np.linalg.LinAlgError, ValueError) as exc:
-                tried.append(entry | {"error": str(exc).strip()})
-                continue
-            Ck = np.zeros((4, A.shape[0]))
-            Ck[[1, 3]] = F  # u2 and u4; u1 = u3 = 0
-            cl = StateSpace(*lft_matrices(P_z2, Ak, Bk, Ck, np.zeros((4, 4)), 4)).prescaled()
-            stable = bool(np.max(np.linalg.eigvals(cl.A).real) < 0)
-            h2_sq, method = h2_squared(cl, output=0) if stable else (float("inf"), "unstable")
-            tried.append(entry | {"h2_cost": float(np.sqrt(h2_sq)), "stable": stable, "method": method,
-                                  "residual_x": residuals[0], "residual_y": residuals[1]})
-    # Any stabilising controller bounds the optimum from above, K = 0 among them (P is stable):
-    # a "solution" costing more than the open loop is rounding, not an optimum.
-    open_loop = float(np.sqrt(h2_squared(P_z2.select([0], list(range(N_W))).prescaled(), output=0)[0]))
-    for t in tried:
-        if t.get("stable") and not t["h2_cost"] < open_loop:
-            t.update(stable=False, error=f"cost {t['h2_cost']:.4g} above the open loop's {open_loop:.4g}: not an optimum")
-    good = [t for t in tried if t.get("stable")]
-    if not good:
-        raise np.linalg.LinAlgError("no stabilising full-order H2 controller: " + "; ".join(
-            f"rho {t['rho']:g}, zero {t['zero_hz']:g} Hz: {t.get('error', 'unstable')}" for t in tried)
-            + f" (open loop {open_loop:.4g})")
-    best = min(good, key=lambda t: t["h2_cost"])
-    return {"h2_cost": best["h2_cost"], "open_loop_cost": open_loop, "controller_states": int(P.nstates), "rho": best["rho"],
-            "zero_hz": best["zero_hz"], "stable": True, "method": best["method"], "per_rho": tried}

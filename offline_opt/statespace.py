@@ -125,7 +125,11 @@ class StateSpace:
         if np.any(self.D != 0):
             return float("inf")
         Wc = scipy.linalg.solve_continuous_lyapunov(self.A, -self.B @ self.B.T)
-        return float(np.sqrt(max(np.trace(self.C @ Wc @ self.C.T), 0.0)))
+        trace = float(np.trace(self.C @ Wc @ self.C.T))
+        if not trace >= 0:  # Bartels-Stewart lost every digit (P's spread): never a silent zero
+            raise FloatingPointError(f"the Lyapunov solution gives a negative trace ({trace:.3g}); "
+                                     "use offline_opt.objective.h2_squared, which checks itself")
+        return float(np.sqrt(trace))
 
 
 def block_diag(*systems: StateSpace) -> StateSpace:

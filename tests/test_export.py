@@ -62,3 +62,16 @@ def test_discrete_loop_with_delay_matches_the_analytic_poles():
     p = StateSpace([[-a]], [[1.0]], [[1.0]], [[0.0]])
     loop = np.sort_complex(sampled_loop_poles(p, StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[k]]), fs))
     assert np.allclose(loop, expected, atol=1e-12)
+
+
+def test_the_phase_margin_is_the_crossing_nearest_the_critical_point():
+    from offline_opt.discrete import loop_margins
+
+    f = np.logspace(0, 3, 30001)
+    bump = 2.0 * np.exp(-(((np.log(f) - np.log(100.0)) / 0.05) ** 2))  # |L| back above 1 near 100 Hz
+    phase = np.where(f < 50.0, -150.0, 69.0)  # -150 deg at the 12 Hz crossing, +69 at the two near 100 Hz
+    m = loop_margins((12.0 / f + bump) * np.exp(1j * np.radians(phase)), f)
+    assert len(m["ugf_hz"]) == 3 and m["ugf_hz"][0] == pytest.approx(12.0, rel=1e-3)
+    assert m["phase_margin_deg"] == pytest.approx(30.0, abs=1e-6)  # not -111: +69 deg is 111 deg from -180
+    single = loop_margins(12.0 / f * np.exp(1j * np.radians(-210.0)), f)
+    assert single["phase_margin_deg"] == pytest.approx(-30.0, abs=1e-6)  # a crossing beyond -180 stays negative

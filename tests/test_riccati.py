@@ -1,74 +1,114 @@
-"""The Riccati baseline's solver (offline_opt.riccati) against SciPy and python-control on small plants.
+"""The full-order H2 baseline (offline_opt.riccati): its Riccati solver, its bound, and the real plants.
 
-Reference: the H2-optimal output-feedback controller of Zhou, Doyle and Glover, *Robust and Optimal
-Control* (1996), Theorem 14.7, as python-control's h2syn (SLICOT SB10HD) computes it.
+References: the scalar Kalman-Bucy filter (Anderson and Moore, *Optimal Filtering*, 1979, ch. 3: the
+error variance is the positive root of the scalar filter Riccati equation); the H2 output-feedback
+controller of Zhou, Doyle and Glover, *Robust and Optimal Control* (1996), Theorem 14.7, as
+python-control's h2syn (SLICOT SB10HD) computes it.
 """
 import numpy as np
 import pytest
 import scipy.linalg as sl
 
+from conftest import plant_for
 from offline_opt import riccati as rc
 
 
-def _structured(seed):
-    """A stable (A, B, C) with a controllable part, an uncontrollable lightly damped pair that drives it,
-    and an unobservable state: the three kinds of mode the generalized plant holds."""
-    rng = np.random.default_rng(seed)
-    A = np.zeros((6, 6))
-    A[:3, :3] = rng.standard_normal((3, 3)) - 3 * np.eye(3)
-    A[:3, 3:5] = rng.standard_normal((3, 2))
-    A[3:5, 3:5] = [[-0.01, 5.0], [-5.0, -0.01]]
-    A[5, :3], A[5, 5] = 1.0, -1e-3
-    B = np.zeros((6, 2))
-    B[:3] = rng.standard_normal((3, 2))
-    C = np.zeros((2, 6))
-    C[:, :5] = rng.standard_normal((2, 5))
-    return A, B, C
-
-
-def test_the_structural_split_is_exactly_block_triangular():
-    A, B, _C = _structured(0)
-    Z, k = rc._staircase(A, B)
-    At = Z.T @ A @ Z
-    assert k == 3 + 1  # the three driven states, and the unobservable one they drive
-    assert np.all(At[k:, :k] == 0.0) and np.all((Z.T @ B)[k:] == 0.0)
-
-
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_care_equals_scipy_where_scipy_succeeds(seed):
-    A, B, C = _structured(seed)
+def test_the_multiprecision_riccati_solution_equals_scipy_on_a_well_conditioned_problem(seed):
+    rng = np.random.default_rng(seed)
+    n, m = 5, 2
+    A = rng.standard_normal((n, n))
+    B, C = rng.standard_normal((n, m)), rng.standard_normal((2, n))
     R = np.diag([0.5, 2.0])
-    X = rc.care(A, B, C, R)
+    X, residual = rc.care_multiprecision(A, B @ np.linalg.solve(R, B.T), C.T @ C)
     ref = sl.solve_continuous_are(A, B, C.T @ C, R)
-    assert np.max(np.abs(X - ref)) <= 1e-9 * np.max(np.abs(ref))
-    assert rc.care_residual(A, B, C, R, X) < 1e-12
+    assert np.max(np.abs(X - ref)) <= 1e-10 * np.max(np.abs(ref))
+    assert residual < 1e-40
+    assert np.max(np.linalg.eigvals(A - B @ np.linalg.solve(R, B.T) @ X).real) < 0  # the stabilising one
 
 
-def test_care_of_a_scalar_is_the_quadratic_root():
+def test_the_riccati_solution_of_a_scalar_is_the_quadratic_root():
     # -2x - x^2 + 1 = 0: x = sqrt(2) - 1
-    assert rc.care(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]]), np.eye(1))[0, 0] == pytest.approx(
-        np.sqrt(2) - 1, rel=1e-12)
+    X, _ = rc.care_multiprecision(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]]))
+    assert X[0, 0] == pytest.approx(np.sqrt(2) - 1, rel=1e-14)
 
 
-@pytest.mark.parametrize("seed", [1, 4])
-def test_the_h2_controller_equals_h2syn(seed):
+def test_the_estimation_infimum_of_a_scalar_is_the_kalman_bucy_error():
+    # x' = -x + w1, y = x + r w2: error variance p solves -2p - p^2 / r^2 + 1 = 0
+    r = 0.1
+    out = rc.h2_estimation_infimum(np.array([[-1.0]]), np.array([[1.0, 0.0]]), np.array([[1.0]]),
+                                   np.array([[1.0]]), np.array([[0.0, r]]))
+    p = r ** 2 * (-1 + np.sqrt(1 + 1 / r ** 2))
+    assert out["cost"] == pytest.approx(np.sqrt(p), rel=1e-13)
+    assert out["states"] == 1
+
+
+def _small_plant(tau):
+    """x' = -x + w1; u through a Pade delay (tau; 0: none) and 1/(s + 2) to p; z = x - p; y = x - p + 0.1 w2.
+
+    Inputs [w1, w2, u]; outputs [z, y]; with the delay a third state d: d' = -a d + u, a = 2 / tau, and
+    the all-pass (1 - s tau/2) / (1 + s tau/2) = 2a d - u drives p.
+    """
+    if tau == 0:
+        A = np.diag([-1.0, -2.0])
+        B = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+        C = np.array([[1.0, -1.0], [1.0, -1.0]])
+    else:
+        a = 2.0 / tau
+        A = np.array([[-1.0, 0.0, 0.0], [0.0, -2.0, 2 * a], [0.0, 0.0, -a]])
+        B = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 0.0, 1.0]])
+        C = np.array([[1.0, -1.0, 0.0], [1.0, -1.0, 0.0]])
+    return A, B, C, np.array([[0.0, 0.0, 0.0], [0.0, 0.1, 0.0]])
+
+
+def _h2syn_cost(tau, rho):
+    """h2syn's controller on :func:`_small_plant` with a penalty rho u, scored on z alone."""
     control = pytest.importorskip("control")
     pytest.importorskip("slycot")
-    rng = np.random.default_rng(seed)
-    n, nw, nu, ny, rho = 6, 3, 2, 2, 0.1
-    A = rng.standard_normal((n, n))
-    A -= (np.max(np.linalg.eigvals(A).real) + 1.0) * np.eye(n)
-    B1, B2 = rng.standard_normal((n, nw)), rng.standard_normal((n, nu))
-    C1, C2, D21 = rng.standard_normal((1, n)), rng.standard_normal((ny, n)), rng.standard_normal((ny, nw))
-    Ak, Bk, F, residuals = rc.h2_controller(A, B1, B2, C1, C2, D21, rho)
-    assert max(residuals) < 1e-12
-    Acl = np.block([[A, B2 @ F], [Bk @ C2, Ak]])
-    Bcl = np.vstack([B1, Bk @ D21])
-    Ccl = np.block([[C1, np.zeros((1, n))], [np.zeros((nu, n)), rho * F]])
-    ours = np.sqrt(np.trace(Ccl @ sl.solve_continuous_lyapunov(Acl, -Bcl @ Bcl.T) @ Ccl.T))
-    P = control.ss(A, np.hstack([B1, B2]), np.vstack([C1, np.zeros((nu, n)), C2]),
-                   np.vstack([np.zeros((1, nw + nu)), np.hstack([np.zeros((nu, nw)), rho * np.eye(nu)]),
-                              np.hstack([D21, np.zeros((ny, nu))])]))
-    cl = P.lft(control.h2syn(P, ny, nu))
-    theirs = np.sqrt(np.trace(cl.C @ sl.solve_continuous_lyapunov(cl.A, -cl.B @ cl.B.T) @ cl.C.T))
-    assert ours == pytest.approx(theirs, rel=1e-9)
+    A, B, C, D = _small_plant(tau)
+    P = control.ss(A, B, np.vstack([C[:1], np.zeros((1, A.shape[0])), C[1:]]),
+                   np.vstack([D[:1], [[0.0, 0.0, rho]], D[1:]]))
+    cl = P.lft(control.h2syn(P, 1, 1))
+    Cz = np.asarray(cl.C)[:1]
+    return float(np.sqrt(np.trace(Cz @ sl.solve_continuous_lyapunov(cl.A, -cl.B @ cl.B.T) @ Cz.T)))
+
+
+@pytest.mark.parametrize("tau", [0.0, 0.5])
+def test_h2syn_approaches_the_infimum_as_its_control_penalty_vanishes(tau):
+    # u -> z = -1/(s + 2), with or without a Pade delay's all-pass: the cheap-control limit of the
+    # full-order H2 cost is the estimation error of z from y, plus, with the delay, the anticausal
+    # part 2a |P11(a)|^2 (the module's claim, checked against SLICOT's two-Riccati controller).
+    A, B, C, D = _small_plant(tau)
+    inf = rc._z2_infimum(A, B[:, :2], C[:1], C[1:], D[1:, :2], tau, rc.PREC_BITS)["cost"]
+    costs = [_h2syn_cost(tau, rho) for rho in (1e-1, 1e-2, 1e-3)]
+    assert all(c >= inf * (1 - 1e-9) for c in costs)  # no controller beats the infimum
+    assert costs[0] > costs[1] > costs[2]
+    assert costs[2] == pytest.approx(inf, rel=0.01)
+    if tau:
+        A0, B0, C0, D0 = _small_plant(0.0)
+        no_delay = rc._z2_infimum(A0, B0[:, :2], C0[:1], C0[1:], D0[1:, :2], 0.0, rc.PREC_BITS)["cost"]
+        assert inf > 1.2 * no_delay  # the delay costs something visible
+
+
+@pytest.mark.parametrize("name", ["omnisens", "brs_t360"])
+def test_the_full_order_bound_lies_between_the_acausal_bound_and_the_open_loop(name):
+    gp = plant_for(name)
+    full = rc.full_order_h2(gp)
+    acausal = rc.acausal_h2(gp)
+    from offline_opt.objective import h2_squared
+
+    P = gp.ss
+    open_loop = np.sqrt(h2_squared(P.select([1], list(range(rc.N_W))).prescaled(), output=0)[0])
+    assert full["residual"] < 1e-40
+    assert acausal < full["h2_cost"] < open_loop
+    assert full["estimator_states"] < P.nstates  # the noise never reaches the actuator paths, W_theta unseen
+
+
+def test_a_plant_whose_actuation_has_a_right_half_plane_zero_is_refused():
+    from offline_opt.configuration import load_configuration
+    from offline_opt.genplant import build_generalized_plant
+
+    # the design plant's Pade delay puts a zero at +2 / tau in u4 -> z2
+    gp = build_generalized_plant(load_configuration("brs_t360"), actuation_delay_s=1.5 / 1024)
+    with pytest.raises(ValueError, match="right-half-plane zero"):
+        rc.full_order_h2(gp)
