@@ -110,10 +110,15 @@ class SynthesisParams:
     #: the damping cone of the loop the ISI's cross terms close (at least min_damping): its poles are
     #: resonances of the real platform that P, with the ISI's diagonal only, does not weigh
     coupled_min_damping: float = 0.0
+    #: "diagonal": P holds the ISI's diagonal responses only, as the paper's Appendix C; "coupled": P holds
+    #: the whole 2x2 ground and actuator responses of the ISI, the platform the nodes simulate
+    design_plant: str = "diagonal"
     source: str = ""
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "gamma_theta", "stability_margin", "max_iter")
+        if self.design_plant not in ("diagonal", "coupled"):
+            raise ConfigError(f"{where}: {prefix}.design_plant: must be 'diagonal' or 'coupled', got {self.design_plant!r}")
         if not 0 <= self.coupled_min_damping < 1:
             raise ConfigError(f"{where}: {prefix}.coupled_min_damping: must be in [0, 1), got {self.coupled_min_damping}")
         if not (self.max_sensitivity == 0 or self.max_sensitivity > 1):

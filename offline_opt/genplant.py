@@ -32,7 +32,11 @@ K_theta_SI = J_yy K_theta (N m/rad), K_x_SI = m_u K_x (N/m), H unchanged.
 
 p_x and p_theta are the diagonal entries of the coupled ISI's actuator
 response, and G~ the diagonal entries of its ground response, as the paper's
-SISO loops use them; the cross terms are left out, as in the paper.
+SISO loops use them; the cross terms are left out, as in the paper, unless
+the configuration's ``synthesis.design_plant`` is ``coupled``: then theta
+and x are the coupled ISI's own response to both ground inputs and both
+actuators (the platform the nodes simulate), and the loops' cross-talk is in
+the cost, not only constrained.
 
 Examples
 --------
@@ -97,6 +101,20 @@ class _Interconnection:
         c_out = np.concatenate([sys.D[0, 0] * c_in, sys.C[0]])
         self.signals[name] = (c_out, sys.D[0, 0] * d_in)
 
+    def block_mimo(self, names: list[str], sys: StateSpace, inputs: list[dict[str, float]]) -> None:
+        """A multi-input, multi-output block: input k is the combination ``inputs[k]``, output j is ``names[j]``."""
+        exprs = [self._expr(t) for t in inputs]
+        n, k = self.A.shape[0], sys.nstates
+        C_in, D_in = np.array([e[0] for e in exprs]).reshape(len(exprs), n), np.array([e[1] for e in exprs])
+        A = np.zeros((n + k, n + k))
+        A[:n, :n] = self.A
+        A[n:, :n] = sys.B @ C_in
+        A[n:, n:] = sys.A
+        self.A = A
+        self.B = np.vstack([self.B, sys.B @ D_in])
+        for j, name in enumerate(names):
+            self.signals[name] = (np.concatenate([sys.D[j] @ C_in, sys.C[j]]), sys.D[j] @ D_in)
+
     def system(self, outputs) -> StateSpace:
         n = self.A.shape[0]
         C = np.array([np.pad(self.signals[o][0], (0, n - self.signals[o][0].size)) for o in outputs])
@@ -116,6 +134,7 @@ class GeneralizedPlant:
     weight_alpha: OustaloupWeight
     to_si: dict  #: filter name -> factor: SI filter = factor * scaled filter
     config: Configuration
+    coupled: bool = False  #: the ISI's cross terms (ground and actuators) in P, not its diagonal only
 
     @property
     def states(self) -> int:
@@ -138,31 +157,36 @@ class GeneralizedPlant:
         s = 2j * np.pi * f
         w = self.config.weights
         lam = (s + 2 * np.pi * w.lambda_zero_hz) / (s + 2 * np.pi * w.lambda_pole_hz)
-        r["eta_theta_dist"] = self.fits["g_theta"].response(f) * g2p[1, 1]
-        r["eta_x_dist"] = self.fits["g_x"].response(f) * lam * g2p[0, 0]
+        g_x = self.fits["g_x"].response(f) * lam
+        g_th = self.fits["g_theta"].response(f)
         r["W_x"] = self.fits["W_x"].response(f) * self.weight_alpha.response(f)
-        P = np.zeros((6, 10, f.size), dtype=complex)
-        Wt, Wx = r["W_theta"] * s2, r["W_x"] * s2
         i = {n: k for k, n in enumerate(INPUTS)}
         o = {n: k for k, n in enumerate(OUTPUTS)}
-        P[o["z1"], i["w_theta_dist"]] = Wt * r["eta_theta_dist"]
-        P[o["z1"], i["u2"]] = -Wt * r["p_theta"]
-        P[o["z2"], i["w_x_dist"]] = Wx * r["eta_x_dist"]
-        P[o["z2"], i["u4"]] = -Wx * r["p_x"]
+        # The platform's [x, theta] per input: the ground through G~ and the actuators through p (with a
+        # minus sign); the cross terms only on the coupled design plant.
+        plat = np.zeros((2, 10, f.size), dtype=complex)
+        plat[0, i["w_x_dist"]], plat[1, i["w_theta_dist"]] = g_x * g2p[0, 0], g_th * g2p[1, 1]
+        if self.coupled:
+            pc = self.blocks["p_coupled"].freqresp(f)  # inputs [u4, u2], outputs [x, theta]
+            plat[0, i["w_theta_dist"]], plat[1, i["w_x_dist"]] = g_th * g2p[0, 1], g_x * g2p[1, 0]
+            plat[:, i["u4"]], plat[:, i["u2"]] = -pc[:, 0], -pc[:, 1]
+        else:
+            plat[0, i["u4"]], plat[1, i["u2"]] = -r["p_x"], -r["p_theta"]
+        x, theta = plat[0], plat[1]
+        P = np.zeros((6, 10, f.size), dtype=complex)
+        P[o["z1"]] = r["W_theta"] * s2 * theta
+        P[o["z2"]] = r["W_x"] * s2 * x
         P[o["y1"], i["w_theta_sens"]] = r["eta_theta_sens"]
         P[o["y1"], i["w_theta_disp"]] = -r["eta_theta_disp"]
-        P[o["y2"], i["w_theta_dist"]] = r["eta_theta_dist"]
-        P[o["y2"], i["w_theta_disp"]] = r["eta_theta_disp"]
-        P[o["y2"], i["u1"]] = 1.0
-        P[o["y2"], i["u2"]] = -r["p_theta"]
-        P[o["y3"], i["w_theta_dist"]] = r["T"] * r["eta_theta_dist"]
-        P[o["y3"], i["w_x_sens"]] = r["eta_x_sens"]
-        P[o["y3"], i["w_x_disp"]] = -r["eta_x_disp"]
-        P[o["y3"], i["u2"]] = -r["T"] * r["p_theta"]
-        P[o["y4"], i["w_x_dist"]] = r["eta_x_dist"]
-        P[o["y4"], i["w_x_disp"]] = r["eta_x_disp"]
-        P[o["y4"], i["u3"]] = 1.0
-        P[o["y4"], i["u4"]] = -r["p_x"]
+        P[o["y2"]] = theta
+        P[o["y2"], i["w_theta_disp"]] += r["eta_theta_disp"]
+        P[o["y2"], i["u1"]] += 1.0
+        P[o["y3"]] = r["T"] * theta
+        P[o["y3"], i["w_x_sens"]] += r["eta_x_sens"]
+        P[o["y3"], i["w_x_disp"]] += -r["eta_x_disp"]
+        P[o["y4"]] = x
+        P[o["y4"], i["w_x_disp"]] += r["eta_x_disp"]
+        P[o["y4"], i["u3"]] += 1.0
         return P
 
 
@@ -260,12 +284,20 @@ def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None =
         "W_x": _times_s_squared(fits["W_x"], cfg.fit.band_hz[0], also=oust),
         "T": tilt_coupling_ss(cfg.fit.g_tilt, cfg.fit.tilt_eps_hz),
     }
+    coupled = cfg.synthesis.design_plant == "coupled"
     net = _Interconnection(INPUTS)
-    net.block("th_dist", blocks["eta_theta_dist"], {"w_theta_dist": 1.0})
-    net.block("th_act", blocks["p_theta"], {"u2": 1.0})
+    if coupled:
+        ground_x = fits["g_x"].ss().series(lam)
+        net.block("gx", ground_x, {"w_x_dist": 1.0})
+        net.block("gth", fits["g_theta"].ss(), {"w_theta_dist": 1.0})
+        net.block_mimo(["x_dist", "th_dist"], g2p, [{"gx": 1.0}, {"gth": 1.0}])
+        net.block_mimo(["x_act", "th_act"], blocks["p_coupled"], [{"u4": 1.0}, {"u2": 1.0}])
+    else:
+        net.block("th_dist", blocks["eta_theta_dist"], {"w_theta_dist": 1.0})
+        net.block("th_act", blocks["p_theta"], {"u2": 1.0})
+        net.block("x_dist", blocks["eta_x_dist"], {"w_x_dist": 1.0})
+        net.block("x_act", blocks["p_x"], {"u4": 1.0})
     net.sum("theta", {"th_dist": 1.0, "th_act": -1.0})
-    net.block("x_dist", blocks["eta_x_dist"], {"w_x_dist": 1.0})
-    net.block("x_act", blocks["p_x"], {"u4": 1.0})
     net.sum("x", {"x_dist": 1.0, "x_act": -1.0})
     for loop in ("theta", "x"):
         for src in ("sens", "disp"):
@@ -280,7 +312,7 @@ def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None =
     P = net.system(OUTPUTS).prescaled()
     blocks["G_ground"] = g2p  # the full 2x2 ground response, kept for freqresp and reports
     to_si = {"H_theta": 1.0, "K_theta": cfg.isi.J_yy, "H_x": 1.0, "K_x": cfg.isi.m_u}
-    return GeneralizedPlant(P, INPUTS, OUTPUTS, blocks, fits, oust, to_si, cfg)
+    return GeneralizedPlant(P, INPUTS, OUTPUTS, blocks, fits, oust, to_si, cfg, coupled)
 
 
 def design_plants(cfg: Configuration, fs: float) -> tuple[GeneralizedPlant, GeneralizedPlant]:

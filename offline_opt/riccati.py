@@ -4,13 +4,13 @@ The unconstrained H2 problem on z2 alone, any controller of any order from the
 measurements to the actuators, is the lower bound for the structured,
 fixed-order design (which must also meet the H-infinity bound on z1).
 
-Why one Riccati equation, not two.  z2 = W_x (x_dist - p_x u4) depends on the
-controls through u4 alone (u2 moves theta, which z2 never sees; a controller
-knows its own u, so the tilt it causes in y3 tells it nothing), P is stable,
-and u4 -> z2 = -W_x p_x has no zero in the open right half-plane (checked).
-Then, in the Youla form T = P11 + P12 Q P21 over stable Q, the products P12 Q
-are dense in H2 (an outer function is cyclic: Beurling's theorem), so the
-infimum over controllers is the H2 optimal *estimation* error of z2 from y:
+Why one Riccati equation, not two.  Whatever a controller does, z2 = P11 w +
+P12 Q P21 w with Q stable (Youla, P stable), so z2 is the error of a causal
+estimate of -P11 w from y: no controller beats the optimal estimator.  And
+u4 -> z2 = -W_x p_x has no zero in the open right half-plane (checked), so the
+products of it with a stable Q are dense in H2 (an outer function is cyclic:
+Beurling's theorem) and u4 alone approaches the estimator.  The infimum over
+controllers is therefore the H2 optimal *estimation* error of z2 from y:
 ``trace(C1 Y C1')`` with Y the stabilising solution of the filter Riccati
 equation (Zhou, Doyle and Glover, *Robust and Optimal Control*, 1996,
 section 14.5, output estimation).  The control Riccati equation only says how
@@ -206,21 +206,36 @@ def h2_estimation_infimum(A, B1, C1, C2, D21, prec_bits: int = PREC_BITS) -> dic
     return {"cost": float(np.sqrt(cost_sq)), "states": int(keep.sum()), "residual": residual}
 
 
-def _check_cheap_control_applies(P: StateSpace, gp: GeneralizedPlant, delay_s: float) -> None:
-    """P stable, z2 reached from the controls through u4 only, and u4 -> z2 outer but for the delay's zero."""
+def _check_cheap_control_applies(P: StateSpace, gp: GeneralizedPlant, delay_s: float,
+                                 actuation: StateSpace | None = None) -> None:
+    """P stable, z2 free of the blending inputs u1 and u3, and u4 -> z2 outer but for the delay's zero.
+
+    ``actuation``: the SISO u4 -> x path the bound relies on (default the ISI's diagonal p_x).  u2
+    may reach z2 (the coupled design plant): no controller beats the estimation bound whatever it
+    does with u2, and u4 alone approaches it.
+    """
     if not np.max(np.linalg.eigvals(P.A).real) < 0:
         raise ValueError("the infimum is the estimation bound only for a stable plant")
-    others = [c for c in range(N_W, P.B.shape[1]) if c != U_X]
+    others = [c for c in range(N_W, P.B.shape[1]) if c not in (U_X, U_THETA)]
     reach = _reached(P.A, P.B[:, others])
     if np.any(P.C[1, reach] != 0) or np.any(P.D[1, others] != 0):
-        raise ValueError("z2 depends on a control other than u4")
-    zeros = np.concatenate([gp.fits["W_x"].zeros, gp.weight_alpha.zeros, _siso_zeros(gp.blocks["p_x"])])
+        raise ValueError("z2 depends on a blending input")
+    path = gp.blocks["p_x"] if actuation is None else actuation
+    zeros = np.concatenate([gp.fits["W_x"].zeros, gp.weight_alpha.zeros, _siso_zeros(path)])
     if delay_s > 0:  # the Pade delay's own zero at +2 / tau is the all-pass factor, taken out exactly
         a = 2.0 / delay_s
         zeros = np.delete(zeros, np.argmin(np.abs(zeros - a))) if np.min(np.abs(zeros - a)) < 1e-6 * a else zeros
-    if np.any(zeros.real > 1e-9 * np.maximum(1.0, np.abs(zeros))):
-        raise ValueError("u4 -> z2 has a right-half-plane zero other than a declared delay's: "
-                         "the estimation bound is not the infimum")
+    rhp = zeros[zeros.real > 1e-9 * np.maximum(1.0, np.abs(zeros))]
+    if rhp.size:
+        raise ValueError(f"u4 -> z2 has a right-half-plane zero other than a declared delay's (at "
+                         f"{rhp[0]:.4g} rad/s): the estimation bound is not the infimum")
+
+
+def _theta_closed_actuation(gp: GeneralizedPlant, k_theta: StateSpace) -> StateSpace:
+    """u4 -> x on the coupled ISI with u2 = K_theta theta (noise off), for the x-loop bound's check."""
+    pc = gp.blocks["p_coupled"]  # inputs [u4, u2], outputs [x, theta]
+    neg = StateSpace(pc.A, pc.B, -pc.C, -pc.D)  # x and theta = -p u: z = x, y = theta, w = u4, u = u2
+    return StateSpace(*lft_matrices(neg, k_theta.A, k_theta.B, k_theta.C, k_theta.D, 1))
 
 
 def _siso_zeros(sys: StateSpace) -> np.ndarray:
@@ -294,7 +309,7 @@ def x_loop_h2(gp: GeneralizedPlant, filters: list[StateSpace], delay_s: float = 
     from .statespace import block_diag
 
     P = gp.ss
-    _check_cheap_control_applies(P, gp, delay_s)
+    _check_cheap_control_applies(P, gp, delay_s, _theta_closed_actuation(gp, filters[1]) if gp.coupled else None)
     rows = [0, 1, 4, 5, 2, 3]  # z1 z2 y3 y4 | y1 y2
     cols = list(range(N_W)) + [8, 9, 6, 7]  # w, u3 u4 | u1 u2
     Pp = StateSpace(P.A, P.B[:, cols], P.C[rows], P.D[np.ix_(rows, cols)])

@@ -132,3 +132,51 @@ def test_plant_actuation_is_in_the_acceleration_basis(plant):
         h = plant.blocks[name].freqresp([f])[0, 0, 0]
         assert h.real == pytest.approx(-1 / (2 * np.pi * f) ** 2, rel=2e-3)
     assert plant.to_si["K_x"] == plant.config.isi.m_u and plant.to_si["K_theta"] == plant.config.isi.J_yy
+
+
+def _coupled(name):
+    import dataclasses
+
+    from offline_opt.configuration import load_configuration
+    from offline_opt.genplant import build_generalized_plant
+
+    cfg = load_configuration(name)
+    return build_generalized_plant(dataclasses.replace(
+        cfg, synthesis=dataclasses.replace(cfg.synthesis, design_plant="coupled")))
+
+
+def test_the_coupled_plant_closes_the_loop_the_platform_does():
+    """synthesis.design_plant = coupled: P closed by the filters against the 2x2 ISI closed by hand.
+
+    Noise off, per frequency: the platform [x, theta] = G_g g - p_c u with u4 = K_x (x + H_x T theta)
+    and u2 = K_theta theta (the blends' other inputs are noise), so (I + p_c M) [x, theta] = G_g g;
+    G_g and p_c straight from the ISI model (offline_opt.isi), not from P's blocks.
+    """
+    from offline_opt.noise_models import NoiseModels
+
+    gp = _coupled("omnisens")
+    assert gp.coupled
+    f = np.logspace(-2, 2, 50)
+    P_ss, P_blocks = gp.ss.freqresp(f), gp.freqresp(f)
+    assert (np.abs(P_ss - P_blocks) / np.abs(P_blocks).max(axis=(1, 2), keepdims=True)).max() < 1e-5
+    nm = NoiseModels(gp.config)
+    isi = nm.isi
+    Gg = isi.ground_to_platform().freqresp(f)
+    Pc = isi.actuator_to_platform().freqresp(f) * np.array([gp.config.isi.m_u, gp.config.isi.J_yy])[None, :, None]
+    b = _expected_blocks(gp, f)
+    g = {"w_x_dist": (0, gp.fits["g_x"].response(f) * nm.lambda_x(f)), "w_theta_dist": (1, gp.fits["g_theta"].response(f))}
+    filters = _random_filters(np.random.default_rng(7))
+    Ht, Kt, Hx, Kx = (flt.freqresp(f)[0, 0] for flt in filters)
+    cl = lft_response(P_blocks, [Ht, Kt, Hx, Kx])
+    cl_ss = close_loop(gp.ss, list(filters)).freqresp(f)
+    for i in range(f.size):
+        M = np.array([[Kx[i], Kx[i] * Hx[i] * b["T"][i]], [0.0, Kt[i]]])
+        R = np.linalg.solve(np.eye(2) + Pc[:, :, i] @ M, Gg[:, :, i])
+        for name, (col, shaping) in g.items():
+            x, theta = R[:, col] * shaping[i]
+            j = INPUTS.index(name)
+            assert cl[1, j, i] == pytest.approx(b["W_x"][i] * x, rel=1e-9)
+            assert cl[0, j, i] == pytest.approx(b["W_theta"][i] * theta, rel=1e-9)
+            assert cl_ss[1, j, i] == pytest.approx(b["W_x"][i] * x, rel=2e-3)
+    # the cross terms are there: ground tilt reaches x, which the diagonal plant never lets it
+    assert np.max(np.abs(P_blocks[1, INPUTS.index("w_theta_dist")])) > 0

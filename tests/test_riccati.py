@@ -112,3 +112,23 @@ def test_a_plant_whose_actuation_has_a_right_half_plane_zero_is_refused():
     gp = build_generalized_plant(load_configuration("brs_t360"), actuation_delay_s=1.5 / 1024)
     with pytest.raises(ValueError, match="right-half-plane zero"):
         rc.full_order_h2(gp)
+
+
+def test_on_the_coupled_plant_the_x_loop_bound_checks_the_path_its_theta_loop_leaves():
+    import dataclasses
+
+    from test_genplant import _coupled
+
+    from offline_opt.statespace import StateSpace
+    from offline_opt.synthesis import Orders, initial_filters
+
+    gp = _coupled("brs_t360")
+    f = np.logspace(-2, 2, 30)
+    # with K_theta = 0 the path is the ISI's own x <- u4 entry, sign of P
+    zero = StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.zeros((1, 1)))
+    path = rc._theta_closed_actuation(gp, zero).freqresp(f)[0, 0]
+    assert np.allclose(path, -gp.blocks["p_coupled"].freqresp(f)[0, 0], rtol=1e-12)
+    orders = Orders(**dataclasses.asdict(gp.config.synthesis.orders))
+    filters = [flt.ss().real() for flt in initial_filters(gp, orders, np.random.default_rng(0), 0)]
+    full, x_loop = rc.full_order_h2(gp), rc.x_loop_h2(gp, filters)
+    assert rc.acausal_h2(gp) < full["h2_cost"] <= x_loop["h2_cost"]
