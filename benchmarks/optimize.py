@@ -35,8 +35,9 @@ def main() -> int:
                      f"{s['starts']}; cost min/median/max {spread['min']:.4g}/{spread['median']:.4g}/{spread['max']:.4g}; "
                      f"whole command {time.perf_counter() - t0:.1f} s (plant, synthesis, checks, bounds, export)")
             if s.get("riccati_h2_cost"):
-                extra += (f"; full-order H2 infimum {s['riccati_h2_cost']:.5g} (ours {s['h2_cost'] / s['riccati_h2_cost']:.3g}x), "
-                          f"x loop with our theta loop {s['riccati_x_loop_h2_cost']:.5g} "
+                extra += f"; full-order H2 infimum {s['riccati_h2_cost']:.5g} (ours {s['h2_cost'] / s['riccati_h2_cost']:.3g}x)"
+            if s.get("riccati_x_loop_h2_cost"):
+                extra += (f", x loop with our theta loop {s['riccati_x_loop_h2_cost']:.5g} "
                           f"({s['h2_cost'] / s['riccati_x_loop_h2_cost']:.3g}x)")
         except DesignRejected as exc:
             status, wall, evals, extra = "rejected", time.perf_counter() - t0, float("nan"), str(exc)

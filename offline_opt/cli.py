@@ -147,10 +147,11 @@ def _cmd_optimize(args) -> int:
     print(f"  sampled at {d['fs_hz']:g} Hz with 1-sample delay: stable (spectral radius {d['spectral_radius']:.6f}); "
           f"phase margin lost: theta {d['theta']['phase_margin_lost_deg']:.2f} deg, x {d['x']['phase_margin_lost_deg']:.2f} deg")
     if s.get("riccati_h2_cost"):
-        print(f"  full-order H2 infimum (any order, no H-inf bound): {s['riccati_h2_cost']:.5g} with y1..y4, "
-              f"{s['riccati_x_loop_h2_cost']:.5g} for the x loop with this theta loop; ours is "
-              f"{s['h2_cost'] / s['riccati_h2_cost']:.3g}x and {s['h2_cost'] / s['riccati_x_loop_h2_cost']:.3g}x; "
-              f"acausal bound {s['acausal_h2_cost']:.5g}")
+        x_loop = s.get("riccati_x_loop_h2_cost")
+        x_text = (f"{x_loop:.5g} for the x loop with this theta loop (ours {s['h2_cost'] / x_loop:.3g}x)" if x_loop
+                  else s.get("riccati_x_loop_note", "no x-loop bound"))
+        print(f"  full-order H2 infimum (any order, no H-inf bound): {s['riccati_h2_cost']:.5g} with y1..y4 "
+              f"(ours {s['h2_cost'] / s['riccati_h2_cost']:.3g}x), {x_text}; acausal bound {s['acausal_h2_cost']:.5g}")
     else:
         print(f"  full-order H2 bound: {s.get('riccati_note')}")
     for path in s["written"]:

@@ -140,14 +140,18 @@ def _riccati(gp_design, gp, filters_scaled, delay_s: float) -> dict:
         out["h2syn_note"] = f"h2syn (SB10HD) failed: {str(exc).strip()[:300]}"
     try:
         full = full_order_h2(gp_design, delay_s)
-        x_loop = x_loop_h2(gp_design, filters_scaled, delay_s)
         no_delay = full_order_h2(gp)
     except (ValueError, np.linalg.LinAlgError) as exc:
         return out | {"riccati_h2_cost": None, "riccati_note": f"the full-order bound failed: {exc}"}
+    try:
+        x_loop = x_loop_h2(gp_design, filters_scaled, delay_s)["h2_cost"]
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        x_loop, out["riccati_x_loop_note"] = None, f"the x loop's bound failed: {exc}"
     return out | {
         "riccati_h2_cost": full["h2_cost"],
-        "riccati_states": full["estimator_states"],
-        "riccati_x_loop_h2_cost": x_loop["h2_cost"],
+        "riccati_states": gp_design.states,  # the full-order controller's order: P's (h2syn's would be)
+        "riccati_estimator_states": full["estimator_states"],  # what the noise reaches and z2, y see
+        "riccati_x_loop_h2_cost": x_loop,
         "riccati_h2_cost_without_delay": no_delay["h2_cost"],
         "acausal_h2_cost": acausal_h2(gp),
         "riccati_note": ("full-order H2 infima on z2 of the design plant (its actuation delay included), the "

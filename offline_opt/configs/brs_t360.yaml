@@ -64,7 +64,7 @@ fit:
   tilt_eps_hz: 1.0e-4
   g_tilt: 9.81
 synthesis:
-  source: "orders: etiso sweep (2 starts a trial, max_sensitivity 3: best cost 36.8; the paper's Table 2 orders K_x/K_theta/H_x/H_theta = 8/6/7/3 gave no feasible design in 2 starts with our optimiser); gamma_theta ours and relaxed, as the paper allows (Sec. 3: theta residual within 150x xi_theta; xi_theta is far lower with the BRS, and 30 was not reached: best stable 101.8 over 4 starts); margin below the slowest tilt-regularisation pole (6.3e-4 rad/s); delay_samples = 1 sample of compute + 1/2 of zero-order hold; coupled_min_damping 0.05: the loop the ISI cross terms close had a pole at 0.18 Hz damped 0.002, a resonance 1000x above the open loop in the graph that P (SISO diagonal) never weighs (0.05: 10x, tried once, 4 starts); max_sensitivity 3 keeps at least 19 deg of phase margin on the delayed design plant (without it the x loop kept 0.3 deg when sampled); min_damping 0.002, below the ISI modes' own 0.005 so that a mode the loop leaves alone never binds, keeps fast loop poles clear of what the discretisation moves them by (about 0.005 rad/s at 16 Hz, seen)"
+  source: "orders: etiso sweep (2 starts a trial, max_sensitivity 3: best cost 36.8; the paper's Table 2 orders K_x/K_theta/H_x/H_theta = 8/6/7/3 gave no feasible design in 2 starts with our optimiser); gamma_theta ours and relaxed, as the paper allows (Sec. 3: theta residual within 150x xi_theta; xi_theta is far lower with the BRS, and 30 was not reached: best stable 101.8 over 4 starts); margin below the slowest tilt-regularisation pole (6.3e-4 rad/s); delay_samples = 1 sample of compute + 1/2 of zero-order hold; coupled_min_damping 0.3: the loop the ISI cross terms close had a pole at 0.18 Hz damped 0.002, a resonance 1000x above the open loop in the graph that P (SISO diagonal) never weighs; 0.05 still left a 0.24 Hz resonance (x 10.8x the open loop, in the microseism) in the 30-start design; 0.3 (8 starts) cost 2 % on P; max_sensitivity 3 keeps at least 19 deg of phase margin on the delayed design plant (without it the x loop kept 0.3 deg when sampled); min_damping 0.002, below the ISI modes' own 0.005 so that a mode the loop leaves alone never binds, keeps fast loop poles clear of what the discretisation moves them by (about 0.005 rad/s at 16 Hz, seen)"
   orders:
     K_x: 4
     K_theta: 4
@@ -76,4 +76,4 @@ synthesis:
   delay_samples: 1.5
   min_damping: 0.002
   max_sensitivity: 3.0
-  coupled_min_damping: 0.05
+  coupled_min_damping: 0.3

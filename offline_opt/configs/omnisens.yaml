@@ -63,7 +63,7 @@ fit:
   tilt_eps_hz: 1.0e-4
   g_tilt: 9.81
 synthesis:
-  source: "orders: etiso sweep (2 starts a trial, max_sensitivity 3: best cost 5768; the paper's Table 2 orders K_x/K_theta/H_x/H_theta = 6/4/6/1 gave 56 620 starts with our optimiser); gamma_theta ours (theta residual within 30x xi_theta at every frequency); margin below the slowest tilt-regularisation pole (6.3e-4 rad/s); delay_samples = 1 sample of compute + 1/2 of zero-order hold; max_sensitivity 3 keeps at least 19 deg of phase margin on the delayed design plant (without it the x loop kept 0.3 deg when sampled); min_damping 0.002, below the ISI modes' own 0.005 so that a mode the loop leaves alone never binds, keeps fast loop poles clear of what the discretisation moves them by (about 0.005 rad/s at 16 Hz, seen)"
+  source: "orders: etiso sweep (2 starts a trial, max_sensitivity 3: best cost 5768; the paper's Table 2 orders K_x/K_theta/H_x/H_theta = 6/4/6/1 gave 56 620 starts with our optimiser); gamma_theta ours (theta residual within 30x xi_theta at every frequency); margin below the slowest tilt-regularisation pole (6.3e-4 rad/s); delay_samples = 1 sample of compute + 1/2 of zero-order hold; max_sensitivity 3 keeps at least 19 deg of phase margin on the delayed design plant (without it the x loop kept 0.3 deg when sampled); coupled_min_damping 0.3: without it the 30-start design had a coupled-platform pole near 0.025 Hz (graph: x 10.9x and theta 120x the open loop there); 0.3 (8 starts) cost 25 % on P (299 against 244) and left x at most 2x the open loop below 1 Hz; min_damping 0.002, below the ISI modes' own 0.005 so that a mode the loop leaves alone never binds, keeps fast loop poles clear of what the discretisation moves them by (about 0.005 rad/s at 16 Hz, seen)"
   orders:
     K_x: 4
     K_theta: 3
@@ -75,3 +75,4 @@ synthesis:
   delay_samples: 1.5
   min_damping: 0.002
   max_sensitivity: 3.0
+  coupled_min_damping: 0.3
