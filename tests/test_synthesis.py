@@ -33,6 +33,7 @@ def test_a_start_with_the_sensitivity_bound_survives_peak_refinement():
     prob = DesignProblem(gp, initial_filters(gp, orders, np.random.default_rng(0), 0), gamma=2.0,
                          f_grid=design_grid(), stability_margin=3e-4)
     prob.max_sensitivity = 3.0
+    prob.coupled_min_damping = prob.min_damping  # the configuration's own cone takes another path, unrefined
     n0 = prob.f.size
     res = optimise_start(prob, prob.pack(), 0, max_iter=5)
     assert prob.f.size > n0  # the grid missed the exact peak at least once and was refined
