@@ -90,16 +90,8 @@ class _Interconnection:
         self.signals[name] = self._expr(terms)
 
     def block(self, name: str, sys: StateSpace, terms: dict[str, float]) -> None:
-        c_in, d_in = self._expr(terms)
-        n, k = self.A.shape[0], sys.nstates
-        A = np.zeros((n + k, n + k))
-        A[:n, :n] = self.A
-        A[n:, :n] = sys.B @ c_in[None, :]
-        A[n:, n:] = sys.A
-        self.A = A
-        self.B = np.vstack([self.B, sys.B @ d_in[None, :]])
-        c_out = np.concatenate([sys.D[0, 0] * c_in, sys.C[0]])
-        self.signals[name] = (c_out, sys.D[0, 0] * d_in)
+        """A SISO block whose input is the combination ``terms``."""
+        self.block_mimo([name], sys, [terms])
 
     def block_mimo(self, names: list[str], sys: StateSpace, inputs: list[dict[str, float]]) -> None:
         """A multi-input, multi-output block: input k is the combination ``inputs[k]``, output j is ``names[j]``."""

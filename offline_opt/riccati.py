@@ -84,8 +84,8 @@ def _arb(M):
     return _flint().arb_mat(np.atleast_2d(np.asarray(M, dtype=float)).tolist())
 
 
-def _mid(M):
-    return M.mid()
+def _eye(n: int, value: float = 1.0):
+    return _flint().arb_mat(n, n, [value if i == j else 0 for i in range(n) for j in range(n)])
 
 
 def _to_numpy(M) -> np.ndarray:
@@ -94,9 +94,7 @@ def _to_numpy(M) -> np.ndarray:
 
 def _inv(Z):
     """Z^-1 in floating point at the context's precision (arb's certified inverse widens the balls)."""
-    n = Z.nrows()
-    Zi = Z.mid().solve(_flint().arb_mat(n, n, [1 if i == j else 0 for i in range(n) for j in range(n)]),
-                       algorithm="approx")
+    Zi = Z.mid().solve(_eye(Z.nrows()), algorithm="approx")
     if not np.all(np.isfinite(_to_numpy(Zi))):
         raise np.linalg.LinAlgError("a singular matrix in the sign iteration: an eigenvalue on the imaginary axis")
     return Zi.mid()
@@ -110,11 +108,11 @@ def _sign(H, prec_bits: int, max_steps: int = 200):
         Zi = _inv(Z)
         nz, nzi = np.abs(_to_numpy(Z)).sum(), np.abs(_to_numpy(Zi)).sum()
         c = _flint().arb(float(np.sqrt(nzi / nz)))
-        Z_next = _mid((Z * c + Zi * (1 / c)) * _flint().arb(0.5))
+        Z_next = ((Z * c + Zi * (1 / c)) * _flint().arb(0.5)).mid()
         change = np.abs(_to_numpy(Z_next - Z)).sum() / np.abs(_to_numpy(Z_next)).sum()
         Z = Z_next
         if change < tol:
-            return _mid((Z + _inv(Z)) * _flint().arb(0.5))  # quadratic: one step more is converged
+            return ((Z + _inv(Z)) * _flint().arb(0.5)).mid()  # quadratic: one step more is converged
     raise np.linalg.LinAlgError(f"the sign iteration did not converge in {max_steps} steps")
 
 
@@ -141,16 +139,14 @@ def care_multiprecision(A, G, Q, prec_bits: int = PREC_BITS) -> tuple[np.ndarray
         n = Aa.nrows()
         H = _block([[Aa, -Ga], [-Qa, -Aa.transpose()]])
         W = _sign(H, prec_bits)
-        I = flint.arb_mat(n, n)
-        for i in range(n):
-            I[i, i] = 1
+        I = _eye(n)
         W11, W12, W21, W22 = (_sub(W, r, c, n) for r, c in ((0, 0), (0, 1), (1, 0), (1, 1)))
         M, N = _block([[W12], [W22 + I]]), _block([[W11 + I], [W21]])  # M X = -N (Byers)
         Mt = M.transpose()
-        X = _mid(_mid(Mt * M).solve(_mid(-(Mt * N)), algorithm="approx"))
-        X = _mid((X + X.transpose()) * flint.arb(0.5))
+        X = ((Mt * M).mid().solve((-(Mt * N)).mid(), algorithm="approx")).mid()
+        X = ((X + X.transpose()) * flint.arb(0.5)).mid()
         AX, XGX = Aa.transpose() * X, X * Ga * X
-        res = _to_numpy(_mid(AX + AX.transpose() - XGX + Qa))
+        res = _to_numpy((AX + AX.transpose() - XGX + Qa).mid())
         scale = max(np.abs(_to_numpy(m)).max() for m in (AX, XGX, Qa))
         return _to_numpy(X), float(np.abs(res).max() / scale)
 
@@ -195,9 +191,9 @@ def h2_estimation_infimum(A, B1, C1, C2, D21, prec_bits: int = PREC_BITS) -> dic
         # the cross term B1 D21' taken out, in the working precision (G and Q must stay symmetric)
         Aa, B1a, C2a, Da = _arb(A), _arb(B1), _arb(C2), _arb(D21)
         Ri = _arb(Ry).inv()
-        Aj = _mid(Aa - B1a * Da.transpose() * Ri * C2a)
-        Bj = _mid(B1a - B1a * Da.transpose() * Ri * Da)
-        G, Q = _mid(C2a.transpose() * Ri * C2a), _mid(Bj * Bj.transpose())
+        Aj = (Aa - B1a * Da.transpose() * Ri * C2a).mid()
+        Bj = (B1a - B1a * Da.transpose() * Ri * Da).mid()
+        G, Q = (C2a.transpose() * Ri * C2a).mid(), (Bj * Bj.transpose()).mid()
         # the dual: Aj Y + Y Aj' - Y C2' Ry^-1 C2 Y + Bj Bj' = 0
         Y, residual = care_multiprecision(Aj.transpose(), G, Q, prec_bits)
     cost_sq = float(np.trace(C1 @ Y @ C1.T))
@@ -263,13 +259,13 @@ def _z2_infimum(A, B1, C1, C2, D21, delay_s: float, prec_bits: int) -> dict:
     a = 2.0 / delay_s
     target = _reached(A.T, C1.T)  # only what z2 sees needs the second copy
     At, B1t, C1t = A[np.ix_(target, target)], B1[target], C1[:, target]
-    with _precision(prec_bits) as flint:
+    with _precision(prec_bits):
         n = At.shape[0]
-        I = flint.arb_mat(n, n, [a if i == j else 0 for i in range(n) for j in range(n)])
+        I = _eye(n, a)
         Aa, Ba, Ca = _arb(At), _arb(B1t), _arb(C1t)
-        MinvB = _mid(I - Aa).solve(Ba, algorithm="approx")
+        MinvB = (I - Aa).mid().solve(Ba, algorithm="approx")
         p11_a = _to_numpy(Ca * MinvB)
-        B_cayley = _to_numpy(_mid(I - Aa).solve(_mid((I + Aa) * Ba), algorithm="approx"))
+        B_cayley = _to_numpy((I - Aa).mid().solve(((I + Aa) * Ba).mid(), algorithm="approx"))
     anticausal_sq = float(2 * a * np.sum(p11_a ** 2))
     m = A.shape[0]
     A2 = np.block([[At, np.zeros((n, m))], [np.zeros((m, n)), A]])
@@ -329,7 +325,7 @@ def acausal_h2(gp: GeneralizedPlant, f_hz: np.ndarray | None = None) -> float:
     any design's cost.  On a log grid (default 1e-6 to 1e5 Hz, 200 points a decade), trapezoid rule.
     """
     f = np.logspace(-6, 5, 2201) if f_hz is None else np.asarray(f_hz, dtype=float)
-    Pf = gp.ss.freqresp(f)
+    Pf = gp.freqresp(f)  # block by block: no digits lost to P's range
     a, M = Pf[1, :N_W], Pf[2:, :N_W]
     dens = np.empty(f.size)
     for i in range(f.size):
