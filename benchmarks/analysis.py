@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import statistics
 import subprocess
 import sys
@@ -53,7 +52,7 @@ def write_bag(path: Path, seconds: float, fs: float, filters: Path, seed: int = 
 
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from offline_opt.bag_io import typestore_with_schema
+    from offline_opt.analysis.bag_io import typestore_with_schema
 
     store = typestore_with_schema()
     Block = store.types["msgs_schema/msg/SampleBlock"]
@@ -137,7 +136,7 @@ def main(argv=None) -> int:
     ap.add_argument("--block", type=int, default=0,
                     help="every topic in blocks of this many samples (default 0: as the graph records)")
     args = ap.parse_args(argv)
-    from offline_opt.nominal import nominal_filters_document
+    from offline_opt.export.nominal import nominal_filters_document
 
     with tempfile.TemporaryDirectory(prefix="etiso-analysis-bench-") as tmp:
         tmp = Path(tmp)

@@ -10,7 +10,7 @@ Run:  .venv/bin/python benchmarks/graph.py [--config omnisens] [--lockstep-s 20]
   composed, >= 1024 Hz with --processes.
 * --profile: where a composed lockstep run's time goes (cProfile, top 20 by own time).
 
-The filters are each configuration's nominal design (offline_opt.nominal), so
+The filters are each configuration's nominal design (offline_opt.export.nominal), so
 the benchmark does not depend on an optimiser run.
 """
 from __future__ import annotations
@@ -40,7 +40,7 @@ def main() -> int:
     warnings.simplefilter("ignore")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     from et_isolation_nodes.sim import run_sim
-    from offline_opt.nominal import nominal_filters_document
+    from offline_opt.export.nominal import nominal_filters_document
 
     tmp = Path(tempfile.mkdtemp(prefix="etiso-graph-bench-"))
     counter = iter(range(10**6))

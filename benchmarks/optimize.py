@@ -21,7 +21,7 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
-    from offline_opt.optimize_cmd import DesignRejected, run_optimize
+    from offline_opt.optimize import DesignRejected, run_optimize
 
     out_root = Path(args.out or tempfile.mkdtemp(prefix="etiso-bench-"))
     for name in ("omnisens", "brs_t360"):

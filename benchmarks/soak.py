@@ -42,7 +42,7 @@ def main(argv=None) -> int:
     ap.add_argument("--fs", type=float, default=1024.0)
     ap.add_argument("--every", type=float, default=10.0, help="memory sample period, wall s")
     args = ap.parse_args(argv)
-    from offline_opt.bag_io import SampleBlockParser, bag_info, stream_messages
+    from offline_opt.analysis.bag_io import SampleBlockParser, bag_info, stream_messages
 
     exe = Path(sys.executable).with_name("etiso")
     with tempfile.TemporaryDirectory(prefix="etiso-soak-") as tmp:

@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 from .config import ConfigError
@@ -18,10 +17,10 @@ EXIT_BAD_INPUT = 2
 
 
 def _cmd_models(args) -> int:
-    from .configuration import load_configuration
-    from .genplant import build_generalized_plant
-    from .noise_models import NoiseModels
-    from .summary import model_summary
+    from offline_opt.models.configuration import load_configuration
+    from offline_opt.plant.genplant import build_generalized_plant
+    from offline_opt.models.noise_models import NoiseModels
+    from offline_opt.plant.summary import model_summary
 
     cfg = load_configuration(args.config)
     if args.plot:
@@ -34,7 +33,7 @@ def _cmd_models(args) -> int:
     gp = build_generalized_plant(cfg)
     summary = model_summary(gp, models)
     if args.plot:
-        from . import plotting
+        from offline_opt import plotting
 
         plotting.plot_xi_decomposition(gp, models, targets[0], overwrite=args.force)
         plotting.plot_fits(gp, targets[1], overwrite=args.force)
@@ -73,7 +72,7 @@ def _cmd_ground_asd(args) -> int:
     import numpy as np
 
     from .atomic import write_text_atomic
-    from .ground_asd import percentile_ground_asd
+    from offline_opt.models.ground_records import percentile_ground_asd
 
     if args.out and Path(args.out).exists() and not args.force:
         raise FileExistsError(f"{args.out} already exists (pass --force to overwrite)")
@@ -107,7 +106,7 @@ def _design_study(sub, name: str, help_text: str, starts: int, starts_help: str,
 
 
 def _cmd_sweep(args) -> int:
-    from .order_sweep import run_sweep
+    from offline_opt.synthesis.order_sweep import run_sweep
 
     run_sweep(args.config, args.starts, args.jobs, args.seed, args.out, args.fs, args.force, tol=args.tol)
     print(f"wrote {args.out}")
@@ -115,7 +114,7 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_siso_mimo(args) -> int:
-    from .siso_mimo import run_siso_mimo
+    from offline_opt.synthesis.siso_mimo import run_siso_mimo
 
     try:
         doc = run_siso_mimo(args.config, args.starts, args.jobs, args.seed, args.out, args.fs, args.force)
@@ -128,7 +127,7 @@ def _cmd_siso_mimo(args) -> int:
 
 
 def _cmd_optimize(args) -> int:
-    from .optimize_cmd import DesignRejected, run_optimize
+    from .optimize import DesignRejected, run_optimize
 
     try:
         s = run_optimize(args.config, args.starts, args.jobs, args.seed, args.out, args.fs, args.force,
@@ -159,79 +158,8 @@ def _cmd_optimize(args) -> int:
     return 0
 
 
-def _cmd_sim(args) -> int:
-    try:
-        from et_isolation_nodes.sim import run_sim
-    except ImportError as exc:
-        raise ConfigError(f"the ROS 2 stack is not installed ({exc}); run make setup") from None
-    bar, progress = None, None
-    if args.progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=round(args.duration, 3), desc=f"sim {args.config}", unit="sim-s", file=sys.stderr,
-                   position=args.progress_position, bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim-s [{elapsed}<{remaining}]")
-
-        shown = [0.0]
-
-        def progress(done, n):  # the runner calls this 20 times a second; a log needs far fewer lines
-            now = time.monotonic()
-            if now - shown[0] >= (0.5 if sys.stderr.isatty() else 15.0) or done >= n:
-                shown[0] = now
-                bar.n = done / args.fs
-                bar.refresh()
-    try:
-        report = run_sim(args.config, args.filters, args.duration, args.fs, args.seed, args.bag, mode=args.mode,
-                         processes=args.processes, window=args.window, allow_network=args.allow_network,
-                         ground=args.ground, ground_path=args.ground_path, domain_id=args.domain_id,
-                         progress=progress)
-    finally:
-        if bar is not None:
-            bar.close()
-    if args.json:
-        print(json.dumps(report, indent=1))
-    else:
-        print(f"etiso sim: {report['commands']}/{report['samples']} samples at {report['fs_hz']:g} Hz "
-              f"({report['mode']}, {'processes' if report['processes'] else 'composed'}): "
-              f"{report['sim_s']:.1f} sim-s in {report['wall_s']:.2f} wall-s = {report['speed_sim_per_wall']:.2f}x real time")
-        if report["mode"] == "realtime":
-            lat = report["latency_ms"]
-            print(f"  missed deadlines {report['missed_deadlines']}; cycle latency median {lat['median']:.3f} ms, "
-                  f"p99 {lat['p99']:.3f} ms, max {lat['max']:.3f} ms")
-        print(f"  controller: {report['status']}")
-        print(f"  bag: {args.bag}")
-    if report.get("error"):
-        print(f"etiso sim: error: {report['error']}", file=sys.stderr)
-    return int(report.get("exit_code", 0))
-
-
-def _cmd_replay(args) -> int:
-    import numpy as np
-
-    try:
-        from et_isolation_nodes.replay import replay_into_controller
-    except ImportError as exc:
-        raise ConfigError(f"the ROS 2 stack is not installed ({exc}); run make setup") from None
-    from .analysis import run_metadata
-    from .bag_io import read_channels
-
-    run = json.loads(run_metadata(args.bag).get("et_isolation.run", "{}") or "{}")
-    sensors = args.sensors or run.get("sensors")
-    fs = args.fs or run.get("fs_hz")
-    if not sensors or not fs:
-        raise ConfigError(f"{args.bag}: no run information in metadata.yaml; pass --sensors and --fs")
-    recorded = read_channels(args.bag, "/controller/command")
-    got = replay_into_controller(args.bag, args.filters, sensors, float(fs))
-    ref = np.column_stack([recorded["force_x"], recorded["torque_y"]])
-    n = min(len(got), len(ref))
-    same = n == len(ref) and np.array_equal(got[:n], ref[:n])
-    diff = float(np.max(np.abs(got[:n] - ref[:n]))) if n else float("nan")
-    print(f"etiso replay: {len(got)} commands from the bag's sensors, {len(ref)} recorded; "
-          f"{'identical (float64)' if same else f'max difference {diff:.3g}'}")
-    return 0 if same else 1
-
-
 def _cmd_bag_repair(args) -> int:
-    from .bag_repair import repair
+    from offline_opt.analysis.bag_repair import repair
 
     r = repair(args.bag, config=args.config, filters=args.filters, force=args.force)
     print(f"etiso bag repair: {r['bag']}: {r['messages']} messages kept, up to {r['last_log_time_s']:.3f} s "
@@ -242,7 +170,7 @@ def _cmd_bag_repair(args) -> int:
 
 
 def _cmd_analyze(args) -> int:
-    from .analysis import analyze
+    from offline_opt.analysis.analyze import analyze
 
     r = analyze(args.bag, args.out, filters=args.filters, config=args.config, force=args.force,
                 discard_s=args.discard_s)
@@ -296,35 +224,6 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--force", action="store_true")
     g.set_defaults(func=_cmd_ground_asd)
 
-    r = sub.add_parser("sim", help="run the ROS 2 node graph with the exported filters and record a bag")
-    r.add_argument("config", help="omnisens, brs_t360 or a YAML path")
-    r.add_argument("--filters", required=True, help="filters.json from etiso optimize")
-    r.add_argument("--duration", type=float, required=True, help="sim time, s")
-    r.add_argument("--fs", type=float, default=1024.0)
-    r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--bag", required=True, help="bag folder to create (must not exist)")
-    r.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
-    r.add_argument("--processes", action="store_true", help="one process per node (default: composed)")
-    r.add_argument("--window", type=int, default=64,
-                   help="lockstep: samples granted ahead of the last command (1: one at a time; same results)")
-    r.add_argument("--ground", choices=("model", "miniseed", "bag"), default="model",
-                   help="ground source: the configuration's model (seeded), a MiniSEED file or a recorded bag")
-    r.add_argument("--ground-path", default="", help="the MiniSEED file or bag for --ground")
-    r.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a random one)")
-    r.add_argument("--allow-network", action="store_true",
-                   help="let DDS discovery leave this machine (default: localhost only)")
-    r.add_argument("--json", action="store_true")
-    r.add_argument("--progress", action="store_true", help="a progress bar on stderr, in sim-seconds")
-    r.add_argument("--progress-position", type=int, default=0, help=argparse.SUPPRESS)
-    r.set_defaults(func=_cmd_sim)
-
-    p = sub.add_parser("replay", help="feed a bag's sensor topics to a fresh controller; compare its commands")
-    p.add_argument("bag")
-    p.add_argument("--filters", required=True)
-    p.add_argument("--sensors", choices=("omnisens", "brs_t360"), help="default: from the bag's metadata")
-    p.add_argument("--fs", type=float, help="default: from the bag's metadata")
-    p.set_defaults(func=_cmd_replay)
-
     b = sub.add_parser("bag", help="bag tools").add_subparsers(dest="bag_command", required=True)
     br = b.add_parser("repair", help="rebuild a crashed recorder's bag: MCAP index and metadata.yaml")
     br.add_argument("bag")
@@ -342,15 +241,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start-up left out, s (default: ten decay times of the slowest closed-loop mode above 0.1 Hz, at least 8 s)")
     a.add_argument("--force", action="store_true", help="overwrite an existing analysis in --out")
     a.set_defaults(func=_cmd_analyze)
+    for plugin in _command_plugins():
+        plugin(sub)
     return parser
+
+
+def _command_plugins():
+    """Sub-commands that other packages register under the entry-point group ``etiso.commands`` (the node
+    graph's ``sim``, ``replay`` and ``node``, from et_isolation_nodes): each is ``register(subparsers)``.
+    This package never imports them by name, so the maths stays free of ROS."""
+    from importlib.metadata import entry_points
+
+    return [ep.load() for ep in sorted(entry_points(group="etiso.commands"), key=lambda ep: ep.name)]
 
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    if argv[:1] == ["node"]:  # etiso node NAME --ros-args ...: handed to the node untouched
-        from et_isolation_nodes.sim import node_entry
-
-        return node_entry(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -28,9 +28,9 @@ from pathlib import Path
 
 import yaml
 
+from .errors import ConfigError
 
-class ConfigError(ValueError):
-    """A configuration or input file is malformed; the message names file and key."""
+__all__ = ["ConfigError", "load_mapping", "read_yaml", "require_asd_table", "require_positive"]
 
 
 def _fail(where: str, key: str, reason: str) -> ConfigError:

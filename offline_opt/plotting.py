@@ -92,7 +92,7 @@ def plot_fits(gp, path: Path, overwrite: bool = False) -> Path:
 
 def plot_ground(models, path: Path, overwrite: bool = False, measured=None) -> Path:
     """Ground model against Peterson's NLNM/NHNM (and a measured percentile ASD if given)."""
-    from .ground import peterson_displacement_asd
+    from offline_opt.models.ground import peterson_displacement_asd
 
     plt = _pyplot()
     f = np.logspace(-3, 2, 400)

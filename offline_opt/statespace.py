@@ -128,7 +128,7 @@ class StateSpace:
         trace = float(np.trace(self.C @ Wc @ self.C.T))
         if not trace >= 0:  # Bartels-Stewart lost every digit (P's spread): never a silent zero
             raise FloatingPointError(f"the Lyapunov solution gives a negative trace ({trace:.3g}); "
-                                     "use offline_opt.objective.h2_squared, which checks itself")
+                                     "use offline_opt.synthesis.objective.h2_squared, which checks itself")
         return float(np.sqrt(trace))
 
 

@@ -100,7 +100,7 @@ def comparison_figure(out: Path) -> Path:
 
 
 def table(out: Path) -> str:
-    from offline_opt.analysis import band_rms
+    from offline_opt.analysis.analyze import band_rms
 
     rows = {}
     for cfg in CONFIGS:
@@ -126,7 +126,7 @@ def table(out: Path) -> str:
     for loop in ("x", "theta"):
         row(f"agreement {loop}: median / worst (dB)",
             lambda r, lp=loop: f"{r['asd']['agreement'][lp]['median_db']:+.2f} / {r['asd']['agreement'][lp]['worst_db']:+.2f}")
-        row(f"  over (Hz)", lambda r, lp=loop: "{:.3g}-{:.3g}".format(*r["asd"]["agreement"][lp]["band_hz"]))
+        row("  over (Hz)", lambda r, lp=loop: "{:.3g}-{:.3g}".format(*r["asd"]["agreement"][lp]["band_hz"]))
     lines.append("")
     lines.append(f"BRS-T360 / OmniSens platform x, RMS over {MICROSEISM_HZ[0]}-{MICROSEISM_HZ[1]} Hz: "
                  f"measured {ratio['measured']:.3g}, predicted {ratio['predicted']:.3g}")

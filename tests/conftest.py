@@ -11,8 +11,8 @@ sys.path.insert(0, str(ROOT))
 
 @functools.lru_cache(maxsize=None)
 def plant_for(name: str):
-    from offline_opt.configuration import load_configuration
-    from offline_opt.genplant import build_generalized_plant
+    from offline_opt.models.configuration import load_configuration
+    from offline_opt.plant.genplant import build_generalized_plant
 
     return build_generalized_plant(load_configuration(name))
 
@@ -48,7 +48,7 @@ def nominal_filters(tmp_path_factory):
     """filters.json of each configuration's nominal (start 0) design at 1024 Hz: name -> path."""
     import json
 
-    from offline_opt.nominal import nominal_filters_document
+    from offline_opt.export.nominal import nominal_filters_document
 
     d = tmp_path_factory.mktemp("filters")
     out = {}

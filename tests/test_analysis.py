@@ -4,7 +4,6 @@ import os
 import shutil
 import subprocess
 
-import numpy as np
 import pytest
 
 from tests.conftest import ROOT
@@ -60,7 +59,7 @@ def test_bad_bags_are_refused(run60, tmp_path, case, etiso, nominal_filters):
         # a real bag, but only with the command topic
         from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
-        from offline_opt.bag_io import typestore_with_schema
+        from offline_opt.analysis.bag_io import typestore_with_schema
 
         store = typestore_with_schema()
         with Reader(bag) as rd, Writer(target, version=9, storage_plugin=StoragePlugin.MCAP) as wr:
@@ -78,7 +77,7 @@ def test_bad_bags_are_refused(run60, tmp_path, case, etiso, nominal_filters):
     elif case == "too_short":
         from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
-        from offline_opt.bag_io import typestore_with_schema
+        from offline_opt.analysis.bag_io import typestore_with_schema
 
         store = typestore_with_schema()
         with Reader(bag) as rd, Writer(target, version=9, storage_plugin=StoragePlugin.MCAP) as wr:
@@ -107,7 +106,7 @@ def test_the_streamed_mcap_reads_what_rosbags_reads(tmp_path):
     Reader: the same raw messages per topic, in the same order; a cut chunk is an error, not an end."""
     import importlib.util
 
-    from offline_opt.bag_io import open_reader, stream_messages
+    from offline_opt.analysis.bag_io import open_reader, stream_messages
 
     spec = importlib.util.spec_from_file_location("bench_analysis", ROOT / "benchmarks" / "analysis.py")
     bench = importlib.util.module_from_spec(spec)

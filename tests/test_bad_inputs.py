@@ -20,7 +20,7 @@ def _config(tmp, text):
 
 
 def _filters(tmp, mutate):
-    from offline_opt.nominal import nominal_filters_document
+    from offline_opt.export.nominal import nominal_filters_document
 
     doc = nominal_filters_document("omnisens", 1024.0)
     text = mutate(doc)

@@ -5,7 +5,7 @@ import subprocess
 import pytest
 import yaml
 
-from offline_opt.configuration import CONFIG_DIR
+from offline_opt.models.configuration import CONFIG_DIR
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -3,13 +3,13 @@ against the node maths run in the time domain at that gain."""
 import numpy as np
 import pytest
 
-from offline_opt.configuration import load_configuration
-from offline_opt.controller_core import ControllerCore
-from offline_opt.engagement import growth_rates, ramp_for_rates
-from offline_opt.filter_file import SosFilter
-from offline_opt.nominal import nominal_filters_document
-from offline_opt.plant_discrete import DiscretePlatform
-from offline_opt.tilt import tilt_coupling_sos
+from offline_opt.models.configuration import load_configuration
+from offline_opt.runtime.controller_core import ControllerCore
+from offline_opt.synthesis.engagement import growth_rates, ramp_for_rates
+from offline_opt.runtime.filter_file import SosFilter
+from offline_opt.export.nominal import nominal_filters_document
+from offline_opt.plant.discretise import sampled_platform
+from offline_opt.models.tilt import tilt_coupling_sos
 
 FS = 256.0
 
@@ -23,7 +23,7 @@ def _node_maths_growth(cfg, sos, gain, seconds=80.0):
         s = np.array(sos[name], float)
         s[0, :3] *= gain
         scaled[name] = s
-    plat = DiscretePlatform(cfg.isi, FS)
+    plat = sampled_platform(cfg.isi, FS)
     core = ControllerCore(scaled, FS, force_limit_n=1e30, torque_limit_nm=1e30, ramp_s=0.0)
     core.activate()
     tilt = SosFilter(tilt_coupling_sos(cfg.fit.g_tilt, cfg.fit.tilt_eps_hz, FS))
@@ -47,7 +47,7 @@ def _node_maths_growth(cfg, sos, gain, seconds=80.0):
 @pytest.mark.parametrize("gain_index", [1, 9])
 def test_growth_rate_matches_the_node_maths(gain_index):
     """The nominal OmniSens design is unstable on the coupled ISI (0.18 Hz) at every gain: a clean case."""
-    from offline_opt.engagement import RAMP_GAINS
+    from offline_opt.synthesis.engagement import RAMP_GAINS
 
     cfg = load_configuration("omnisens")
     doc = nominal_filters_document("omnisens", FS)

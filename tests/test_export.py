@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from offline_opt.discrete import discrete_closed_loop_poles, sampled_loop_poles
-from offline_opt.export import filter_record, foton_text
+from offline_opt.synthesis.discrete import discrete_closed_loop_poles, sampled_loop_poles
+from offline_opt.export.design_files import filter_record
+from offline_opt.export.foton import foton_text
 from offline_opt.statespace import StateSpace, zpk_to_ss
 
 
@@ -65,7 +66,7 @@ def test_discrete_loop_with_delay_matches_the_analytic_poles():
 
 
 def test_the_phase_margin_is_the_crossing_nearest_the_critical_point():
-    from offline_opt.discrete import loop_margins
+    from offline_opt.synthesis.discrete import loop_margins
 
     f = np.logspace(0, 3, 30001)
     bump = 2.0 * np.exp(-(((np.log(f) - np.log(100.0)) / 0.05) ** 2))  # |L| back above 1 near 100 Hz

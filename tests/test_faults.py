@@ -140,8 +140,8 @@ def test_the_controller_survives_the_faults(controller, nominal_filters):
     assert last.state == "active"
     # The same inputs through the controller's maths offline: the node's commands, to float64; and with no
     # limit at all, the same commands once the clipping is over (no wind-up: the filters never saw the clip).
-    from offline_opt.controller_core import ControllerCore
-    from offline_opt.filter_file import load_filters
+    from offline_opt.runtime.controller_core import ControllerCore
+    from offline_opt.runtime.filter_file import load_filters
 
     def offline(limit):
         core = ControllerCore(load_filters(filters_path, FS), FS, force_limit_n=limit, torque_limit_nm=1000.0,

@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from offline_opt.fitting import fit_asd, minimum_phase
-from offline_opt.oustaloup import OustaloupWeight
-from offline_opt.acausal import acausal_optimum
+from offline_opt.plant.fitting import fit_asd, minimum_phase
+from offline_opt.plant.oustaloup import OustaloupWeight
+from offline_opt.models.acausal import acausal_optimum
 
 
 def _rational(f, zeros, poles, k=1.0):

@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from offline_opt.genplant import INPUTS, OUTPUTS, close_loop, lft_response
+from offline_opt.plant.genplant import INPUTS, OUTPUTS, close_loop, lft_response
 from offline_opt.statespace import zpk_to_ss
-from offline_opt.tilt import tilt_coupling_regularised
+from offline_opt.models.tilt import tilt_coupling_regularised
 
 
 def test_contract_names_and_properties(plant):
@@ -46,7 +46,7 @@ def test_state_space_plant_equals_the_block_assembly(plant):
 
 def _expected_blocks(plant, f):
     """Each block's response, computed independently of P: fits from their roots, the ISI from its model."""
-    from offline_opt.noise_models import NoiseModels
+    from offline_opt.models.noise_models import NoiseModels
 
     nm = NoiseModels(plant.config)
     s2 = (2j * np.pi * f) ** 2
@@ -110,7 +110,7 @@ def test_closed_loop_matches_the_papers_loop_analysis(plant, path):
 
 
 def test_blocks_reproduce_the_noise_models(plant):
-    from offline_opt.noise_models import NoiseModels
+    from offline_opt.models.noise_models import NoiseModels
 
     nm = NoiseModels(plant.config)
     lo, hi = plant.config.fit.band_hz
@@ -137,8 +137,8 @@ def test_plant_actuation_is_in_the_acceleration_basis(plant):
 def _coupled(name):
     import dataclasses
 
-    from offline_opt.configuration import load_configuration
-    from offline_opt.genplant import build_generalized_plant
+    from offline_opt.models.configuration import load_configuration
+    from offline_opt.plant.genplant import build_generalized_plant
 
     cfg = load_configuration(name)
     return build_generalized_plant(dataclasses.replace(
@@ -150,9 +150,9 @@ def test_the_coupled_plant_closes_the_loop_the_platform_does():
 
     Noise off, per frequency: the platform [x, theta] = G_g g - p_c u with u4 = K_x (x + H_x T theta)
     and u2 = K_theta theta (the blends' other inputs are noise), so (I + p_c M) [x, theta] = G_g g;
-    G_g and p_c straight from the ISI model (offline_opt.isi), not from P's blocks.
+    G_g and p_c straight from the ISI model (offline_opt.models.isi), not from P's blocks.
     """
-    from offline_opt.noise_models import NoiseModels
+    from offline_opt.models.noise_models import NoiseModels
 
     gp = _coupled("omnisens")
     assert gp.coupled

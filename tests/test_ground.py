@@ -5,8 +5,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from offline_opt.configuration import load_configuration
-from offline_opt.ground import ground_displacement_asd, ground_tilt_asd, peterson_displacement_asd, rayleigh_speed
+from offline_opt.models.configuration import load_configuration
+from offline_opt.models.ground import ground_displacement_asd, ground_tilt_asd, peterson_displacement_asd, rayleigh_speed
 
 # noise_anchors.md, "Peterson NLNM and NHNM, converted to displacement ASD" (checked).
 ANCHORS = {0.1: (1.65e-8, 4.1e-6), 0.2: (5.5e-8, 8.3e-6), 1.0: (1.2e-10, 3.6e-8), 10.0: (1.0e-12, 6.7e-9)}
@@ -50,7 +50,7 @@ def test_ground_asd_on_iu_anmo(etiso, obspy_data, tmp_path, env):
     # A one-day 90th percentile of a GSN station lies between Peterson's models.
     assert np.all(asd[band] > nlnm) and np.all(asd[band] < nhnm)
     # The 90th percentile is above the 10th.
-    from offline_opt.ground_asd import percentile_ground_asd
+    from offline_opt.models.ground_records import percentile_ground_asd
 
     low = percentile_ground_asd(obspy_data / "IUANMO.seed", obspy_data / "IUANMO.xml", percentile=10)
     assert np.all(low.displacement_asd[band] <= asd[band])

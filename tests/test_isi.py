@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from offline_opt.configuration import load_configuration
-from offline_opt.isi import IsiModel
+from offline_opt.models.configuration import load_configuration
+from offline_opt.models.isi import IsiModel
 
 
 @pytest.fixture(scope="module")

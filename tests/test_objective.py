@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from conftest import plant_for
-from offline_opt.objective import DesignProblem
-from offline_opt.synthesis import Orders, initial_filters
+from offline_opt.synthesis.objective import DesignProblem
+from offline_opt.synthesis.multistart import Orders, initial_filters
 
 
 @functools.lru_cache(maxsize=None)
@@ -74,8 +74,8 @@ class _SmallPlant:
 
 def test_exact_h2_gradient_by_adjoint_matches_the_grid_gradient():
     """The adjoint (Lyapunov) gradient against the grid's analytic gradient, on a well-conditioned plant."""
-    from offline_opt.objective import h2_squared
-    from offline_opt.tunable import TunableFilter
+    from offline_opt.synthesis.objective import h2_squared
+    from offline_opt.synthesis.tunable import TunableFilter
 
     gp = _SmallPlant()
     filters = [TunableFilter.blend_from_poles([-1.0], 1), TunableFilter.from_zpk("K", [-2.0], [-0.5, -8.0], 0.3),
@@ -117,8 +117,8 @@ def test_loop_poles_are_poles_of_the_whole_closed_loop(name):
 def test_coupled_loop_without_cross_terms_is_the_cascade():
     """With p_coupled made diagonal the coupled loop falls apart: its poles are those of the two SISO
     loops, of T and of H_x (nothing else is in it)."""
-    from offline_opt.genplant import _diagonal
-    from offline_opt.objective import coupled_loop_matrix
+    from offline_opt.plant.genplant import _diagonal
+    from offline_opt.synthesis.objective import coupled_loop_matrix
 
     prob = _problem("brs_t360")
     th = prob.pack()
@@ -140,9 +140,9 @@ def test_coupled_loop_poles_match_the_sampled_graph(name):
     build from the ZOH of the full ISI and the filters' sections), at a rate where one sample of delay
     is small: every pole above the floor and below 20 Hz is found within 1 % (plus 1e-3 rad/s: the sampled
     loop's slow poles crowd within 1e-6 of z = 1, where a clustered pair is good to ~1e-3 rad/s)."""
-    from offline_opt.export import filter_record, si_filters
-    from offline_opt.genplant import build_generalized_plant
-    from offline_opt.sim_model import sampled_graph_poles
+    from offline_opt.synthesis.objective import si_sos
+    from offline_opt.plant.genplant import build_generalized_plant
+    from offline_opt.plant.sampled_graph import sampled_graph_poles
 
     prob = _problem(name)
     th = prob.pack()
@@ -151,7 +151,7 @@ def test_coupled_loop_poles_match_the_sampled_graph(name):
     gp = prob.gp
     assert "p_coupled" in gp.blocks and build_generalized_plant  # the plant without design delay
     fs = 16384.0
-    sos = {k: np.array(filter_record(k, sys, fs)["sos"]) for k, sys in si_filters(gp, prob.filters).items()}
+    sos = si_sos(gp, prob.filters, fs)
     z = sampled_graph_poles(gp.config, sos, fs)
     s = np.log(z[np.abs(z) > 0].astype(complex)) * fs
     ev = np.linalg.eigvals(np.real(prob.coupled_matrix(th)))

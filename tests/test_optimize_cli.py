@@ -31,7 +31,7 @@ def test_one_start_is_exported_or_rejected_with_a_reason(etiso, env, tmp_path):
                     "costs_per_start", "wall_s", "riccati_h2_cost"):
             assert key in s
         assert s["stable"] and s["hinf_theta"] <= s["gamma_theta"]
-        # the full-order bounds (offline_opt.riccati) order as they must around this design
+        # the full-order bounds (offline_opt.synthesis.riccati) order as they must around this design
         assert s["acausal_h2_cost"] < s["riccati_h2_cost_without_delay"] < s["riccati_h2_cost"]
         assert s["riccati_h2_cost"] <= s["riccati_x_loop_h2_cost"] * (1 + 1e-9) and s["riccati_x_loop_h2_cost"] < s["h2_cost"]
         doc = json.loads((out / "filters.json").read_text())

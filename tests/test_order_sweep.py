@@ -1,4 +1,4 @@
-"""The order sweep's rule (offline_opt.order_sweep), on a synthesis stand-in whose cost is a known function
+"""The order sweep's rule (offline_opt.synthesis.order_sweep), on a synthesis stand-in whose cost is a known function
 of the orders: raise the filter whose raise helps most, stop below a 2 % improvement, raise on while
 nothing is feasible."""
 import dataclasses
@@ -6,8 +6,8 @@ import subprocess
 
 import pytest
 
-from offline_opt import order_sweep
-from offline_opt.synthesis import Orders
+from offline_opt.synthesis.multistart import order_sweep as order_sweep
+from offline_opt.synthesis.multistart import Orders
 
 
 class _Fake:

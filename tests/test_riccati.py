@@ -1,4 +1,4 @@
-"""The full-order H2 baseline (offline_opt.riccati): its Riccati solver, its bound, and the real plants.
+"""The full-order H2 baseline (offline_opt.synthesis.riccati): its Riccati solver, its bound, and the real plants.
 
 References: the scalar Kalman-Bucy filter (Anderson and Moore, *Optimal Filtering*, 1979, ch. 3: the
 error variance is the positive root of the scalar filter Riccati equation); the H2 output-feedback
@@ -10,7 +10,7 @@ import pytest
 import scipy.linalg as sl
 
 from conftest import plant_for
-from offline_opt import riccati as rc
+from offline_opt.synthesis.multistart import riccati as rc
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -95,7 +95,7 @@ def test_the_full_order_bound_lies_between_the_acausal_bound_and_the_open_loop(n
     gp = plant_for(name)
     full = rc.full_order_h2(gp)
     acausal = rc.acausal_h2(gp)
-    from offline_opt.objective import h2_squared
+    from offline_opt.synthesis.objective import h2_squared
 
     P = gp.ss
     open_loop = np.sqrt(h2_squared(P.select([1], list(range(rc.N_W))).prescaled(), output=0)[0])
@@ -105,8 +105,8 @@ def test_the_full_order_bound_lies_between_the_acausal_bound_and_the_open_loop(n
 
 
 def test_a_plant_whose_actuation_has_a_right_half_plane_zero_is_refused():
-    from offline_opt.configuration import load_configuration
-    from offline_opt.genplant import build_generalized_plant
+    from offline_opt.models.configuration import load_configuration
+    from offline_opt.plant.genplant import build_generalized_plant
 
     # the design plant's Pade delay puts a zero at +2 / tau in u4 -> z2
     gp = build_generalized_plant(load_configuration("brs_t360"), actuation_delay_s=1.5 / 1024)
@@ -120,7 +120,7 @@ def test_on_the_coupled_plant_the_x_loop_bound_checks_the_path_its_theta_loop_le
     from test_genplant import _coupled
 
     from offline_opt.statespace import StateSpace
-    from offline_opt.synthesis import Orders, initial_filters
+    from offline_opt.synthesis.multistart import Orders, initial_filters
 
     gp = _coupled("brs_t360")
     f = np.logspace(-2, 2, 30)

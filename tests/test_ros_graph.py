@@ -1,7 +1,7 @@
 """Integration: real ROS 2 nodes run the graph and the bag is read back independently.
 
 Each run uses its own ROS_DOMAIN_ID and localhost-only discovery.  The bag is
-read with rosbags (our reader, offline_opt.bag_io) and with mcap +
+read with rosbags (our reader, offline_opt.analysis.bag_io) and with mcap +
 mcap-ros2-support (an independent decoder).
 """
 import collections
@@ -36,7 +36,7 @@ def sample_topics(config):
 
 
 def read_all(bag, config):
-    from offline_opt.bag_io import read_channels
+    from offline_opt.analysis.bag_io import read_channels
 
     return {t: read_channels(bag, t) for t in sample_topics(config)}
 
@@ -110,8 +110,8 @@ def test_same_seed_same_payloads_other_seed_not(composed_runs):
 
 
 def test_ground_in_the_bag_is_the_seeded_model_series(composed_runs):
-    from offline_opt.configuration import load_configuration
-    from offline_opt.ground_series import ground_source
+    from offline_opt.models.configuration import load_configuration
+    from et_isolation_nodes.ground_playback import ground_source
 
     bag, _ = composed_runs["a"]
     recorded = read_all(bag, "omnisens")["/ground/motion"]
@@ -209,8 +209,8 @@ def test_replay_into_a_fresh_controller_reproduces_the_commands(composed_runs, n
 
 
 def test_ground_from_a_bag_replays_the_recorded_ground(composed_runs):
-    from offline_opt.configuration import load_configuration
-    from offline_opt.ground_series import ground_source
+    from offline_opt.models.configuration import load_configuration
+    from et_isolation_nodes.ground_playback import ground_source
 
     bag, _ = composed_runs["a"]
     recorded = read_all(bag, "omnisens")["/ground/motion"]
@@ -249,7 +249,7 @@ def test_a_node_that_fails_under_processes_stops_the_run_and_is_named(tmp_path, 
 
 
 def test_the_controller_ramps_no_slower_than_the_filters_allow(tmp_path, nominal_filters, ros_env):
-    """A design's engagement.max_ramp_s (offline_opt.engagement) shortens a slower ramp_s, on configure."""
+    """A design's engagement.max_ramp_s (offline_opt.synthesis.engagement) shortens a slower ramp_s, on configure."""
     doc = json.loads(nominal_filters["omnisens"].read_text())
     doc["engagement"]["max_ramp_s"] = 0.05
     path = tmp_path / "filters.json"

@@ -5,15 +5,15 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from offline_opt.colored_noise import ColoredNoise
+from offline_opt.runtime.colored_noise import ColoredNoise
 from offline_opt.config import ConfigError
-from offline_opt.configuration import load_configuration
-from offline_opt.controller_core import ControllerCore
-from offline_opt.filter_file import FILTER_ORDER, MAX_SECTIONS, SosFilter, load_filters
-from offline_opt.ground_series import ground_source
-from offline_opt.noise_models import NoiseModels
-from offline_opt.plant_discrete import DiscretePlatform
-from offline_opt.welch_expected import expected_welch_psd
+from offline_opt.models.configuration import load_configuration
+from offline_opt.runtime.controller_core import ControllerCore
+from offline_opt.runtime.filter_file import FILTER_ORDER, MAX_SECTIONS, SosFilter, load_filters
+from offline_opt.models.emulation import model_ground
+from offline_opt.models.noise_models import NoiseModels
+from offline_opt.plant.discretise import sampled_platform
+from offline_opt.analysis.welch_expected import expected_welch_psd
 
 FS = 1024.0
 
@@ -39,7 +39,7 @@ def band_errors_db(x, fs, model, nperseg=2**15, min_averages=50, expected=False)
 
 
 def _ground(seed, seconds=600):
-    src = ground_source(load_configuration("omnisens"), FS, seed=seed)
+    src = model_ground(load_configuration("omnisens"), FS, seed=seed)
     return np.array([src.next() for _ in range(int(seconds * FS))])
 
 
@@ -61,7 +61,7 @@ def test_ground_playback_is_unbiased_over_seeds():
     """Over four seeds, each band's mean error is within 4 standard errors of zero.
 
     The standard error of a band's dB error is 10/ln(10)/sqrt(averages) per seed,
-    against the model's expected Welch estimate (offline_opt.welch_expected).
+    against the model's expected Welch estimate (offline_opt.analysis.welch_expected).
     """
     models = NoiseModels(load_configuration("omnisens"))
     errs, n_eff = [], None
@@ -87,10 +87,10 @@ def test_colored_noise_is_seeded_and_streams():
 
 def test_sampled_platform_matches_the_continuous_response():
     """ZOH is exact at the samples: the sampled response equals the continuous one times the hold's e^{-sT/2} sinc."""
-    from offline_opt.isi import IsiModel
+    from offline_opt.models.isi import IsiModel
 
     cfg = load_configuration("omnisens")
-    plat = DiscretePlatform(cfg.isi, FS)
+    plat = sampled_platform(cfg.isi, FS)
     cont = IsiModel(cfg.isi).actuator_to_platform()
     for f in (0.1, 1.0, 3.0):
         z = np.exp(2j * np.pi * f / FS)
@@ -180,7 +180,7 @@ def test_filter_file_rejects_non_finite_and_oversized(tmp_path):
 
 def test_miniseed_ground_source_gives_displacement(obspy_data):
     """IU.ANMO (obspy's test data, with its response): displacement in metres at the node rate."""
-    from offline_opt.ground_series import miniseed_displacement
+    from offline_opt.models.ground_records import miniseed_displacement
 
     seed = obspy_data / "IUANMO.seed"
     x = miniseed_displacement(seed, str(obspy_data / "IUANMO.xml"), fs=4.0, max_s=3600.0)
@@ -190,7 +190,7 @@ def test_miniseed_ground_source_gives_displacement(obspy_data):
 
 
 def test_miniseed_errors_name_the_file(tmp_path):
-    from offline_opt.ground_series import miniseed_displacement
+    from offline_opt.models.ground_records import miniseed_displacement
 
     bad = tmp_path / "x.mseed"
     bad.write_bytes(b"nope" * 100)
@@ -200,7 +200,7 @@ def test_miniseed_errors_name_the_file(tmp_path):
 
 def test_sections_to_state_space_keep_the_slow_poles():
     """A cascade realisation follows sosfreqz where one polynomial does not (poles crowding near z = 1)."""
-    from offline_opt.sim_model import sos_to_ss
+    from offline_opt.plant.sampled_graph import sos_to_ss
 
     z = np.exp(-2 * np.pi * np.array([1e-3, 2e-3, 0.05, 0.07, 3.0, 40.0]) / FS)
     sos = scipy.signal.zpk2sos(z * 0.999, z, 1.0)

@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from offline_opt.brs import brs_thermal_torque_asd, brs_tilt_noise_asd
-from offline_opt.configuration import load_configuration
-from offline_opt.hoqi import hoqi_asd
-from offline_opt.reference_mass import K_BOLTZMANN, ReferenceMass
-from offline_opt.t360 import t360_accel_asd, t360_displacement_asd
+from offline_opt.models.brs import brs_thermal_torque_asd, brs_tilt_noise_asd
+from offline_opt.models.configuration import load_configuration
+from offline_opt.models.hoqi import hoqi_asd
+from offline_opt.models.reference_mass import K_BOLTZMANN, ReferenceMass
+from offline_opt.models.t360 import t360_accel_asd, t360_displacement_asd
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from offline_opt.statespace import StateSpace, ss_to_zpk, zpk_to_ss
-from offline_opt.tilt import tilt_coupling, tilt_coupling_ss
+from offline_opt.models.tilt import tilt_coupling, tilt_coupling_ss
 
 
 def test_zpk_realisation_matches_the_rational_function():

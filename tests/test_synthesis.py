@@ -2,8 +2,8 @@
 import numpy as np
 
 from conftest import plant_for
-from offline_opt.objective import DesignProblem
-from offline_opt.synthesis import Orders, design_grid, synthesise
+from offline_opt.synthesis.objective import DesignProblem
+from offline_opt.synthesis.multistart import Orders, design_grid, synthesise
 
 
 def test_every_start_carries_the_filters_it_was_scored_with():
@@ -26,7 +26,7 @@ def test_every_start_carries_the_filters_it_was_scored_with():
 def test_a_start_with_the_sensitivity_bound_survives_peak_refinement():
     """The refinement adds frequencies to the grid between SLSQP rounds; every constraint must grow with it
     (a cached sensitivity constraint of the old size once broke the second round)."""
-    from offline_opt.synthesis import initial_filters, optimise_start
+    from offline_opt.synthesis.multistart import initial_filters, optimise_start
 
     gp = plant_for("omnisens")
     orders = Orders(K_x=4, K_theta=3, H_x=3, H_theta=1)

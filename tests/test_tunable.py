@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from offline_opt.tunable import TunableFilter
+from offline_opt.synthesis.tunable import TunableFilter
 
 F = np.logspace(-3, 2.5, 40)
 

@@ -26,7 +26,7 @@ class BagReplay(Node):
         super().__init__("bag_replay", parameter_overrides=common.overrides(params))
         import msgs_schema.msg as schema
 
-        from offline_opt.bag_io import open_reader
+        from offline_opt.analysis.bag_io import open_reader
 
         p = common.declare(self, self.DEFAULTS)
         if p["mode"] not in ("timed", "lockstep"):

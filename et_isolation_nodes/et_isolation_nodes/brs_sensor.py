@@ -1,4 +1,4 @@
-"""brs_sensor: BRS rotation sensor: inertial theta; publishes on common.BRS (see offline_opt.sensor_emulation)."""
+"""brs_sensor: BRS rotation sensor: inertial theta; publishes on common.BRS (see offline_opt.models.emulation)."""
 from __future__ import annotations
 
 from . import common
@@ -11,9 +11,9 @@ class BrsSensor(SensorNode):
     needs_ground = False
 
     def make_emulator(self, cfg, fs, seed, calibration):
-        from offline_opt.sensor_emulation import InertialThetaEmulator
+        from offline_opt.models.emulation import inertial_theta_emulator
 
-        return InertialThetaEmulator(cfg, fs, seed, "brs", calibration=calibration[0])
+        return inertial_theta_emulator(cfg, fs, seed, "brs", calibration=calibration[0])
 
 
 def main(args=None) -> int:

@@ -166,7 +166,6 @@ def block_extent(raw: bytes) -> tuple[int, int]:
 
 def run_node(node_factory, args=None) -> int:
     """Init rclpy, spin one node on the EventsExecutor, shut down cleanly on SIGINT; the process's exit code."""
-    import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
 

@@ -2,7 +2,7 @@
 
 * configure: loads and validates ``filters`` (filters.json: finite, at this
   node's ``fs``, stable, size-capped) and builds the hot path
-  (:class:`offline_opt.controller_core.ControllerCore`);
+  (:class:`offline_opt.runtime.controller_core.ControllerCore`);
 * activate: resets the filters and ramps the gain in over ``ramp_s`` (or the filters' shorter
   ``engagement.max_ramp_s``: a conditionally stable design must cross its unstable low gains quickly);
 * update(): one sample, once the HoQI and both inertial channels of that
@@ -65,15 +65,15 @@ class Controller(LifecycleNode):
 
     # -- lifecycle -------------------------------------------------------------------------------
     def on_configure(self, state) -> TransitionCallbackReturn:
-        from offline_opt.controller_core import ControllerCore
-        from offline_opt.filter_file import load_filters, load_max_ramp_s
+        from offline_opt.runtime.controller_core import ControllerCore
+        from offline_opt.runtime.filter_file import load_filters, load_max_ramp_s
 
         try:
             sos = load_filters(self.p["filters"], self.fs)
             ramp_s = float(self.p["ramp_s"])
             bound = load_max_ramp_s(self.p["filters"])
             if bound is not None and ramp_s > bound:
-                # A conditionally stable design: a slower ramp lets disturbances grow (offline_opt.engagement).
+                # A conditionally stable design: a slower ramp lets disturbances grow (offline_opt.synthesis.engagement).
                 self.get_logger().info(f"ramp_s {ramp_s:g} s shortened to the filters' engagement bound {bound:.3g} s")
                 ramp_s = bound
             self.ramp_s = ramp_s

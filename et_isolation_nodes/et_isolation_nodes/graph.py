@@ -26,7 +26,7 @@ class NodeSpec:
 def build_graph(config: str, filters: str, bag: str, fs: float, seed: int, ground_source: str = "model",
                 ground_path: str = "", kind: str | None = None, mode: str = "lockstep") -> list[NodeSpec]:
     if kind is None:
-        from offline_opt.configuration import load_configuration
+        from offline_opt.models.configuration import load_configuration
 
         kind = load_configuration(config).sensors.kind
     sensors = t.sensor_topics(kind)

@@ -22,8 +22,7 @@ class GroundPlayback(Node):
         super().__init__("ground_playback", parameter_overrides=common.overrides(params))
         from msgs_schema.msg import SampleBlock, Step
 
-        from offline_opt.configuration import load_configuration
-        from offline_opt.ground_series import ground_source
+        from offline_opt.models.configuration import load_configuration
 
         self.Block = SampleBlock
         p = common.declare(self, self.DEFAULTS)
@@ -44,6 +43,34 @@ class GroundPlayback(Node):
                 values.extend(self.source.next())
             self.pub.publish(self.next_index, values, n)
             self.next_index += n
+
+
+def ground_source(cfg, fs: float, seed: int, source: str = "model", path: str = "", response: str = "",
+                  taps: int = 2**18):
+    """The ground series to play: the configuration's model (seeded), a MiniSEED record (x; theta from the
+    model) or the /ground/motion of a recorded bag."""
+    from pathlib import Path
+
+    from offline_opt.errors import ConfigError
+    from offline_opt.models.emulation import model_ground
+    from offline_opt.runtime.ground_sources import ArrayGround
+
+    if source == "model":
+        return model_ground(cfg, fs, seed, taps)
+    if not path:
+        raise ConfigError(f"source {source!r}: the parameter 'path' is empty")
+    if not Path(path).exists():
+        raise ConfigError(f"{path}: no such file (ground source {source!r})")
+    if source == "miniseed":
+        from offline_opt.models.ground_records import miniseed_displacement
+
+        return ArrayGround(miniseed_displacement(path, response, fs), theta_source=model_ground(cfg, fs, seed, taps).gt)
+    if source == "bag":
+        from offline_opt.analysis.bag_io import read_channels
+
+        ch = read_channels(path, common.GROUND)
+        return ArrayGround(ch["x"], ch["theta"])
+    raise ConfigError(f"source: expected model, miniseed or bag, got {source!r}")
 
 
 def main(args=None) -> int:

@@ -1,4 +1,4 @@
-"""hoqi_sensor: HoQI pair: platform-to-ground x and theta; publishes on common.HOQI (see offline_opt.sensor_emulation)."""
+"""hoqi_sensor: HoQI pair: platform-to-ground x and theta; publishes on common.HOQI (see offline_opt.models.emulation)."""
 from __future__ import annotations
 
 from . import common
@@ -11,9 +11,9 @@ class HoqiSensor(SensorNode):
     needs_ground = True
 
     def make_emulator(self, cfg, fs, seed, calibration):
-        from offline_opt.sensor_emulation import HoqiEmulator
+        from offline_opt.models.emulation import hoqi_emulator
 
-        return HoqiEmulator(cfg, fs, seed, calibration=tuple(calibration[:2]))
+        return hoqi_emulator(cfg, fs, seed, calibration=tuple(calibration[:2]))
 
 
 def main(args=None) -> int:

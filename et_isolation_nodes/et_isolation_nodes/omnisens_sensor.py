@@ -1,4 +1,4 @@
-"""omnisens_sensor: OmniSens reference mass: inertial x (with tilt coupling) and theta; publishes on common.OMNISENS (see offline_opt.sensor_emulation)."""
+"""omnisens_sensor: OmniSens reference mass: inertial x (with tilt coupling) and theta; publishes on common.OMNISENS (see offline_opt.models.emulation)."""
 from __future__ import annotations
 
 from . import common
@@ -11,9 +11,9 @@ class OmnisensSensor(SensorNode):
     needs_ground = False
 
     def make_emulator(self, cfg, fs, seed, calibration):
-        from offline_opt.sensor_emulation import OmnisensEmulator
+        from offline_opt.models.emulation import omnisens_emulator
 
-        return OmnisensEmulator(cfg, fs, seed, calibration=tuple(calibration[:2]))
+        return omnisens_emulator(cfg, fs, seed, calibration=tuple(calibration[:2]))
 
 
 def main(args=None) -> int:

@@ -20,13 +20,13 @@ class PlantSim(Node):
         super().__init__("plant_sim", parameter_overrides=common.overrides(params))
         from msgs_schema.msg import SampleBlock
 
-        from offline_opt.configuration import load_configuration
-        from offline_opt.plant_discrete import DiscretePlatform
+        from offline_opt.models.configuration import load_configuration
+        from offline_opt.plant.discretise import sampled_platform
 
         p = common.declare(self, self.DEFAULTS)
         self.Block = SampleBlock
         self.fs = float(p["fs"])
-        self.platform = DiscretePlatform(load_configuration(p["config"]).isi, self.fs)
+        self.platform = sampled_platform(load_configuration(p["config"]).isi, self.fs)
         self.ground: dict[int, tuple] = {}
         self.commands: dict[int, tuple] = {-1: (0.0, 0.0)}
         self.k = 0

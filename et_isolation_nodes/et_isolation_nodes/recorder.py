@@ -34,7 +34,7 @@ class Recorder(Node):
         import msgs_schema.msg as schema
         from rosbags.rosbag2 import StoragePlugin, Writer
 
-        from offline_opt.bag_io import typestore_with_schema
+        from offline_opt.analysis.bag_io import typestore_with_schema
 
         p = common.declare(self, self.DEFAULTS)
         if not p["bag"]:

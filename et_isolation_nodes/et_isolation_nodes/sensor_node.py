@@ -20,7 +20,7 @@ class SensorNode(Node):
         super().__init__(self.node_name, parameter_overrides=common.overrides(params))
         from msgs_schema.msg import SampleBlock
 
-        from offline_opt.configuration import load_configuration
+        from offline_opt.models.configuration import load_configuration
 
         p = common.declare(self, self.DEFAULTS)
         self.Block = SampleBlock

@@ -22,8 +22,8 @@ from .graph import build_graph, expected_counts
 
 def preflight(config: str, filters: str, bag: str, fs: float, duration: float) -> None:
     """Everything that can be checked before a node starts: the run does not start on bad input."""
-    from offline_opt.configuration import load_configuration
-    from offline_opt.filter_file import load_filters
+    from offline_opt.models.configuration import load_configuration
+    from offline_opt.runtime.filter_file import load_filters
 
     load_configuration(config)
     load_filters(filters, fs)

@@ -1,4 +1,4 @@
-"""t360_sensor: T360 horizontal seismometer: inertial x, with the tilt coupling; publishes on common.T360 (see offline_opt.sensor_emulation)."""
+"""t360_sensor: T360 horizontal seismometer: inertial x, with the tilt coupling; publishes on common.T360 (see offline_opt.models.emulation)."""
 from __future__ import annotations
 
 from . import common
@@ -11,9 +11,9 @@ class T360Sensor(SensorNode):
     needs_ground = False
 
     def make_emulator(self, cfg, fs, seed, calibration):
-        from offline_opt.sensor_emulation import InertialXEmulator
+        from offline_opt.models.emulation import inertial_x_emulator
 
-        return InertialXEmulator(cfg, fs, seed, "t360", calibration=calibration[0])
+        return inertial_x_emulator(cfg, fs, seed, "t360", calibration=calibration[0])
 
 
 def main(args=None) -> int:

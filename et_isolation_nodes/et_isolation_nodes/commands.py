@@ -1,0 +1,129 @@
+"""The node graph's sub-commands of ``etiso``: ``sim``, ``replay`` and ``node``.
+
+Registered through the entry-point group ``etiso.commands`` (``pyproject.toml``), so the console command
+offers them while ``offline_opt`` never imports this package.  Nothing here imports rclpy until a
+command runs: ``etiso --help`` works without ROS.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from offline_opt.errors import ConfigError
+
+
+def register(sub) -> None:
+    """Add the graph's sub-commands to the ``etiso`` parser's sub-parsers."""
+    r = sub.add_parser("sim", help="run the ROS 2 node graph with the exported filters and record a bag")
+    r.add_argument("config", help="omnisens, brs_t360 or a YAML path")
+    r.add_argument("--filters", required=True, help="filters.json from etiso optimize")
+    r.add_argument("--duration", type=float, required=True, help="sim time, s")
+    r.add_argument("--fs", type=float, default=1024.0)
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--bag", required=True, help="bag folder to create (must not exist)")
+    r.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    r.add_argument("--processes", action="store_true", help="one process per node (default: composed)")
+    r.add_argument("--window", type=int, default=64,
+                   help="lockstep: samples granted ahead of the last command (1: one at a time; same results)")
+    r.add_argument("--ground", choices=("model", "miniseed", "bag"), default="model",
+                   help="ground source: the configuration's model (seeded), a MiniSEED file or a recorded bag")
+    r.add_argument("--ground-path", default="", help="the MiniSEED file or bag for --ground")
+    r.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a random one)")
+    r.add_argument("--allow-network", action="store_true",
+                   help="let DDS discovery leave this machine (default: localhost only)")
+    r.add_argument("--json", action="store_true")
+    r.add_argument("--progress", action="store_true", help="a progress bar on stderr, in sim-seconds")
+    r.add_argument("--progress-position", type=int, default=0, help=argparse.SUPPRESS)
+    r.set_defaults(func=_cmd_sim)
+
+    p = sub.add_parser("replay", help="feed a bag's sensor topics to a fresh controller; compare its commands")
+    p.add_argument("bag")
+    p.add_argument("--filters", required=True)
+    p.add_argument("--sensors", choices=("omnisens", "brs_t360"), help="default: from the bag's metadata")
+    p.add_argument("--fs", type=float, help="default: from the bag's metadata")
+    p.set_defaults(func=_cmd_replay)
+
+    n = sub.add_parser("node", help="run one node of the graph: etiso node NAME [--ros-args ...]", add_help=False)
+    n.add_argument("name")
+    n.add_argument("ros_args", nargs=argparse.REMAINDER)
+    n.set_defaults(func=_cmd_node)
+
+
+def _cmd_sim(args) -> int:
+    try:
+        from et_isolation_nodes.sim import run_sim
+    except ImportError as exc:
+        raise ConfigError(f"the ROS 2 stack is not installed ({exc}); run make setup") from None
+    bar, progress = None, None
+    if args.progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=round(args.duration, 3), desc=f"sim {args.config}", unit="sim-s", file=sys.stderr,
+                   position=args.progress_position, bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim-s [{elapsed}<{remaining}]")
+
+        shown = [0.0]
+
+        def progress(done, n):  # the runner calls this 20 times a second; a log needs far fewer lines
+            now = time.monotonic()
+            if now - shown[0] >= (0.5 if sys.stderr.isatty() else 15.0) or done >= n:
+                shown[0] = now
+                bar.n = done / args.fs
+                bar.refresh()
+    try:
+        report = run_sim(args.config, args.filters, args.duration, args.fs, args.seed, args.bag, mode=args.mode,
+                         processes=args.processes, window=args.window, allow_network=args.allow_network,
+                         ground=args.ground, ground_path=args.ground_path, domain_id=args.domain_id,
+                         progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    if args.json:
+        print(json.dumps(report, indent=1))
+    else:
+        print(f"etiso sim: {report['commands']}/{report['samples']} samples at {report['fs_hz']:g} Hz "
+              f"({report['mode']}, {'processes' if report['processes'] else 'composed'}): "
+              f"{report['sim_s']:.1f} sim-s in {report['wall_s']:.2f} wall-s = {report['speed_sim_per_wall']:.2f}x real time")
+        if report["mode"] == "realtime":
+            lat = report["latency_ms"]
+            print(f"  missed deadlines {report['missed_deadlines']}; cycle latency median {lat['median']:.3f} ms, "
+                  f"p99 {lat['p99']:.3f} ms, max {lat['max']:.3f} ms")
+        print(f"  controller: {report['status']}")
+        print(f"  bag: {args.bag}")
+    if report.get("error"):
+        print(f"etiso sim: error: {report['error']}", file=sys.stderr)
+    return int(report.get("exit_code", 0))
+
+
+def _cmd_replay(args) -> int:
+    import numpy as np
+
+    try:
+        from et_isolation_nodes.replay import replay_into_controller
+    except ImportError as exc:
+        raise ConfigError(f"the ROS 2 stack is not installed ({exc}); run make setup") from None
+    from offline_opt.analysis.analyze import run_metadata
+    from offline_opt.analysis.bag_io import read_channels
+
+    run = json.loads(run_metadata(args.bag).get("et_isolation.run", "{}") or "{}")
+    sensors = args.sensors or run.get("sensors")
+    fs = args.fs or run.get("fs_hz")
+    if not sensors or not fs:
+        raise ConfigError(f"{args.bag}: no run information in metadata.yaml; pass --sensors and --fs")
+    recorded = read_channels(args.bag, "/controller/command")
+    got = replay_into_controller(args.bag, args.filters, sensors, float(fs))
+    ref = np.column_stack([recorded["force_x"], recorded["torque_y"]])
+    n = min(len(got), len(ref))
+    same = n == len(ref) and np.array_equal(got[:n], ref[:n])
+    diff = float(np.max(np.abs(got[:n] - ref[:n]))) if n else float("nan")
+    print(f"etiso replay: {len(got)} commands from the bag's sensors, {len(ref)} recorded; "
+          f"{'identical (float64)' if same else f'max difference {diff:.3g}'}")
+    return 0 if same else 1
+
+
+def _cmd_node(args) -> int:
+    """``etiso node NAME [--ros-args ...]``: the arguments are handed to the node untouched."""
+    from .sim import node_entry
+
+    return node_entry([args.name, *args.ros_args])

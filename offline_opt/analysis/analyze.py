@@ -1,0 +1,302 @@
+"""``etiso analyze``: amplitude spectra of a recorded run beside the model's prediction, the open loop and xi.
+
+Method: Welch, one-sided, Hann window, 50 % overlap, linear detrend per
+segment, on the second difference of the samples (its gain divided out after:
+platform motion is so red that the window's sidelobes would otherwise carry
+its low-frequency power into the high frequencies), ``nperseg`` samples per segment (default: 32 s at the bag's fs, or
+the power of two that gives 16 averages on a shorter record).  The bag is streamed (memory set by the
+segment, not the record).  A 68 % confidence band for an ASD estimated with
+N effective averages is the chi-square interval of 2N degrees of freedom,
+roughly ASD x (1 +- 1/sqrt(N)) in amplitude.
+
+Prediction: :class:`offline_opt.plant.sampled_graph.SampledGraph`, the graph's own
+sampled physics (ZOH platform, Tustin tilt coupling, the filters' SOS as the
+controller runs them, a one-sample command delay) driven by the
+configuration's noise ASDs, seen through the same Welch window
+(:mod:`offline_opt.analysis.welch_expected`).
+
+Agreement: measured against predicted in 1/6-decade bands with at least 50
+effective averages, counting half the FFT bins of a band as independent
+(adjacent bins of a Hann periodogram are correlated), so that the 1-sigma
+spread of a band is about 10/ln10/sqrt(50) = 0.6 dB.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from offline_opt.atomic import write_text_atomic
+from offline_opt.config import ConfigError
+
+PLATFORM = "/platform/motion"
+MIN_AVERAGES = 50
+PREWHITEN = 2  #: Welch on the second difference, undone after (see StreamingWelch)
+DB_PER_SIGMA = 10 / np.log(10)
+
+
+def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
+    """Welch per channel of every SampleBlock topic: {topic: {channel: StreamingWelch}}, fs, samples per topic."""
+    from .bag_io import SampleBlockParser, bag_info, stream_messages
+    from .streaming_welch import StreamingWelch
+
+    info = bag_info(bag)
+    topics = {t for t, (msgtype, _n) in info["topics"].items() if msgtype.endswith("/SampleBlock")}
+    if PLATFORM not in topics:
+        raise ConfigError(f"{bag}: no {PLATFORM} topic: the analysis needs the platform's motion "
+                          f"(the bag has {sorted(topics) or 'no SampleBlock topic'})")
+    welch, expected, fs = {}, {}, None
+    parser = SampleBlockParser()
+    pending: dict[str, list] = {}  # samples gathered per topic, fed to Welch in batches (numpy per call)
+    batch = 8192
+
+    def feed(topic, blocks):
+        data = np.concatenate(blocks)
+        for i, ch in enumerate(welch[topic]):
+            welch[topic][ch].feed(data[:, i])
+
+    try:
+        for topic, _t, raw in stream_messages(bag, topics):
+            first, rate, channels, n, data = parser.parse(raw)
+            if fs is None:
+                fs = rate
+                seg = nperseg or default_nperseg(fs, total_samples(info, PLATFORM, fs))
+                discard = int(round(discard_s * fs))
+            nxt = expected.get(topic, 0)
+            if first != nxt:
+                raise ConfigError(f"{bag}: {topic}: sample {first} where {nxt} was expected (a gap)")
+            expected[topic] = first + n
+            if first + n <= discard:
+                continue
+            if first < discard:
+                data = data[discard - first:]
+            if topic not in welch:
+                welch[topic] = {ch: StreamingWelch(fs, seg, PREWHITEN) for ch in channels}
+                pending[topic] = []
+            blocks = pending[topic]
+            blocks.append(np.array(data))  # a copy: a view would keep its whole chunk alive
+            if len(blocks) >= batch:
+                feed(topic, blocks)
+                blocks.clear()
+        for topic, blocks in pending.items():
+            if blocks:
+                feed(topic, blocks)
+    except ConfigError:
+        raise
+    except Exception as exc:  # a cut or corrupt MCAP
+        raise ConfigError(f"{bag}: the MCAP data cannot be read to its end ({type(exc).__name__}: {exc}); "
+                          f"a truncated bag?") from None
+    return welch, fs, expected, info["custom_data"]
+
+
+def band_rms(freq, asd, lo: float, hi: float) -> float:
+    """RMS over lo..hi Hz of a one-sided ASD on the grid ``freq`` (trapezoid in f)."""
+    f, a = np.asarray(freq), np.asarray(asd)
+    sel = (f >= lo) & (f <= hi)
+    return float(np.sqrt(np.trapezoid(a[sel] ** 2, f[sel])))
+
+
+def total_samples(info: dict, topic: str, fs: float = 0.0) -> int:
+    """The record's length in samples, from metadata.yaml: its duration times fs (the topic's message
+    count where that is larger: a message may hold one sample or a block)."""
+    count = info["topics"].get(topic, ("", 0))[1]
+    return max(count, int(round(info["duration_ns"] / 1e9 * fs)) + 1 if fs > 0 else 0)
+
+
+def default_nperseg(fs: float, n_samples: int) -> int:
+    """32 s segments, or shorter (a power of two) so that a short record still gives 16 averages."""
+    longest = int(2 ** np.floor(np.log2(max(n_samples, 16) / 16)))
+    return int(max(min(2 ** int(np.round(np.log2(32 * fs))), longest), 64))
+
+
+def run_metadata(bag) -> dict:
+    """custom_data of the bag's metadata.yaml (the recorder writes the run's description there)."""
+    from .bag_io import bag_info
+
+    return bag_info(bag)["custom_data"]
+
+
+def bands(f, n_avg: int, f_lo: float = 0.0):
+    """1/6-decade bands (lo, hi, mask, effective averages) holding >= MIN_AVERAGES effective averages."""
+    edges = 10 ** np.arange(np.log10(f[1]), np.log10(f[-1]), 1 / 6)
+    out = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        sel = (f >= lo) & (f < hi)
+        eff = 0.5 * sel.sum() * n_avg
+        if eff >= MIN_AVERAGES and lo >= f_lo:
+            out.append((lo, hi, sel, eff))
+    return out
+
+
+def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float | None = None, force: bool = False,
+            plot: bool = True) -> dict:
+    """Stream the bag, write asd.json, report.md and the budget plots into ``out``; the result.
+
+    ``discard_s``: the start-up left out; by default :func:`startup_transient_s` of the design.
+    """
+    from offline_opt.models.configuration import load_configuration
+    from offline_opt.runtime.filter_file import load_filters
+    from offline_opt.models.noise_models import NoiseModels
+    from offline_opt.plant.sampled_graph import SampledGraph
+    bag, out = Path(bag), Path(out)
+    targets = [out / "asd.json", out / "report.md"]
+    if any(t.exists() for t in targets) and not force:
+        raise FileExistsError(f"{out}: an analysis is already there (pass --force to overwrite)")
+    run = json.loads(run_metadata(bag).get("et_isolation.run", "{}") or "{}")
+    config = config or run.get("config")
+    filters = filters or run.get("filters")
+    if not config:
+        raise ConfigError(f"{bag}: no run information in metadata.yaml custom_data; pass --config")
+    if not filters or not Path(filters).exists():
+        raise ConfigError(f"{bag}: the filters file {filters!r} is not there; pass --filters")
+    cfg = load_configuration(config)
+    fs_run = float(run.get("fs_hz", 0.0) or 0.0)
+    auto_discard = discard_s is None
+    if auto_discard:
+        discard_s = startup_transient_s(cfg, load_filters(filters, fs_run), fs_run) if fs_run > 0 else MIN_DISCARD_S
+    welch, fs, counts, _custom = stream_bag(bag, nperseg, discard_s)
+    plat = welch.get(PLATFORM)
+    if plat is None:
+        raise ConfigError(f"{bag}: {PLATFORM}: too short for the analysis ({counts.get(PLATFORM, 0)} samples, "
+                          f"all within the first {discard_s:g} s left out as start-up)")
+    try:
+        f, px = plat["x"].result()
+        _, pt = plat["theta"].result()
+    except ValueError as exc:
+        raise ConfigError(f"{bag}: {PLATFORM}: too short for the analysis ({exc})") from None
+    n_avg = plat["x"].averages
+    seg = plat["x"].nperseg
+    chosen = bands(f, n_avg)
+    if not chosen:
+        raise ConfigError(f"{bag}: {counts[PLATFORM]} samples give {n_avg} Welch averages of {seg} samples: "
+                          f"no 1/6-decade band holds {MIN_AVERAGES} effective averages (record longer)")
+    graph = SampledGraph(cfg, load_filters(filters, fs), fs)
+    models = NoiseModels(cfg)
+    fpos = f[1:]
+    pred = graph.platform_psd(fpos)  # the model on the Welch grid (plots, asd.json)
+    open_loop = graph.open_loop_psd(fpos)
+    result = {"bag": str(bag), "config": cfg.name, "filters": str(filters), "fs_hz": fs,
+              "welch": {"window": "hann", "overlap": 0.5, "detrend": "linear", "nperseg": seg,
+                        "segment_s": seg / fs, "averages": n_avg, "discarded_s": discard_s,
+                        "discard": "auto: ten decay times of the slowest closed-loop mode above "
+                                   f"{TRANSIENT_FLOOR_HZ:g} Hz (at least {MIN_DISCARD_S:g} s)" if auto_discard else "given"},
+              "freq_hz": fpos.tolist()}
+    agreement = {}
+    for i, loop in enumerate(("x", "theta")):
+        meas = (px if loop == "x" else pt)[1:]
+        result[f"{loop}_measured"] = np.sqrt(meas).tolist()
+        result[f"{loop}_predicted"] = np.sqrt(pred[i]).tolist()
+        result[f"{loop}_open"] = np.sqrt(open_loop[i]).tolist()
+        result[f"{loop}_xi"] = models.xi(loop, fpos).tolist()
+        rows = []
+        for lo, hi, sel, eff in bands(f, n_avg):
+            s = sel[1:]
+            expected = _band_expected(graph, i, fs, seg, fpos[s])
+            rows.append({"band_hz": [float(lo), float(hi)], "effective_averages": float(eff),
+                         "db": float(10 * np.log10(np.mean(meas[s]) / expected))})
+        d = np.array([r["db"] for r in rows])
+        agreement[loop] = {"median_db": float(np.median(d)), "worst_db": float(d[np.argmax(np.abs(d))]),
+                           "band_hz": [rows[0]["band_hz"][0], rows[-1]["band_hz"][1]], "bands": rows,
+                           "spread_1sigma_db": float(DB_PER_SIGMA / np.sqrt(min(r["effective_averages"] for r in rows)))}
+    result["agreement"] = agreement
+    result["channels"] = {topic: {ch: {"rms": float(np.sqrt(np.sum(w.result()[1][1:]) * fs / w.nperseg))}
+                                  for ch, w in per.items()} for topic, per in welch.items()}
+    result["samples"] = counts
+    out.mkdir(parents=True, exist_ok=True)
+    figures = plot_budget(result, out, force) if plot else []
+    result["figures"] = [str(p) for p in figures]
+    write_text_atomic(out / "asd.json", json.dumps(result), overwrite=force)
+    write_text_atomic(out / "report.md", report_text(result), overwrite=force)
+    return result
+
+
+MIN_DISCARD_S = 8.0
+TRANSIENT_FLOOR_HZ = 0.1  #: modes below this are slow drifts that the second difference and detrend remove
+
+
+def startup_transient_s(cfg, sos: dict, fs: float, decay_times: float = 10.0, floor_hz: float = TRANSIENT_FLOOR_HZ) -> float:
+    """How long the run's start-up rings: ``decay_times`` decay times of the slowest closed-loop mode above
+    ``floor_hz`` (the graph's sampled loop, :func:`sim_model.sampled_graph_poles`), at least MIN_DISCARD_S.
+
+    The graph starts at rest and the gain ramps in, which kicks every mode.  A
+    lightly damped one (an optimised OmniSens design has zeta = 0.003 at 21 Hz,
+    a 2.5 s decay time) still rings after 8 s; left in, it raised one band by
+    15 dB over a 300 s record.  After ten decay times its power is down e^-20.
+    """
+    from offline_opt.plant.sampled_graph import sampled_graph_poles
+
+    z = sampled_graph_poles(cfg, sos, fs)
+    z = z[np.abs(z) > 0]
+    s = np.log(z.astype(complex)) * fs
+    fast = s[(np.abs(s) >= 2 * np.pi * floor_hz) & (s.real < 0)]
+    slowest = float(np.max(-1.0 / fast.real)) if fast.size else 0.0
+    return max(MIN_DISCARD_S, decay_times * slowest)
+
+
+def _band_expected(graph, i: int, fs: float, seg: int, f_bins) -> float:
+    """Mean over a band's bins of the Welch estimate the model predicts.
+
+    Bands of up to 1024 bins through the window's kernel, bin by bin
+    (welch_expected); wider ones as the mean of the model at every bin, where
+    the kernel's few-bin smoothing only touches the edges.
+    """
+    from .streaming_welch import difference_gain
+    from .welch_expected import expected_welch_psd
+
+    psd = lambda g: graph.platform_psd(g)[i]
+    if f_bins.size <= 1024:  # what the window sees is the pre-whitened spectrum
+        white = lambda g: psd(g) * difference_gain(g, fs, PREWHITEN)
+        return float(np.mean(expected_welch_psd(white, fs, seg, f_bins) / difference_gain(f_bins, fs, PREWHITEN)))
+    return float(np.mean(psd(f_bins)))
+
+
+def report_text(r: dict) -> str:
+    w = r["welch"]
+    lines = [f"# Analysis of {r['bag']}", "",
+             f"Configuration `{r['config']}`, filters `{r['filters']}`, fs {r['fs_hz']:g} Hz.", "",
+             f"Welch: Hann window, {w['nperseg']} samples ({w['segment_s']:g} s) per segment, 50 % overlap, linear "
+             f"detrend, {w['averages']} averages; the first {w['discarded_s']:.1f} s (the start-up transient; "
+             f"{w.get('discard', 'given')}) left out. "
+             "68 % confidence band of an ASD with N effective averages: about x(1 +- 1/sqrt(N)).", "",
+             "Agreement of the measured platform ASD with the prediction of the sampled graph, in 1/6-decade bands "
+             f"with >= {MIN_AVERAGES} effective averages (half the band's bins x the averages):", "",
+             "| loop | bands | range (Hz) | median (dB) | worst (dB) | 1-sigma spread of the weakest band (dB) |",
+             "|---|---|---|---|---|---|"]
+    for loop, a in r["agreement"].items():
+        lines.append(f"| {loop} | {len(a['bands'])} | {a['band_hz'][0]:.3g}-{a['band_hz'][1]:.3g} | "
+                     f"{a['median_db']:+.2f} | {a['worst_db']:+.2f} | {a['spread_1sigma_db']:.2f} |")
+    lines += ["", "| topic | channel | RMS |", "|---|---|---|"]
+    for topic, per in r["channels"].items():
+        for ch, v in per.items():
+            lines.append(f"| {topic} | {ch} | {v['rms']:.4g} |")
+    lines += [""] + [f"![{Path(p).stem}]({Path(p).name})" for p in r.get("figures", [])]
+    return "\n".join(lines) + "\n"
+
+
+def plot_budget(r: dict, out: Path, overwrite: bool) -> list[Path]:
+    from offline_opt.plotting import _pyplot, _save
+
+    plt = _pyplot()
+    f = np.array(r["freq_hz"])
+    paths = []
+    for loop, unit in (("x", "m"), ("theta", "rad")):
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+        for ax, (basis, power, u) in zip(axes, (("acceleration", 2, f"{unit}/s^2"), ("velocity", 1, f"{unit}/s"))):
+            conv = (2 * np.pi * f) ** power
+            for key, style, label in ((f"{loop}_open", dict(color="0.6"), "open loop"),
+                                      (f"{loop}_measured", dict(color="C0"), "measured (bag)"),
+                                      (f"{loop}_predicted", dict(color="C1", ls="--"), "predicted (sampled graph)"),
+                                      (f"{loop}_xi", dict(color="k", ls=":"), "xi (acausal optimum)")):
+                ax.loglog(f, np.array(r[key]) * conv, label=label, **style)
+            ax.set_xlim(f[0], f[-1])
+            ax.set_xlabel("frequency [Hz]")
+            ax.set_ylabel(f"{loop} {basis} ASD [{u}/sqrt(Hz)]")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=8)
+        a = r["agreement"][loop]
+        fig.suptitle(f"{r['config']}: platform {loop}; measured/predicted median {a['median_db']:+.2f} dB, "
+                     f"worst {a['worst_db']:+.2f} dB over {a['band_hz'][0]:.2g}-{a['band_hz'][1]:.2g} Hz")
+        fig.tight_layout()
+        paths.append(_save(plt, fig, out / f"budget_{loop}.png", overwrite))
+    return paths

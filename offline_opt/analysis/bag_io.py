@@ -1,0 +1,330 @@
+"""rosbag2 (MCAP) bags of et-isolation runs, written and read with rosbags, without ROS.
+
+Types come from the msgs_schema ``.msg`` files (the installed share
+directory, else the source tree) when writing, and from the definitions the
+bag itself carries when reading, so any bag we wrote can be read anywhere.
+
+Examples
+--------
+>>> sorted(message_definitions())
+['msgs_schema/msg/ControllerStatus', 'msgs_schema/msg/SampleBlock', 'msgs_schema/msg/Step']
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from offline_opt.config import ConfigError
+
+SOURCE_MSG_DIR = Path(__file__).resolve().parents[2] / "msgs_schema" / "msg"
+
+
+def _msg_dir() -> Path:
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        d = Path(get_package_share_directory("msgs_schema")) / "msg"
+        if d.is_dir():
+            return d
+    except Exception:  # not installed, or no ament index: the source tree has the same files
+        pass
+    return SOURCE_MSG_DIR
+
+
+def message_definitions() -> dict[str, str]:
+    """{'msgs_schema/msg/Name': text of Name.msg}."""
+    return {f"msgs_schema/msg/{p.stem}": p.read_text() for p in sorted(_msg_dir().glob("*.msg"))}
+
+
+def typestore_with_schema():
+    """The ROS 2 Jazzy typestore plus our messages."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = {}
+    for name, text in message_definitions().items():
+        types.update(get_types_from_msg(text, name))
+    store.register(types)
+    return store
+
+
+def typestore_from_bag(reader):
+    """The Jazzy typestore plus every type whose definition the bag carries."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = {}
+    for conn in reader.connections:
+        if conn.msgdef and conn.msgdef.data:
+            try:
+                types.update(get_types_from_msg(conn.msgdef.data, conn.msgtype))
+            except Exception:  # an IDL or concatenated definition: fall back to the store's own types
+                continue
+    store.register(types)
+    return store
+
+
+def open_reader(path):
+    """A rosbags reader on a whole bag; a clear error for a missing, partial or corrupt one."""
+    from rosbags.rosbag2 import Reader
+
+    path = Path(path)
+    bag_info(path)  # a folder with a readable metadata.yaml, or a clear error
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as exc:
+        raise ConfigError(f"{path}: cannot open the bag ({exc}): a truncated or corrupt MCAP?") from None
+    return reader
+
+
+def bag_info(path) -> dict:
+    """What metadata.yaml says of a bag: storage, file paths, duration (ns), topics {name: (type, count)}.
+
+    Read without opening the MCAP: rosbags' Reader loads the whole message index on open (hundreds of MB
+    for an hour at 1024 Hz).
+    """
+    import yaml
+
+    path = Path(path)
+    if not path.is_dir():
+        raise ConfigError(f"{path}: not a bag directory")
+    meta = path / "metadata.yaml"
+    if not meta.exists():
+        raise ConfigError(f"{path}: no metadata.yaml: the bag was not closed (a crashed run?); "
+                          f"try: etiso bag repair {path}")
+    try:
+        info = (yaml.safe_load(meta.read_text()) or {}).get("rosbag2_bagfile_information") or {}
+        topics = {t["topic_metadata"]["name"]: (t["topic_metadata"]["type"], int(t.get("message_count", 0)))
+                  for t in info.get("topics_with_message_count") or []}
+        return {"storage": info.get("storage_identifier"),
+                "paths": [path / p for p in info.get("relative_file_paths") or []],
+                "duration_ns": int((info.get("duration") or {}).get("nanoseconds", 0)), "topics": topics,
+                "custom_data": info.get("custom_data") or {}}
+    except (yaml.YAMLError, AttributeError, KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"{meta}: not a rosbag2 metadata file ({type(exc).__name__}: {exc})") from None
+
+
+def stream_messages(bag, topics):
+    """(topic, log_time, raw) of ``topics``, in the order the recorder wrote them, one chunk at a time.
+
+    rosbags' ``Reader.messages`` merges every chunk by log time and so holds all of them in memory at
+    once (a one-hour bag: several GB).  The analysis needs only each topic's own order, which is the
+    order of the file, so the MCAP files are read as a stream of records.  Other storage: rosbags'.
+    """
+    info = bag_info(bag)
+    if info["storage"] != "mcap" or not info["paths"]:
+        reader = open_reader(bag)
+        try:
+            for conn, t, raw in reader.messages(connections=[c for c in reader.connections if c.topic in topics]):
+                yield conn.topic, t, raw
+        finally:
+            reader.close()
+        return
+    by_topic = {t: t for t in topics}
+    for path in info["paths"]:
+        yield from _mcap_messages(path, by_topic)
+
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def _mcap_messages(path: Path, by_topic: dict):
+    """The messages of one MCAP file, read record by record, one chunk in memory at a time.
+
+    Top-level records: opcode (1 byte), length (uint64), body.  Chunks (0x06) are opened in place
+    (:func:`_chunk_messages`); message indexes (0x07) and the summary are skipped by their length.
+    A record that runs past the end of the file means the file was cut: ValueError.
+    """
+    import struct
+
+    wanted: dict[int, object] = {}
+    head = struct.Struct("<BQ").unpack
+    with open(path, "rb") as f:
+        if f.read(8) != MCAP_MAGIC:
+            raise ValueError(f"{path}: not an MCAP file (bad magic)")
+        while True:
+            h = f.read(9)
+            if len(h) < 9:
+                if h:
+                    raise ValueError(f"{path}: cut in a record header")
+                return
+            op, length = head(h)
+            if op == 0x06:  # Chunk
+                body = f.read(length)
+                if len(body) < length:
+                    raise ValueError(f"{path}: a chunk is cut short ({len(body)} of {length} bytes)")
+                yield from _chunk_messages(body, wanted, by_topic, path)
+            elif op == 0x04:  # Channel outside a chunk
+                body = f.read(length)
+                _channel(body, 0, wanted, by_topic)
+            elif op == 0x02:  # DataEnd: the summary follows, nothing more to read
+                return
+            else:
+                here = f.tell()
+                f.seek(length, 1)
+                if f.tell() > here + length or here + length > _size(f):
+                    raise ValueError(f"{path}: a record runs past the end of the file")
+
+
+def _size(f) -> int:
+    import os
+
+    return os.fstat(f.fileno()).st_size
+
+
+def _channel(buf, body: int, wanted: dict, by_topic: dict) -> None:
+    """A Channel record: id (uint16), schema id (uint16), topic (string, uint32 length)."""
+    import struct
+
+    cid, _schema, n = struct.unpack_from("<HHI", buf, body)
+    topic = bytes(buf[body + 8:body + 8 + n]).decode()
+    if topic in by_topic:
+        wanted[cid] = by_topic[topic]
+
+
+def _chunk_messages(body: bytes, wanted: dict, by_topic: dict, path):
+    """The message records of one chunk body (start and end time, sizes, crc, compression, records).
+
+    Message body: channel id (uint16), sequence (uint32), log time and publish time (uint64), data.
+    """
+    import struct
+
+    _t0, _t1, _size_u, _crc, n = struct.unpack_from("<QQQII", body, 0)
+    compression = body[32:32 + n].decode()
+    (records_len,) = struct.unpack_from("<Q", body, 32 + n)
+    start = 40 + n
+    records = body[start:start + records_len]
+    if compression:
+        if compression == "zstd":
+            import zstandard
+
+            records = zstandard.ZstdDecompressor().decompress(records, max_output_size=_size_u)
+        elif compression == "lz4":
+            import lz4.frame
+
+            records = lz4.frame.decompress(records)
+        else:
+            raise ValueError(f"{path}: chunk compression {compression!r} is not supported")
+    buf = memoryview(records)
+    head = struct.Struct("<BQ").unpack_from
+    msg = struct.Struct("<HIQ").unpack_from
+    pos, end = 0, len(buf)
+    while pos + 9 <= end:
+        op, length = head(buf, pos)
+        rec = pos + 9
+        pos = rec + length
+        if pos > end:
+            raise ValueError(f"{path}: a record runs past the end of its chunk ({pos} > {end})")
+        if op == 0x05:
+            cid, _seq, log_time = msg(buf, rec)
+            conn = wanted.get(cid)
+            if conn is not None:
+                yield conn, log_time, buf[rec + 22:pos]
+        elif op == 0x04:
+            _channel(buf, rec, wanted, by_topic)
+
+
+def read_channels(path, topic: str) -> dict[str, np.ndarray]:
+    """Every channel of a SampleBlock topic, concatenated in index order; checks the indices have no gap."""
+    reader = open_reader(path)
+    try:
+        conns = [c for c in reader.connections if c.topic == topic]
+        if not conns:
+            raise ConfigError(f"{path}: no topic {topic} in the bag (it has {sorted({c.topic for c in reader.connections})})")
+        store = typestore_from_bag(reader)
+        chunks, channels, expected = [], None, None
+        for conn, _t, raw in reader.messages(connections=conns):
+            m = store.deserialize_cdr(raw, conn.msgtype)
+            if channels is None:
+                channels, expected = list(m.channels), m.first_index
+            if m.first_index != expected:
+                raise ConfigError(f"{path}: {topic}: sample index {m.first_index} where {expected} was expected")
+            expected += m.samples_per_channel
+            chunks.append(np.asarray(m.data, float).reshape(m.samples_per_channel, len(channels)))
+    finally:
+        reader.close()
+    data = np.concatenate(chunks) if chunks else np.zeros((0, 0))
+    return {name: data[:, i] for i, name in enumerate(channels or [])}
+
+
+def parse_sample_block(raw: bytes):
+    """(first_index, sample_rate_hz, channels, n, data) of a serialised SampleBlock, without a typestore.
+
+    ~20x faster than deserialising; data is a numpy view of shape (n, channels).
+    """
+    import struct
+
+    base = 4
+    pos = base + 8
+
+    def align(p, n):
+        return p + (-(p - base)) % n
+
+    def u32(p):
+        p = align(p, 4)
+        return struct.unpack_from("<I", raw, p)[0], p + 4
+
+    n, pos = u32(pos)
+    pos += n
+    pos = align(pos, 8)
+    first, fs = struct.unpack_from("<Qd", raw, pos)
+    pos += 16
+    names = []
+    for _ in range(2):
+        count, pos = u32(pos)
+        lst = []
+        for _ in range(count):
+            n, pos = u32(pos)
+            lst.append(raw[pos:pos + n - 1].decode())
+            pos += n
+        names.append(lst)
+    samples, pos = u32(pos)
+    count, pos = u32(pos)
+    pos = align(pos, 8)
+    data = np.frombuffer(raw, dtype="<f8", count=count, offset=pos)
+    channels = names[0]
+    return first, fs, channels, samples, data.reshape(samples, len(channels)) if channels else data
+
+
+class SampleBlockParser:
+    """:func:`parse_sample_block` for a stream of messages, with the layout of each message size cached.
+
+    A topic's messages share their frame id, channels and units, so a message
+    of a size seen before has its index, count and samples at the same byte
+    offsets: the strings are compared (one bytes comparison) rather than
+    parsed again.  About 8x faster on the graph's one-sample messages.
+    """
+
+    def __init__(self):
+        import struct
+
+        self._layouts: dict[int, tuple] = {}
+        self._index = struct.Struct("<Q").unpack_from
+
+    def parse(self, raw):
+        """(first_index, n, data (n, channels)) of a serialised SampleBlock, and its rate and channels."""
+        layout = self._layouts.get(len(raw))
+        if layout is not None:
+            strings_at, strings, first_at, data_at, n, width, rate, channels = layout
+            if raw[strings_at:first_at] == strings:
+                data = np.frombuffer(raw, dtype="<f8", count=n * width, offset=data_at).reshape(n, width)
+                return self._index(raw, first_at)[0], rate, channels, n, data
+        raw = bytes(raw)  # a memoryview of a chunk: parse a copy, once per layout
+        first, rate, channels, n, data = parse_sample_block(raw)
+        width = len(channels)
+        if width and data.size == n * width:
+            data_at = len(raw) - 8 * n * width
+            first_at = _first_index_offset(raw)
+            self._layouts[len(raw)] = (12, bytes(raw[12:first_at]), first_at, data_at, n, width, rate, channels)
+        return first, rate, channels, n, data
+
+
+def _first_index_offset(raw) -> int:
+    """Byte offset of first_index: after the stamp and the frame id string, aligned to 8 (CDR, from byte 4)."""
+    import struct
+
+    n = struct.unpack_from("<I", raw, 12)[0]
+    pos = 16 + n
+    return pos + (-(pos - 4)) % 8

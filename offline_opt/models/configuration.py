@@ -1,0 +1,159 @@
+"""A full design configuration (one YAML file): plant, sensors, ground, weights.
+
+``load_configuration("omnisens")`` and ``load_configuration("brs_t360")`` read
+the shipped files in ``offline_opt/configs``; any other argument is a path.
+
+Examples
+--------
+>>> cfg = load_configuration("omnisens")
+>>> cfg.name, cfg.sensors.kind
+('omnisens', 'omnisens')
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Literal
+
+from .brs import BrsParams
+from offline_opt.config import ConfigError, load_mapping, read_yaml, require_positive
+from .ground import GroundParams
+from .hoqi import HoqiParams
+from .isi import IsiParams
+from .reference_mass import ReferenceMassParams
+from .t360 import T360Params
+
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
+NAMED = ("omnisens", "brs_t360")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SensorsParams:
+    """Which inertial sensors the platform carries, and the ISI displacement sensors' geometry."""
+
+    kind: Literal["omnisens", "brs_t360"]
+    displacement_lever_arm_m: float  #: arm of the ISI tilt displacement sensors (d = theta l + n)
+    reference_mass: ReferenceMassParams | None = None
+    brs: BrsParams | None = None
+    t360: T360Params | None = None
+    source: str = ""
+
+    def validate(self, where: str, prefix: str) -> None:
+        require_positive(where, prefix, self, "displacement_lever_arm_m")
+        need = {"omnisens": ("reference_mass",), "brs_t360": ("brs", "t360")}[self.kind]
+        for name in need:
+            if getattr(self, name) is None:
+                raise ConfigError(f"{where}: {prefix}.{name}: missing required key for kind {self.kind!r}")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class WeightsParams:
+    alpha: float  #: exponent of the f^-alpha weight on z2
+    oustaloup_sections_per_decade: float
+    lambda_pole_hz: float  #: lambda_x = (s + w_z)/(s + w_p): its pole (below the table resonance)
+    lambda_zero_hz: float  #: and its zero; DC gain w_z/w_p
+    source: str = ""
+
+    def validate(self, where: str, prefix: str) -> None:
+        require_positive(where, prefix, self, "alpha", "oustaloup_sections_per_decade", "lambda_pole_hz", "lambda_zero_hz")
+        if not self.alpha < 1:
+            raise ConfigError(f"{where}: {prefix}.alpha: must be < 1, got {self.alpha}")
+        if not self.lambda_pole_hz < self.lambda_zero_hz:
+            raise ConfigError(f"{where}: {prefix}.lambda_pole_hz: must be below lambda_zero_hz (a low-frequency boost)")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class FitParams:
+    band_hz: tuple[float, float]
+    target_db: float
+    max_order: int
+    per_decade: int
+    tilt_eps_hz: float  #: regularisation of T = -g/s^2, see offline_opt.models.tilt
+    g_tilt: float  #: g used in the tilt coupling, m/s^2
+
+    def validate(self, where: str, prefix: str) -> None:
+        require_positive(where, prefix, self, "target_db", "max_order", "per_decade", "tilt_eps_hz", "g_tilt")
+        lo, hi = self.band_hz
+        if not 0 < lo < hi:
+            raise ConfigError(f"{where}: {prefix}.band_hz: needs 0 < low < high, got {list(self.band_hz)}")
+        if not self.tilt_eps_hz < lo / 10:
+            raise ConfigError(f"{where}: {prefix}.tilt_eps_hz: must be at least a decade below band_hz[0]")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class OrdersParams:
+    K_x: int
+    K_theta: int
+    H_x: int
+    H_theta: int
+
+    def validate(self, where: str, prefix: str) -> None:
+        for name in ("K_x", "K_theta", "H_x", "H_theta"):
+            v = getattr(self, name)
+            if not 1 <= v <= 12:
+                raise ConfigError(f"{where}: {prefix}.{name}: order must be 1..12, got {v}")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SynthesisParams:
+    orders: OrdersParams  #: states of each filter (from etiso sweep; the paper's Table 2 in order_sweep.PAPER_TABLE_2)
+    gamma_theta: float  #: bound gamma_1 on ||T_w->z1||_inf
+    stability_margin: float  #: every closed-loop pole below -margin (rad/s)
+    max_iter: int  #: iterations per local optimisation round
+    delay_samples: float  #: actuation delay designed for, in samples of the node rate (compute + ZOH)
+    #: every loop pole p also has Re p + min_damping |Im p| < -margin: a relative margin for fast, lightly
+    #: damped poles, which the discretisation (warping, hold) moves by more than the absolute margin
+    min_damping: float = 0.0
+    #: |1 / (1 + K p)| <= max_sensitivity on the design grid, for each loop (0: no bound); 3 keeps
+    #: a phase margin of at least 19 degrees and a gain margin of 3.5 dB on the design plant
+    max_sensitivity: float = 0.0
+    #: the damping cone of the loop the ISI's cross terms close (at least min_damping): its poles are
+    #: resonances of the real platform that P, with the ISI's diagonal only, does not weigh
+    coupled_min_damping: float = 0.0
+    #: "diagonal": P holds the ISI's diagonal responses only, as the paper's Appendix C; "coupled": P holds
+    #: the whole 2x2 ground and actuator responses of the ISI, the platform the nodes simulate
+    design_plant: str = "diagonal"
+    source: str = ""
+
+    def validate(self, where: str, prefix: str) -> None:
+        require_positive(where, prefix, self, "gamma_theta", "stability_margin", "max_iter")
+        if self.design_plant not in ("diagonal", "coupled"):
+            raise ConfigError(f"{where}: {prefix}.design_plant: must be 'diagonal' or 'coupled', got {self.design_plant!r}")
+        if not 0 <= self.coupled_min_damping < 1:
+            raise ConfigError(f"{where}: {prefix}.coupled_min_damping: must be in [0, 1), got {self.coupled_min_damping}")
+        if not (self.max_sensitivity == 0 or self.max_sensitivity > 1):
+            raise ConfigError(f"{where}: {prefix}.max_sensitivity: must be 0 (off) or > 1, got {self.max_sensitivity}")
+        if self.delay_samples < 0:
+            raise ConfigError(f"{where}: {prefix}.delay_samples: must be >= 0, got {self.delay_samples}")
+        if not 0 <= self.min_damping < 1:
+            raise ConfigError(f"{where}: {prefix}.min_damping: must be in [0, 1), got {self.min_damping}")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Configuration:
+    name: str
+    description: str
+    isi: IsiParams
+    ground: GroundParams
+    hoqi: HoqiParams
+    sensors: SensorsParams
+    weights: WeightsParams
+    fit: FitParams
+    synthesis: SynthesisParams
+    path: str = ""
+
+
+def resolve_config_path(name_or_path: str) -> Path:
+    if name_or_path in NAMED:
+        return CONFIG_DIR / f"{name_or_path}.yaml"
+    return Path(name_or_path)
+
+
+def load_configuration(name_or_path: str) -> Configuration:
+    """Load and validate a configuration; raises ConfigError naming file and key."""
+    path = resolve_config_path(name_or_path)
+    data = read_yaml(path)
+    if "path" in data:
+        raise ConfigError(f"{path}: path: unknown key")
+    cfg = load_mapping(Configuration, data, where=str(path))
+    return dataclasses.replace(cfg, path=str(path))

@@ -1,0 +1,64 @@
+"""The graph's instruments and ground built from a configuration: seeded noise streams with the model ASDs.
+
+Each factory makes the numpy-only runtime object (:mod:`offline_opt.runtime.emulators`,
+:mod:`offline_opt.runtime.ground_sources`) with its noise streams seeded by (seed, instrument, channel):
+the same seed always gives the same noise.
+
+Examples
+--------
+>>> from offline_opt.models.configuration import load_configuration
+>>> hoqi = hoqi_emulator(load_configuration("omnisens"), fs=256.0, seed=3, taps=2**10)
+>>> x_rel, theta_rel = hoqi.sample((1.0e-6, 0.0), (0.0, 0.0))
+>>> bool(abs(x_rel - 1.0e-6) < 1.0e-9)
+True
+"""
+from __future__ import annotations
+
+from offline_opt.runtime.colored_noise import ColoredNoise, stream_seed
+from offline_opt.runtime.emulators import HoqiEmulator, InertialThetaEmulator, InertialXEmulator, OmnisensEmulator
+from offline_opt.runtime.ground_sources import ModelGround
+
+from .configuration import Configuration
+from .noise_models import NoiseModels
+from .tilt import tilt_coupling_sos
+
+
+def hoqi_emulator(cfg: Configuration, fs: float, seed: int, taps: int = 2**18, calibration=(1.0, 1.0)) -> HoqiEmulator:
+    m = NoiseModels(cfg)
+    lever = cfg.sensors.displacement_lever_arm_m
+    return HoqiEmulator(ColoredNoise(m.hoqi, fs, stream_seed(seed, "hoqi.x"), taps),
+                        ColoredNoise(lambda f: m.hoqi(f) / lever, fs, stream_seed(seed, "hoqi.theta"), taps),
+                        calibration)
+
+
+def inertial_x_emulator(cfg: Configuration, fs: float, seed: int, name: str, taps: int = 2**18,
+                        calibration: float = 1.0) -> InertialXEmulator:
+    m = NoiseModels(cfg)
+    noise = ColoredNoise(lambda f: m.inertial_noise("x", f), fs, stream_seed(seed, f"{name}.x"), taps)
+    return InertialXEmulator(name, noise, tilt_coupling_sos(cfg.fit.g_tilt, cfg.fit.tilt_eps_hz, fs), calibration)
+
+
+def inertial_theta_emulator(cfg: Configuration, fs: float, seed: int, name: str, taps: int = 2**18,
+                            calibration: float = 1.0) -> InertialThetaEmulator:
+    m = NoiseModels(cfg)
+    noise = ColoredNoise(lambda f: m.inertial_noise("theta", f), fs, stream_seed(seed, f"{name}.theta"), taps)
+    return InertialThetaEmulator(name, noise, calibration)
+
+
+def omnisens_emulator(cfg: Configuration, fs: float, seed: int, taps: int = 2**18,
+                      calibration=(1.0, 1.0)) -> OmnisensEmulator:
+    """OmniSens: x (with tilt coupling) and theta from one reference mass, independent noise per channel."""
+    return OmnisensEmulator(inertial_x_emulator(cfg, fs, seed, "omnisens", taps, calibration[0]),
+                            inertial_theta_emulator(cfg, fs, seed, "omnisens", taps, calibration[1]))
+
+
+def ground_generators(cfg: Configuration, fs: float, seed: int, taps: int = 2**18):
+    """Seeded x_g (m) and theta_g (rad) streams with the configuration's ground model ASDs."""
+    m = NoiseModels(cfg)
+    return (ColoredNoise(lambda f: m.ground("x", f), fs, stream_seed(seed, "ground.x"), taps),
+            ColoredNoise(lambda f: m.ground("theta", f), fs, stream_seed(seed, "ground.theta"), taps))
+
+
+def model_ground(cfg: Configuration, fs: float, seed: int, taps: int = 2**18) -> ModelGround:
+    """The model's ground, sample by sample: (x_g, theta_g)."""
+    return ModelGround(*ground_generators(cfg, fs, seed, taps))

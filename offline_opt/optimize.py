@@ -1,0 +1,172 @@
+"""``etiso optimize``: synthesise, check exactly and in discrete time, export.
+
+Nothing is written unless the best design is finite, stable in continuous
+time and stable when sampled at fs with a one-sample delay; an infeasible
+gamma_theta is reported with the best H-infinity norm reached.
+"""
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .config import ConfigError
+
+
+class DesignRejected(RuntimeError):
+    """The synthesis ran but its best result must not be exported (exit code 3)."""
+
+
+def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: float, force: bool,
+                 gamma: float | None = None, quiet: bool = False) -> dict:
+    from offline_opt.models.configuration import load_configuration
+    from offline_opt.synthesis.discrete import discrete_check
+    from offline_opt.export.design_files import filters_document, write_design
+    from offline_opt.synthesis.objective import si_filters
+    from offline_opt.plant.genplant import design_plants
+    from offline_opt.synthesis.multistart import Orders, synthesise
+
+    out_dir = Path(out)
+    targets = [out_dir / n for n in ("filters.json", "filters_foton.txt", "plant.npz", "summary.json", "bode.png")]
+    existing = [str(t) for t in targets if t.exists()]
+    if existing and not force:
+        raise FileExistsError(f"{', '.join(existing)} already exist(s) (pass --force to overwrite)")
+    if starts < 1 or jobs < 1:
+        raise ConfigError("--starts and --jobs: must be at least 1")
+    if not fs > 0:
+        raise ConfigError(f"--fs: must be > 0, got {fs}")
+    cfg = load_configuration(config)
+    sp = cfg.synthesis
+    gamma = float(gamma if gamma is not None else sp.gamma_theta)
+    t0 = time.perf_counter()
+    gp_design, gp = design_plants(cfg, fs)
+    orders = Orders(**dataclasses.asdict(sp.orders))
+
+    bar = None
+    if not quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=starts, desc=f"{cfg.name} starts", file=sys.stderr, unit="start")
+
+    def progress(results):
+        if bar is None:
+            return
+        feas = [r.cost for r in results if r.feasible]
+        bar.set_postfix_str(f"best {min(feas):.4g}" if feas else "no feasible start yet")
+        bar.update(1)
+
+    res = synthesise(gp_design, orders, gamma, starts=starts, jobs=jobs, seed=seed, margin=sp.stability_margin,
+                     max_iter=sp.max_iter, progress=progress, sampled=(gp, fs), min_damping=sp.min_damping)
+    if bar is not None:
+        bar.close()
+    costs = [r.cost for r in res.starts]
+    if res.best is None:
+        reached = min((r.hinf_theta for r in res.starts if np.isfinite(r.hinf_theta) and r.abscissa < -sp.stability_margin),
+                      default=float("inf"))
+        sampled_out = sum(np.isfinite(r.discrete_radius) and r.discrete_radius >= 1.0 for r in res.starts)
+        sens_out = sum(sp.max_sensitivity > 0 and r.hinf_theta <= gamma and max(r.sensitivity_peaks) > sp.max_sensitivity
+                       for r in res.starts)
+        raise DesignRejected(f"no start met ||T_z1||_inf < gamma_theta = {gamma:g} with a loop stable in continuous "
+                             f"time and sampled at {fs:g} Hz; the best H-infinity norm reached on a stable loop is "
+                             f"{reached:.4g}; {sampled_out} start(s) met it but went unstable when sampled "
+                             f"(loop by loop, or on the coupled ISI of the node graph); {sens_out} met it with a "
+                             f"sensitivity peak above max_sensitivity = {sp.max_sensitivity:g}")
+    best = res.best
+    filters_scaled = [flt.ss().real() for flt in res.filters]
+    dcheck = discrete_check(gp, filters_scaled, fs)
+    if not dcheck["stable"]:
+        raise DesignRejected(f"the best design is unstable when sampled at {fs:g} Hz with a one-sample delay "
+                             f"(spectral radius {dcheck['spectral_radius']:.6f}); not exported")
+    si = si_filters(gp, res.filters)
+    doc = filters_document(gp, si, fs)
+    finite = [np.all(np.isfinite(np.array(r["sos"]))) for r in doc["filters"].values()]
+    if not all(finite):
+        raise DesignRejected("the best design has non-finite coefficients; not exported")
+    summary = {
+        "config": cfg.name,
+        "h2_cost": best.cost,
+        "h2_cost_grid": float(np.sqrt(best.h2_sq_grid)),
+        "hinf_theta": best.hinf_theta,
+        "gamma_theta": gamma,
+        "orders": dataclasses.asdict(orders),
+        "plant_states": gp.states,
+        "design_plant_states": gp_design.states,
+        "design_delay_s": sp.delay_samples / fs,
+        "stable": True,
+        "closed_loop_abscissa_rad_s": best.abscissa,
+        "max_sensitivity": sp.max_sensitivity,
+        "sensitivity_peaks_design": {"theta": best.sensitivity_peaks[0], "x": best.sensitivity_peaks[1]},
+        "starts": starts,
+        "feasible_starts": sum(r.feasible for r in res.starts),
+        "costs_per_start": [c if np.isfinite(c) else None for c in costs],
+        "feasible_per_start": [r.feasible for r in res.starts],
+        "sampled_radius_per_start": [r.discrete_radius if np.isfinite(r.discrete_radius) else None for r in res.starts],
+        "cost_spread": _spread([r.cost for r in res.starts if r.feasible]),
+        "best_start": best.index,
+        "seed": seed,
+        "jobs": jobs,
+        "wall_s": time.perf_counter() - t0,
+        "synthesis_wall_s": res.wall_s,
+        "evaluations": int(sum(r.nfev for r in res.starts)),
+        **_riccati(gp_design, gp, filters_scaled, sp.delay_samples / fs),
+        "discrete": dcheck,
+        "fs_hz": fs,
+    }
+    write_design(out_dir, gp, doc, summary, overwrite=force)
+    from .plotting import plot_design
+
+    figure = plot_design(gp, filters_scaled, out_dir / "bode.png", overwrite=force,
+                         title=f"{cfg.name}: blends and open-loop gains (h2_cost {best.cost:.4g})")
+    summary["written"] = [str(t) for t in targets if t != figure] + [str(figure)]
+    return summary
+
+
+def _riccati(gp_design, gp, filters_scaled, delay_s: float) -> dict:
+    """The full-order H2 bounds on z2 (offline_opt.synthesis.riccati), and what python-control's h2syn makes of P.
+
+    h2_cost is the design plant's (its Pade actuation delay included), so the bounds it is set
+    against are too; the physical plant's bound, without the delay, is given beside them.
+    """
+    from offline_opt.synthesis.riccati import acausal_h2, full_order_h2, h2syn_baseline, x_loop_h2
+
+    out = {}
+    try:
+        r = h2syn_baseline(gp)
+        out["h2syn_note"] = (f"h2syn (SB10HD), rho {r['rho']:g}: cost {r['h2_cost']:.6g}" if r["stable"]
+                             else "h2syn (SB10HD): its controller does not stabilise P")
+    except Exception as exc:  # slycot raises its own arithmetic errors when a Riccati equation fails
+        out["h2syn_note"] = f"h2syn (SB10HD) failed: {str(exc).strip()[:300]}"
+    try:
+        full = full_order_h2(gp_design, delay_s)
+        no_delay = full_order_h2(gp)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        return out | {"riccati_h2_cost": None, "riccati_note": f"the full-order bound failed: {exc}"}
+    try:
+        x_loop = x_loop_h2(gp_design, filters_scaled, delay_s)["h2_cost"]
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        x_loop, out["riccati_x_loop_note"] = None, f"the x loop's bound failed: {exc}"
+    return out | {
+        "riccati_h2_cost": full["h2_cost"],
+        "riccati_states": gp_design.states,  # the full-order controller's order: P's (h2syn's would be)
+        "riccati_estimator_states": full["estimator_states"],  # what the noise reaches and z2, y see
+        "riccati_x_loop_h2_cost": x_loop,
+        "riccati_h2_cost_without_delay": no_delay["h2_cost"],
+        "acausal_h2_cost": acausal_h2(gp),
+        "riccati_note": ("full-order H2 infima on z2 of the design plant (its actuation delay included), the "
+                         "cheap-control limit (approached, not attained by a proper controller), from the "
+                         "filter Riccati equation in 256-bit arithmetic: riccati_h2_cost with y1..y4; "
+                         "riccati_x_loop_h2_cost over x controllers from y3, y4 with this design's theta loop "
+                         "closed; riccati_h2_cost_without_delay on the physical plant; acausal_h2_cost the "
+                         "non-causal bound"),
+    }
+
+
+def _spread(costs):
+    if not costs:
+        return None
+    c = np.array(costs)
+    return {"min": float(c.min()), "median": float(np.median(c)), "max": float(c.max()),
+            "within_1pct_of_best": int(np.sum(c <= c.min() * 1.01))}

@@ -1,0 +1,368 @@
+"""The generalized plant of the paper's Appendix C, as one state-space model.
+
+Inputs, in this order (the contract)::
+
+    [w_theta_dist, w_theta_sens, w_theta_disp, w_x_dist, w_x_sens, w_x_disp, u1, u2, u3, u4]
+
+Outputs::
+
+    [z1, z2, y1, y2, y3, y4]
+
+The filters close the loops positively, u = K y with
+u1 = H_theta(y1), u2 = K_theta(y2), u3 = H_x(y3), u4 = K_x(y4); the minus
+signs of negative feedback live in P, as in the paper's P~::
+
+    theta = eta_th_dist w_th_dist - p_theta u2        x = eta_x_dist w_x_dist - p_x u4
+    z1 = W_theta theta                                 z2 = O_alpha W_x x
+    y1 = eta_th_sens w_th_sens - eta_th_disp w_th_disp
+    y2 = theta + eta_th_disp w_th_disp + u1            (the blended tilt signal)
+    y3 = T theta + eta_x_sens w_x_sens - eta_x_disp w_x_disp
+    y4 = x + eta_x_disp w_x_disp + u3                  (the blended x signal)
+
+Units inside P (for conditioning; undone by :attr:`GeneralizedPlant.to_si`):
+theta and its sensor signals in nrad, x and its signals in nm; the actuator
+inputs are in the acceleration basis, u2 the commanded angular acceleration in
+nrad/s^2 (torque = J_yy u2 1e-9) and u4 the commanded acceleration in nm/s^2
+(force = m_u u4 1e-9), so p_theta and p_x are unit-inertia oscillators.  The
+blending inputs u1 and u3 are in nrad and nm.  The weights are
+fitted in the acceleration basis, W_acc = 1/(omega^2 xi) in 1/(nm/s^2) and
+1/(nrad/s^2), which spans two decades where 1/xi spans nine, and realised
+as W = s^2 W_acc with the double zero at the origin exact.  SI filters follow as
+K_theta_SI = J_yy K_theta (N m/rad), K_x_SI = m_u K_x (N/m), H unchanged.
+
+p_x and p_theta are the diagonal entries of the coupled ISI's actuator
+response, and G~ the diagonal entries of its ground response, as the paper's
+SISO loops use them; the cross terms are left out, as in the paper, unless
+the configuration's ``synthesis.design_plant`` is ``coupled``: then theta
+and x are the coupled ISI's own response to both ground inputs and both
+actuators (the platform the nodes simulate), and the loops' cross-talk is in
+the cost, not only constrained.
+
+Examples
+--------
+>>> from offline_opt.models.configuration import load_configuration
+>>> gp = build_generalized_plant(load_configuration("omnisens"))
+>>> gp.inputs[:3], gp.outputs
+(('w_theta_dist', 'w_theta_sens', 'w_theta_disp'), ('z1', 'z2', 'y1', 'y2', 'y3', 'y4'))
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from offline_opt.models.configuration import Configuration
+from .fitting import AsdFit, fit_asd
+from offline_opt.models.noise_models import NoiseModels
+from .oustaloup import OustaloupWeight
+from offline_opt.statespace import StateSpace, zpk_to_ss
+from offline_opt.models.tilt import tilt_coupling_ss
+
+INPUTS = ("w_theta_dist", "w_theta_sens", "w_theta_disp", "w_x_dist", "w_x_sens", "w_x_disp", "u1", "u2", "u3", "u4")
+OUTPUTS = ("z1", "z2", "y1", "y2", "y3", "y4")
+NM = 1e9  # nm per m, nrad per rad
+
+
+class _Interconnection:
+    """Blocks wired in order: each block's input is a linear combination of known signals."""
+
+    def __init__(self, inputs):
+        self.inputs = list(inputs)
+        m = len(self.inputs)
+        self.A = np.zeros((0, 0))
+        self.B = np.zeros((0, m))
+        self.signals: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        for j, name in enumerate(self.inputs):
+            d = np.zeros(m)
+            d[j] = 1.0
+            self.signals[name] = (np.zeros(0), d)
+
+    def _expr(self, terms: dict[str, float]):
+        n, m = self.A.shape[0], len(self.inputs)
+        c, d = np.zeros(n), np.zeros(m)
+        for name, coef in terms.items():
+            ci, di = self.signals[name]
+            c[: ci.size] += coef * ci
+            d += coef * di
+        return c, d
+
+    def sum(self, name: str, terms: dict[str, float]) -> None:
+        self.signals[name] = self._expr(terms)
+
+    def block(self, name: str, sys: StateSpace, terms: dict[str, float]) -> None:
+        """A SISO block whose input is the combination ``terms``."""
+        self.block_mimo([name], sys, [terms])
+
+    def block_mimo(self, names: list[str], sys: StateSpace, inputs: list[dict[str, float]]) -> None:
+        """A multi-input, multi-output block: input k is the combination ``inputs[k]``, output j is ``names[j]``."""
+        exprs = [self._expr(t) for t in inputs]
+        n, k = self.A.shape[0], sys.nstates
+        C_in, D_in = np.array([e[0] for e in exprs]).reshape(len(exprs), n), np.array([e[1] for e in exprs])
+        A = np.zeros((n + k, n + k))
+        A[:n, :n] = self.A
+        A[n:, :n] = sys.B @ C_in
+        A[n:, n:] = sys.A
+        self.A = A
+        self.B = np.vstack([self.B, sys.B @ D_in])
+        for j, name in enumerate(names):
+            self.signals[name] = (np.concatenate([sys.D[j] @ C_in, sys.C[j]]), sys.D[j] @ D_in)
+
+    def system(self, outputs) -> StateSpace:
+        n = self.A.shape[0]
+        C = np.array([np.pad(self.signals[o][0], (0, n - self.signals[o][0].size)) for o in outputs])
+        D = np.array([self.signals[o][1] for o in outputs])
+        return StateSpace(self.A, self.B, C, D)
+
+
+@dataclasses.dataclass(frozen=True)
+class GeneralizedPlant:
+    """P in scaled units, its building blocks and the fits behind them."""
+
+    ss: StateSpace
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    blocks: dict  #: name -> StateSpace in P's units (SISO, but G_ground: the ISI's 2x2 ground response)
+    fits: dict  #: name -> AsdFit
+    weight_alpha: OustaloupWeight
+    to_si: dict  #: filter name -> factor: SI filter = factor * scaled filter
+    config: Configuration
+    coupled: bool = False  #: the ISI's cross terms (ground and actuators) in P, not its diagonal only
+
+    @property
+    def states(self) -> int:
+        return self.ss.nstates
+
+    def freqresp(self, f_hz) -> np.ndarray:
+        """P(j 2 pi f), shape (6, 10, n), assembled from the blocks' own responses.
+
+        Each block is evaluated on its own (the fits from their zeros and
+        poles), so no digits are lost to the dynamic range of the whole;
+        the state-space ``ss`` is the same transfer matrix, for norms.
+        """
+        f = np.atleast_1d(np.asarray(f_hz, dtype=float))
+        s2 = (2j * np.pi * f) ** 2
+        # Small physical blocks (4 states or fewer) straight from their realisations.
+        r = {name: self.blocks[name].freqresp(f)[0, 0] for name in ("p_theta", "p_x", "T")}
+        for name in ("eta_theta_sens", "eta_theta_disp", "eta_x_sens", "eta_x_disp", "W_theta"):
+            r[name] = self.fits[name].response(f)
+        g2p = self.blocks["G_ground"].freqresp(f)
+        s = 2j * np.pi * f
+        w = self.config.weights
+        lam = (s + 2 * np.pi * w.lambda_zero_hz) / (s + 2 * np.pi * w.lambda_pole_hz)
+        g_x = self.fits["g_x"].response(f) * lam
+        g_th = self.fits["g_theta"].response(f)
+        r["W_x"] = self.fits["W_x"].response(f) * self.weight_alpha.response(f)
+        i = {n: k for k, n in enumerate(INPUTS)}
+        o = {n: k for k, n in enumerate(OUTPUTS)}
+        # The platform's [x, theta] per input: the ground through G~ and the actuators through p (with a
+        # minus sign); the cross terms only on the coupled design plant.
+        plat = np.zeros((2, 10, f.size), dtype=complex)
+        plat[0, i["w_x_dist"]], plat[1, i["w_theta_dist"]] = g_x * g2p[0, 0], g_th * g2p[1, 1]
+        if self.coupled:
+            pc = self.blocks["p_coupled"].freqresp(f)  # inputs [u4, u2], outputs [x, theta]
+            plat[0, i["w_theta_dist"]], plat[1, i["w_x_dist"]] = g_th * g2p[0, 1], g_x * g2p[1, 0]
+            plat[:, i["u4"]], plat[:, i["u2"]] = -pc[:, 0], -pc[:, 1]
+        else:
+            plat[0, i["u4"]], plat[1, i["u2"]] = -r["p_x"], -r["p_theta"]
+        x, theta = plat[0], plat[1]
+        P = np.zeros((6, 10, f.size), dtype=complex)
+        P[o["z1"]] = r["W_theta"] * s2 * theta
+        P[o["z2"]] = r["W_x"] * s2 * x
+        P[o["y1"], i["w_theta_sens"]] = r["eta_theta_sens"]
+        P[o["y1"], i["w_theta_disp"]] = -r["eta_theta_disp"]
+        P[o["y2"]] = theta
+        P[o["y2"], i["w_theta_disp"]] += r["eta_theta_disp"]
+        P[o["y2"], i["u1"]] += 1.0
+        P[o["y3"]] = r["T"] * theta
+        P[o["y3"], i["w_x_sens"]] += r["eta_x_sens"]
+        P[o["y3"], i["w_x_disp"]] += -r["eta_x_disp"]
+        P[o["y4"]] = x
+        P[o["y4"], i["w_x_disp"]] += r["eta_x_disp"]
+        P[o["y4"], i["u3"]] += 1.0
+        return P
+
+
+def fit_colouring_filters(cfg: Configuration, models: NoiseModels | None = None) -> dict[str, AsdFit]:
+    """Fit every colouring filter and weight of a configuration (in nm / nrad)."""
+    nm = models or NoiseModels(cfg)
+    fp = cfg.fit
+    kw = dict(band_hz=fp.band_hz, target_db=fp.target_db, max_order=fp.max_order, per_decade=fp.per_decade)
+    fits = {
+        "g_x": fit_asd("g_x", lambda f: NM * nm.ground("x", f), **kw),
+        "g_theta": fit_asd("g_theta", lambda f: NM * nm.ground("theta", f), **kw),
+    }
+    for loop in ("theta", "x"):
+        for src in ("disp", "sens"):
+            name = f"eta_{loop}_{src}"
+            fits[name] = fit_asd(name, lambda f, l=loop, s=src: NM * nm.asd(l, s, f), **kw)
+        # The weight is fitted in the acceleration basis, W_acc = 1 / (omega^2 xi): about
+        # two decades of range where 1/xi spans nine (the paper's reason for this basis).
+        # Three roll-off poles beyond the band keep W_p = s^2 W_acc strictly proper (no D + C x
+        # cancellation where W_p is small).
+        fits[f"W_{loop}"] = fit_asd(f"W_{loop}", lambda f, l=loop: 1.0 / (NM * (2 * np.pi * f) ** 2 * nm.xi(l, f)),
+                                    rolloff_poles=3, **kw)
+    # The HoQI readout on its own: reported (it is inside eta_disp and eta_sens), not a block of P.
+    fits["hoqi"] = fit_asd("hoqi", lambda f: NM * nm.hoqi(f), **kw)
+    return fits
+
+
+def _times_s_squared(fit: AsdFit, f_lo_hz: float, also: OustaloupWeight | None = None) -> StateSpace:
+    """W_p = s^2 W_acc, realised as [W_acc (s + a)(s + b)] then [s^2 / ((s + a)(s + b))].
+
+    An exact identity; with a, b at the bottom of the band the double zero at
+    the origin sits in a section whose response is of order one in band, so
+    no digits are lost to the D + C x cancellation of a high-gain section.
+    """
+    a, b = 2 * np.pi * f_lo_hz, 2 * np.pi * f_lo_hz * 1.3
+    zeros, poles, gain = np.concatenate([fit.zeros, [-a, -b]]), fit.poles, fit.gain
+    if also is not None:  # one cascade for the product (a series of two loses digits)
+        zeros, poles, gain = np.concatenate([zeros, also.zeros]), np.concatenate([poles, also.poles]), gain * also.gain
+    return zpk_to_ss(zeros, poles, gain).series(zpk_to_ss([0.0, 0.0], [-a, -b], 1.0))
+
+
+def _diagonal(a: StateSpace, b: StateSpace) -> StateSpace:
+    """diag(a, b) of two SISO systems."""
+    na, nb = a.nstates, b.nstates
+    A = np.block([[a.A, np.zeros((na, nb))], [np.zeros((nb, na)), b.A]])
+    B = np.block([[a.B, np.zeros((na, 1))], [np.zeros((nb, 1)), b.B]])
+    C = np.block([[a.C, np.zeros((1, nb))], [np.zeros((1, na)), b.C]])
+    return StateSpace(A, B, C, np.diag([a.D[0, 0], b.D[0, 0]]))
+
+
+def actuation_delay(delay_s: float) -> StateSpace:
+    """First-order Pade approximant of exp(-s tau): (1 - s tau/2) / (1 + s tau/2)."""
+    w = 2.0 / delay_s
+    return zpk_to_ss([w], [-w], -1.0)
+
+
+def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None = None,
+                            actuation_delay_s: float = 0.0) -> GeneralizedPlant:
+    """Assemble P (Appendix C) for a configuration, prescaled for conditioning.
+
+    ``actuation_delay_s`` > 0 puts a first-order Pade delay on the actuator
+    inputs u2 and u4 (the controller's compute delay plus half a sample of
+    zero-order hold), so that a design made on P keeps its margins at the
+    node rate.  The blending inputs u1 and u3 are computed in the same
+    sample as the blend they join, so they are not delayed.
+    """
+    models = NoiseModels(cfg)
+    fits = fits or fit_colouring_filters(cfg, models)
+    isi = models.isi
+    g2p = isi.ground_to_platform()
+    act = isi.actuator_to_platform()
+    w = cfg.weights
+    lam = zpk_to_ss([-2 * np.pi * w.lambda_zero_hz], [-2 * np.pi * w.lambda_pole_hz], 1.0)
+    oust = OustaloupWeight(w.alpha, cfg.fit.band_hz, w.oustaloup_sections_per_decade)
+    blocks = {
+        "eta_theta_dist": fits["g_theta"].ss().series(g2p.select([1], [1])),
+        "eta_x_dist": fits["g_x"].ss().series(lam).series(g2p.select([0], [0])),
+        "eta_theta_sens": fits["eta_theta_sens"].ss(),
+        "eta_theta_disp": fits["eta_theta_disp"].ss(),
+        "eta_x_sens": fits["eta_x_sens"].ss(),
+        "eta_x_disp": fits["eta_x_disp"].ss(),
+        "p_theta": act.select([1], [1]).scaled(out_scale=cfg.isi.J_yy),
+        "p_x": act.select([0], [0]).scaled(out_scale=cfg.isi.m_u),
+    }
+    # The whole 2x2 actuator response, inputs [u4, u2] and outputs [x, theta] in P's units: not in P (the
+    # paper's loops are SISO) but the design must also hold the loop that the cross terms close.
+    blocks["p_coupled"] = act.scaled(in_scale=[cfg.isi.m_u, cfg.isi.J_yy])
+    if actuation_delay_s > 0:
+        delay = actuation_delay(actuation_delay_s)
+        blocks["p_theta"] = delay.series(blocks["p_theta"])
+        blocks["p_x"] = delay.series(blocks["p_x"])
+        blocks["p_coupled"] = _diagonal(delay, delay).series(blocks["p_coupled"])
+    blocks |= {
+        "W_theta": _times_s_squared(fits["W_theta"], cfg.fit.band_hz[0]),
+        "W_x": _times_s_squared(fits["W_x"], cfg.fit.band_hz[0], also=oust),
+        "T": tilt_coupling_ss(cfg.fit.g_tilt, cfg.fit.tilt_eps_hz),
+    }
+    coupled = cfg.synthesis.design_plant == "coupled"
+    net = _Interconnection(INPUTS)
+    if coupled:
+        ground_x = fits["g_x"].ss().series(lam)
+        net.block("gx", ground_x, {"w_x_dist": 1.0})
+        net.block("gth", fits["g_theta"].ss(), {"w_theta_dist": 1.0})
+        net.block_mimo(["x_dist", "th_dist"], g2p, [{"gx": 1.0}, {"gth": 1.0}])
+        net.block_mimo(["x_act", "th_act"], blocks["p_coupled"], [{"u4": 1.0}, {"u2": 1.0}])
+    else:
+        net.block("th_dist", blocks["eta_theta_dist"], {"w_theta_dist": 1.0})
+        net.block("th_act", blocks["p_theta"], {"u2": 1.0})
+        net.block("x_dist", blocks["eta_x_dist"], {"w_x_dist": 1.0})
+        net.block("x_act", blocks["p_x"], {"u4": 1.0})
+    net.sum("theta", {"th_dist": 1.0, "th_act": -1.0})
+    net.sum("x", {"x_dist": 1.0, "x_act": -1.0})
+    for loop in ("theta", "x"):
+        for src in ("sens", "disp"):
+            net.block(f"{loop}_{src}", blocks[f"eta_{loop}_{src}"], {f"w_{loop}_{src}": 1.0})
+    net.block("z1", blocks["W_theta"], {"theta": 1.0})
+    net.block("z2", blocks["W_x"], {"x": 1.0})
+    net.block("tilt", blocks["T"], {"theta": 1.0})
+    net.sum("y1", {"theta_sens": 1.0, "theta_disp": -1.0})
+    net.sum("y2", {"theta": 1.0, "theta_disp": 1.0, "u1": 1.0})
+    net.sum("y3", {"tilt": 1.0, "x_sens": 1.0, "x_disp": -1.0})
+    net.sum("y4", {"x": 1.0, "x_disp": 1.0, "u3": 1.0})
+    P = net.system(OUTPUTS).prescaled()
+    blocks["G_ground"] = g2p  # the full 2x2 ground response, kept for freqresp and reports
+    to_si = {"H_theta": 1.0, "K_theta": cfg.isi.J_yy, "H_x": 1.0, "K_x": cfg.isi.m_u}
+    return GeneralizedPlant(P, INPUTS, OUTPUTS, blocks, fits, oust, to_si, cfg, coupled)
+
+
+def design_plants(cfg: Configuration, fs: float) -> tuple[GeneralizedPlant, GeneralizedPlant]:
+    """(design plant, physical plant) at node rate ``fs``, one set of fits for both.
+
+    The design plant carries the node's actuation delay (``synthesis.delay_samples``, Pade) so that a
+    design keeps its margins when sampled; the physical one, without it, is the contract's (export,
+    exact checks, the discrete check with the exact delay).
+    """
+    gp_design = build_generalized_plant(cfg, actuation_delay_s=cfg.synthesis.delay_samples / fs)
+    return gp_design, build_generalized_plant(cfg, fits=gp_design.fits)
+
+
+def lft_matrices(P: StateSpace, Ak, Bk, Ck, Dk, n_u: int = 4):
+    """Closed-loop (A, B, C, D) of P with u = K y, K = (Ak, Bk, Ck, Dk) (positive interconnection).
+
+    u = Ck xk + Dk y and y = C2 x + D21 w + D22 u form an algebraic loop,
+    solved by E = (I - Dk D22)^-1.  Plain array arithmetic, so complex
+    filter matrices (a complex step) pass through unchanged.
+    """
+    ny_tot, nu_tot = P.shape
+    nz, nw = ny_tot - n_u, nu_tot - n_u
+    A, B1, B2 = P.A, P.B[:, :nw], P.B[:, nw:]
+    C1, C2 = P.C[:nz], P.C[nz:]
+    D11, D12, D21, D22 = P.D[:nz, :nw], P.D[:nz, nw:], P.D[nz:, :nw], P.D[nz:, nw:]
+    E = np.linalg.inv(np.eye(n_u) - Dk @ D22)
+    Du_x, Du_xk, Du_w = E @ Dk @ C2, E @ Ck, E @ Dk @ D21
+    Acl = np.block([[A + B2 @ Du_x, B2 @ Du_xk], [Bk @ (C2 + D22 @ Du_x), Ak + Bk @ D22 @ Du_xk]])
+    Bcl = np.vstack([B1 + B2 @ Du_w, Bk @ (D21 + D22 @ Du_w)])
+    Ccl = np.hstack([C1 + D12 @ Du_x, D12 @ Du_xk])
+    Dcl = D11 + D12 @ Du_w
+    return Acl, Bcl, Ccl, Dcl
+
+
+def close_loop(P: StateSpace, filters: list[StateSpace], n_u: int = 4) -> StateSpace:
+    """Closed loop w -> z of P with u = diag(filters) y (positive interconnection).
+
+    ``filters`` are the SISO systems [H_theta, K_theta, H_x, K_x] in P's units.
+    """
+    from offline_opt.statespace import block_diag
+
+    K = block_diag(*filters)
+    return StateSpace(*lft_matrices(P, K.A, K.B, K.C, K.D, n_u)).prescaled()
+
+
+def lft_response(P_f: np.ndarray, filters_f: list[np.ndarray], n_u: int = 4) -> np.ndarray:
+    """Closed loop w -> z on a frequency grid from P(j w) and the filters' responses.
+
+    Frequency by frequency, T = P11 + P12 K (I - P22 K)^-1 P21 with
+    K = diag(filters), for a frequency-grid objective or a plot; it agrees
+    with :func:`close_loop` to rounding (see the tests).
+    """
+    ny, nu, nf = P_f.shape
+    nz, nw = ny - n_u, nu - n_u
+    out = np.empty((nz, nw, nf), dtype=complex)
+    for i in range(nf):
+        Pi = P_f[:, :, i]
+        K = np.diag([flt[i] for flt in filters_f])
+        P11, P12, P21, P22 = Pi[:nz, :nw], Pi[:nz, nw:], Pi[nz:, :nw], Pi[nz:, nw:]
+        out[:, :, i] = P11 + P12 @ K @ np.linalg.solve(np.eye(n_u) - P22 @ K, P21)
+    return out

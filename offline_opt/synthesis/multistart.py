@@ -1,0 +1,360 @@
+"""Joint fixed-order synthesis of K_x, K_theta, H_x and H_theta from many seeded starts.
+
+Each start is a local optimisation of the frequency-grid problem
+
+    minimise   ||T_w->z2||_2^2                       (grid, analytic gradient)
+    subject to |T_w->z1(j w_k)| <= gamma  for every grid frequency w_k
+               spectral abscissa of each loop (K_theta p_theta, K_x p_x) <= -margin
+
+(the H-infinity constraint discretised on a grid that is dense around the
+platform modes, the paper's constraint set K of Sec. 3), solved by SLSQP
+with the stability constraint's gradient from eigenvalue perturbation
+theory.  This is a smooth, discretised stand-in for the nonsmooth
+(Apkarian-Noll) descent of systune.  Every result is
+then re-scored exactly (Lyapunov H2, AB13DD H-infinity, eigenvalues); if
+the exact H-infinity norm exceeds gamma, the exact peak's frequency is added
+to the constraint grid (peak refinement) and the start goes on, up to three
+times, with the grid bound also tightened by the ratio from the second.  Starts are independent and seeded by
+(seed, start index), so the result does not depend on the number of jobs.
+
+Examples
+--------
+>>> orders = Orders(K_x=2, K_theta=2, H_x=1, H_theta=1)
+>>> orders.as_list()
+[1, 2, 1, 2]
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import scipy.optimize
+
+from offline_opt.plant.genplant import GeneralizedPlant
+from .objective import DesignProblem
+from .tunable import TunableFilter
+
+
+@dataclasses.dataclass(frozen=True)
+class Orders:
+    """States of each tunable filter (the paper's Table 2 columns)."""
+
+    K_x: int
+    K_theta: int
+    H_x: int
+    H_theta: int
+
+    def as_list(self) -> list[int]:
+        """In the contract order [H_theta, K_theta, H_x, K_x]."""
+        return [self.H_theta, self.K_theta, self.H_x, self.K_x]
+
+
+def design_grid() -> np.ndarray:
+    """The optimiser's frequency grid (Hz).
+
+    50 points per decade over 1 mHz-1 kHz, 250 per decade over 0.3-6 Hz (the
+    platform modes), and 15 per decade out to 1 uHz and 10 kHz: without the
+    far ends an optimiser parks closed-loop poles below the grid, where the
+    grid H2 cannot see them.
+    """
+    tails = np.concatenate([np.logspace(-6, -3, 46), np.logspace(3, 4, 16)])
+    coarse = np.logspace(-3, 3, 301)
+    fine = np.logspace(np.log10(0.3), np.log10(6.0), int(250 * np.log10(20)) + 1)
+    return np.unique(np.concatenate([tails, coarse, fine]))
+
+
+def blend_frequency(models, loop: str) -> float:
+    """Where the inertial sensor's noise crosses below the displacement sensor's (Hz)."""
+    f = np.logspace(-3, 2, 500)
+    ratio = models.asd(loop, "sens", f) / models.asd(loop, "disp", f)
+    below = np.nonzero(ratio < 1)[0]
+    return float(f[below[0]]) if below.size else 1.0
+
+
+def _k_initial(order: int, f_u: float, f_lo: float, plant_resp, rng, jitter: float) -> TunableFilter:
+    """Lead-lag loop shape: boost below f_lo, two zeros at f_u/4, roll-off from 4 f_u; |K p| = 1 at f_u.
+
+    Against the unit-inertia plant (slope -2 above the platform modes) this
+    crosses over with slope -1 and about 40 degrees of phase margin.
+    """
+    w = 2 * np.pi
+    spread = lambda: float(np.exp(jitter * rng.standard_normal()))
+    n_zeros = min(2, order - 1)
+    zeros = [-w * f_u / 4 * spread() for _ in range(n_zeros)]
+    poles = [-w * f_lo * spread()]
+    rest = order - 1
+    if rest % 2:
+        poles.append(-w * f_u * 4 * spread())
+    for i in range(rest // 2):
+        wp = w * f_u * 8 * spread() * (1.5**i)
+        poles += [complex(-0.7 * wp, 0.714 * wp), complex(-0.7 * wp, -0.714 * wp)]
+    k = TunableFilter.from_zpk("K", zeros, poles, 1.0)
+    mag = abs(k.response(k.params, [f_u])[0] * plant_resp(f_u))
+    return TunableFilter.from_zpk("K", zeros, poles, 1.0 / mag)
+
+
+def _h_initial(order: int, f_b: float, rng, jitter: float, zeros_at_origin: int) -> TunableFilter:
+    w = 2 * np.pi * f_b
+    poles = []
+    for i in range(order // 2):
+        wp = w * np.exp(jitter * rng.standard_normal()) * (1.6**i)
+        poles += [complex(-0.7 * wp, 0.714 * wp), complex(-0.7 * wp, -0.714 * wp)]
+    if order % 2:
+        poles.append(-w * np.exp(jitter * rng.standard_normal()) * 0.8)
+    return TunableFilter.blend_from_poles(poles, zeros_at_origin=zeros_at_origin)
+
+
+def initial_filters(gp: GeneralizedPlant, orders: Orders, rng, start_index: int) -> list[TunableFilter]:
+    """Start 0: the nominal polynomial-blending design; others: random perturbations of it."""
+    from offline_opt.models.noise_models import NoiseModels
+
+    models = NoiseModels(gp.config)
+    nominal = start_index == 0
+    jitter = 0.0 if nominal else 0.5
+    p_theta = lambda f: gp.blocks["p_theta"].freqresp([f])[0, 0, 0]
+    p_x = lambda f: gp.blocks["p_x"].freqresp([f])[0, 0, 0]
+    f_ut = 2.0 if nominal else float(np.exp(rng.uniform(np.log(0.5), np.log(6.0))))
+    # The x loop's random starts reach up to 30 Hz and put the boost anywhere below 0.3 Hz: the best
+    # designs cross over at 20-36 Hz and need their gain in the microseism (0.1-0.5 Hz), which starts
+    # from 0.5-6 Hz and a boost below 0.05 Hz rarely reached (OmniSens, 8 starts: 244 against 1 164
+    # for the old range's best of 30).
+    f_ux = 2.0 if nominal else float(np.exp(rng.uniform(np.log(2.0), np.log(30.0))))
+    f_lo = 0.01 if nominal else float(np.exp(rng.uniform(np.log(0.002), np.log(0.3))))
+    m_t = max(1, orders.H_theta // 2) if nominal else int(rng.integers(1, orders.H_theta + 1))
+    m_x = max(1, orders.H_x // 2) if nominal else int(rng.integers(1, orders.H_x + 1))
+    return [
+        _h_initial(orders.H_theta, blend_frequency(models, "theta"), rng, jitter, m_t),
+        _k_initial(orders.K_theta, f_ut, f_lo, p_theta, rng, jitter),
+        _h_initial(orders.H_x, blend_frequency(models, "x"), rng, jitter, m_x),
+        _k_initial(orders.K_x, f_ux, f_lo, p_x, rng, jitter),
+    ]
+
+
+@dataclasses.dataclass
+class StartResult:
+    index: int
+    theta: np.ndarray
+    h2_sq_grid: float
+    h2_sq: float  #: exact
+    hinf_theta: float  #: exact
+    abscissa: float
+    feasible: bool
+    nit: int
+    nfev: int
+    message: str
+    wall_s: float
+    discrete_radius: float = float("nan")  #: spectral radius of the sampled loop (nan: not checked)
+    #: the start's own filters with ``theta`` set: their structure (how many zeros at the origin, real or
+    #: complex poles) is drawn per start, so theta means nothing on another start's templates
+    filters: list | None = None
+    #: max |1 / (1 + K p)| of the theta and the x loop on the design grid (design plant, with its delay)
+    sensitivity_peaks: tuple = (float("nan"), float("nan"))
+
+    @property
+    def cost(self) -> float:
+        return float(np.sqrt(self.h2_sq)) if np.isfinite(self.h2_sq) else float("inf")
+
+
+def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_iter: int = 100) -> StartResult:
+    """One local optimisation (SLSQP) from theta0, re-scored exactly.
+
+    Constraints: |T_z1(j w_k)|^2 <= gamma_grid^2 on every grid frequency, and
+    each loop's spectral abscissa below -margin (gradient from eigenvalue
+    perturbation theory; the other closed-loop poles do not depend on the
+    parameters: see DesignProblem.loop_matrix).  If the exact H-infinity norm then
+    exceeds gamma, the peak's frequency joins the constraint grid (and, from
+    the second time, the grid bound is tightened by the ratio) and the start
+    continues from where it stopped, at most three times.
+    """
+    t0 = time.perf_counter()
+    theta = theta0.copy()
+    nit = nfev = 0
+    message = ""
+    gamma_grid = problem.gamma * 0.99  # a sliver of room: the exact peak sits a little above the grid's
+    J0 = max(problem.grid(theta, grad=False)[0], 1e-300)
+    cache: dict = {}
+    margin_scale = 1e-3
+
+    def grid(th):
+        key = (th.tobytes(), problem.f.size)
+        if key not in cache:
+            cache.clear()
+            cache[key] = problem.grid(th)
+        return cache[key]
+
+    abscissa_cache: dict = {}
+
+    def loops(th):
+        """Both loops' spectral abscissae and their Jacobian, cached per iterate."""
+        key = th.tobytes()
+        if key not in abscissa_cache:
+            if len(abscissa_cache) > 8:
+                abscissa_cache.clear()
+            abscissa_cache[key] = problem.loop_abscissae_and_jacobian(th)
+        return abscissa_cache[key]
+
+    def abscissa(th):
+        return float(np.max(loops(th)[0]))
+
+    sens_cache: dict = {}
+
+    def sens(th):
+        key = (th.tobytes(), problem.f.size)  # the constraint grows with the grid (peak refinement)
+        if key not in sens_cache:
+            sens_cache.clear()
+            sens_cache[key] = problem.sensitivity(th)
+        return sens_cache[key]
+
+    for attempt in range(4):
+        scale = (problem.gamma / gamma_grid) ** 2
+        # SLSQP may end (or wander) outside the feasible set: keep the best stable
+        # iterate it visited, ranked by (constraint violation, cost).
+        best = {"key": (np.inf, np.inf), "theta": theta.copy()}
+
+        def track(th):
+            J, _, c, _ = grid(th)
+            violation = max(float(np.max(c)) * scale - 1.0, 0.0)
+            if problem.max_sensitivity > 0:
+                violation = max(violation, -float(np.min(sens(th)[0])))
+            key = (violation, J)
+            if key < best["key"] and abscissa(th) < -problem.margin:
+                best.update(key=key, theta=th.copy())
+
+        track(theta)
+        constraints = [
+            {"type": "ineq", "fun": lambda th: 1.0 - scale * grid(th)[2], "jac": lambda th: -scale * grid(th)[3]},
+            {"type": "ineq", "fun": lambda th: -(loops(th)[0] + problem.margin) / margin_scale,
+             "jac": lambda th: -loops(th)[1] / margin_scale},
+        ]
+        if problem.max_sensitivity > 0:
+            constraints.append({"type": "ineq", "fun": lambda th: sens(th)[0], "jac": lambda th: sens(th)[1]})
+        res = scipy.optimize.minimize(
+            lambda th: (grid(th)[0] / J0, grid(th)[1] / J0), theta, jac=True, method="SLSQP",
+            bounds=problem.bounds(),
+            constraints=constraints,
+            options={"maxiter": max_iter, "ftol": 1e-9}, callback=track)
+        nit += int(res.nit)
+        nfev += int(res.nfev)
+        message = str(res.message)
+        if np.all(np.isfinite(res.x)):
+            track(res.x)
+        theta = best["theta"]
+        exact = problem.exact(theta)
+        if exact.abscissa >= -problem.margin or not np.isfinite(exact.z1_peak) or exact.z1_peak <= problem.gamma:
+            break
+        # The grid missed the exact peak: add it (and its neighbourhood) to the constraint grid and go on
+        # from here; from the second miss on, also tighten the grid bound.
+        fp = exact.z1_peak_hz
+        if np.isfinite(fp) and fp > 0:
+            problem.add_constraint_frequencies(fp * np.exp(np.linspace(-0.02, 0.02, 9)))
+            cache.clear()
+        if attempt >= 1:
+            gamma_grid = gamma_grid * problem.gamma / exact.z1_peak * 0.98
+    J_grid = problem.grid(theta, grad=False)[0]
+    peaks = problem.sensitivity_peaks(theta)
+    feasible = bool(exact.abscissa < -problem.margin and exact.z1_peak <= problem.gamma * (1 + 1e-6)
+                    and np.isfinite(exact.h2_sq) and exact.h2_sq > 0 and np.all(np.isfinite(theta))
+                    and (problem.max_sensitivity == 0 or max(peaks) <= problem.max_sensitivity * (1 + 1e-3)))
+    return StartResult(index, theta, J_grid, exact.h2_sq, exact.z1_peak, exact.abscissa, feasible, nit, nfev,
+                       message, time.perf_counter() - t0, sensitivity_peaks=peaks)
+
+
+# -- parallel driver ------------------------------------------------------------------------------
+_WORKER: dict = {}
+
+
+def _init_worker(gp, orders, gamma, margin, max_iter, seed, sampled=None, min_damping=0.0):
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _WORKER.update(gp=gp, orders=orders, gamma=gamma, margin=margin, max_iter=max_iter, seed=seed, sampled=sampled,
+                   min_damping=min_damping)
+
+
+def _problem_for(gp, orders, gamma, margin, filters, min_damping=0.0):
+    return DesignProblem(gp, filters, gamma, f_grid=design_grid(), stability_margin=margin, min_damping=min_damping)
+
+
+def _run_start(index: int) -> StartResult:
+    w = _WORKER
+    rng = np.random.default_rng([w["seed"], index])
+    # Random starts are drawn until the closed loop is stable (at most 50 draws, all seeded).
+    for _ in range(50):
+        filters = initial_filters(w["gp"], w["orders"], rng, index)
+        problem = _problem_for(w["gp"], w["orders"], w["gamma"], w["margin"], filters, w["min_damping"])
+        if problem.abscissa(problem.pack()) < -w["margin"] or index == 0:
+            break
+    result = optimise_start(problem, problem.pack(), index, w["max_iter"])
+    for flt, th in zip(problem.filters, problem.split(result.theta)):
+        flt.params = th
+    result = dataclasses.replace(result, filters=problem.filters)
+    if result.feasible and w.get("sampled") is not None:
+        # A start only counts if its filters also hold the loop when sampled at the node rate.
+        from .discrete import discrete_check
+
+        check_gp, fs = w["sampled"]
+        radius = discrete_check(check_gp, [flt.ss().real() for flt in problem.filters], fs,
+                                margins=False)["spectral_radius"]
+        coupled = coupled_radius(check_gp, problem.filters, fs) if radius < 1.0 else float("nan")
+        result = dataclasses.replace(result, discrete_radius=max(radius, coupled) if np.isfinite(coupled) else radius,
+                                     feasible=bool(radius < 1.0 and coupled < COUPLED_RESOLUTION))
+    return result
+
+
+#: The coupled check's eigenvalues are good to ~1e-7 near z = 1 (its slow poles: the tilt regularisation,
+#: the filters' lowest corners, time constants beyond 1000 s); a radius below 1 + 1e-6 (an e-fold time
+#: longer than 1e6 samples) is taken as held.  The continuous and loop-by-loop checks cover those poles.
+COUPLED_RESOLUTION = 1.0 + 1.0e-6
+
+
+def coupled_radius(gp, filters, fs: float) -> float:
+    """Spectral radius of the node graph's sampled loop on the coupled ISI (sim_model.sampled_graph_poles)."""
+    from offline_opt.plant.sampled_graph import sampled_graph_poles
+
+    from .objective import si_sos
+
+    return float(np.max(np.abs(sampled_graph_poles(gp.config, si_sos(gp, filters, fs), fs))))
+
+
+@dataclasses.dataclass
+class SynthesisResult:
+    orders: Orders
+    gamma: float
+    best: StartResult | None
+    starts: list[StartResult]
+    filters: list[TunableFilter]  #: the best start's filters (start 0's initial ones if none is feasible)
+    wall_s: float
+
+
+def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int = 30, jobs: int = 1,
+               seed: int = 0, margin: float = 3e-4, max_iter: int = 100, progress=None,
+               sampled: tuple[GeneralizedPlant, float] | None = None, min_damping: float = 0.0) -> SynthesisResult:
+    """Run ``starts`` seeded local optimisations on ``jobs`` processes; keep the best feasible one.
+
+    ``sampled = (plant, fs)``: a start is feasible only if its filters also
+    keep ``plant`` stable when sampled at fs with a one-sample delay.
+    """
+    t0 = time.perf_counter()
+    args = (gp, orders, gamma, margin, max_iter, seed, sampled, min_damping)
+    results: list[StartResult] = []
+    if jobs <= 1:
+        _init_worker(*args)
+        for i in range(starts):
+            results.append(_run_start(i))
+            if progress:
+                progress(results)
+    else:
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker, initargs=args) as pool:
+            for res in pool.map(_run_start, range(starts)):
+                results.append(res)
+                if progress:
+                    progress(results)
+    results.sort(key=lambda r: r.index)
+    feasible = [r for r in results if r.feasible]
+    best = min(feasible, key=lambda r: r.h2_sq) if feasible else None
+    filters = best.filters if best is not None else initial_filters(gp, orders, np.random.default_rng([seed, 0]), 0)
+    return SynthesisResult(orders, gamma, best, results, filters, time.perf_counter() - t0)

@@ -1,0 +1,424 @@
+"""The design problem: H2 on z2 subject to H-infinity on z1 and closed-loop stability.
+
+:class:`DesignProblem` holds the generalized plant, the four tunable filters
+in the contract order [H_theta, K_theta, H_x, K_x], and two ways to score a
+parameter vector:
+
+* on a frequency grid, from P(j w) computed once (fast, used by the
+  optimiser), with analytic gradients: for u = K y,
+  T = P11 + P12 K (I - P22 K)^-1 P21 and dT/dK_i = (P12 N e_i)(e_i^T M P21),
+  M = (I - P22 K)^-1, N = (I - K P22)^-1;
+* exactly, on the closed-loop state-space model: the H2 norm from a Lyapunov
+  equation, its gradient from the adjoint equation, the H-infinity norm from
+  slycot's AB13DD (Bruinsma-Steinbuch Hamiltonian method), the spectral
+  abscissa from the eigenvalues.  The figures we report are these.
+
+Grid H2: ||T||_2^2 = (1/pi) int_0^inf ||T(jw)||_F^2 dw = 2 int_0^inf ||T||_F^2 df,
+integrated by the trapezoid rule in ln f.
+
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import scipy.linalg
+
+from offline_opt.plant.genplant import GeneralizedPlant, lft_matrices
+from offline_opt.statespace import balanced_gramians
+from .tunable import TunableFilter
+
+FILTER_NAMES = ("H_theta", "K_theta", "H_x", "K_x")
+N_U = 4
+
+
+@dataclasses.dataclass
+class Scores:
+    h2_sq: float  #: ||T_w->z2||_2^2
+    z1_peak: float  #: max over the grid (or exact) of ||T_w->z1(jw)||
+    abscissa: float  #: largest real part of the closed-loop poles (rad/s)
+    z1_peak_hz: float = float("nan")  #: where the exact peak is
+
+
+class DesignProblem:
+    """Filters, plant and grid for one configuration."""
+
+    def __init__(self, gp: GeneralizedPlant, filters: list[TunableFilter], gamma: float,
+                 f_grid: np.ndarray | None = None, stability_margin: float = 1e-4, min_damping: float = 0.0,
+                 coupled: bool = True, objective_output: int = 1, fixed: tuple = ()):
+        """``objective_output``: 1 minimises the H2 norm of z2 (the paper's design), 0 that of z1 (a
+        theta loop designed on its own: the SISO comparison).  ``fixed``: indices of filters whose
+        parameters are held at their current values (bounds lb = ub)."""
+        if [f.kind for f in filters] != ["H", "K", "H", "K"]:
+            raise ValueError("filters must be [H_theta, K_theta, H_x, K_x]")
+        self.gp = gp
+        self.filters = filters
+        self.objective_output = int(objective_output)
+        self.fixed = tuple(fixed)
+        self.gamma = float(gamma)
+        self.margin = stability_margin
+        self.min_damping = float(min_damping)
+        self.f = np.logspace(-3, 3, 301) if f_grid is None else np.asarray(f_grid, float)
+        Pf = gp.freqresp(self.f)  # (6, 10, nf)
+        self.Pf = np.moveaxis(Pf, -1, 0)  # (nf, 6, 10)
+        lnf = np.log(self.f)
+        dl = np.diff(lnf)
+        w = np.zeros(self.f.size)
+        w[:-1] += dl / 2
+        w[1:] += dl / 2
+        self.quad_w = 2 * self.f * w  # int g df = int g f dlnf
+        sizes = [flt.n_params for flt in filters]
+        self.slices = [slice(a, b) for a, b in zip(np.cumsum([0] + sizes[:-1]), np.cumsum(sizes))]
+        self.n_params = int(sum(sizes))
+        self._P = gp.ss
+        self._cascade = "p_theta" in getattr(gp, "blocks", {})
+        #: also hold the loop the ISI's cross terms close (:meth:`coupled_matrix`)
+        self.coupled = bool(coupled and "p_coupled" in getattr(gp, "blocks", {}))
+        # Its slowest poles sit at the zeros of H_x and at T's regularisation (tilt_eps_hz, not physics:
+        # one is at H_x's zero at the origin whatever the filters); the constraint holds the poles above
+        # ten times the regularisation's frequency.
+        cfg = getattr(gp, "config", None)
+        eps_hz = cfg.fit.tilt_eps_hz if cfg is not None else 1.0e-4
+        self.coupled_floor = 2 * np.pi * 10 * eps_hz  #: rad/s
+        #: the loops' sensitivity bound (configuration's synthesis.max_sensitivity; 0: none)
+        self.max_sensitivity = float(getattr(getattr(cfg, "synthesis", None), "max_sensitivity", 0.0) or 0.0)
+        #: the coupled loop's damping cone (configuration's synthesis.coupled_min_damping), at least min_damping:
+        #: the paper's SISO loops never see its poles, and a stable but lightly damped one is a resonance
+        #: of the real platform that no H2 cost on P counts
+        self.coupled_min_damping = max(self.min_damping, float(
+            getattr(getattr(cfg, "synthesis", None), "coupled_min_damping", 0.0) or 0.0))
+        self._p_grid = None
+
+    # -- parameters ------------------------------------------------------------------------------
+    def pack(self) -> np.ndarray:
+        return np.concatenate([flt.params for flt in self.filters])
+
+    def split(self, theta):
+        return [theta[s] for s in self.slices]
+
+    def bounds(self):
+        out = []
+        for i, flt in enumerate(self.filters):
+            out += [(float(v), float(v)) for v in flt.params] if i in self.fixed else list(flt.bounds())
+        return out
+
+    # -- grid evaluation -------------------------------------------------------------------------
+    def add_constraint_frequencies(self, f_hz) -> None:
+        """Add frequencies to the H-infinity constraint only (zero H2 quadrature weight): peak refinement."""
+        f_new = np.setdiff1d(np.asarray(f_hz, float), self.f)
+        f_new = f_new[np.isfinite(f_new) & (f_new > 0)]
+        if f_new.size == 0:
+            return
+        self.f = np.concatenate([self.f, f_new])
+        self.Pf = np.concatenate([self.Pf, np.moveaxis(self.gp.freqresp(f_new), -1, 0)])
+        self.quad_w = np.concatenate([self.quad_w, np.zeros(f_new.size)])
+
+    def grid(self, theta, grad: bool = True):
+        """(J, dJ, c, dc): grid H2^2 of z2 (or z1: objective_output), and c_k = |T_z1(j w_k)|^2 / gamma^2 with Jacobian."""
+        nf = self.f.size
+        Kv = np.empty((nf, N_U), complex)
+        dK = []
+        for i, (flt, th) in enumerate(zip(self.filters, self.split(theta))):
+            r, J = flt.response_and_jac(th, self.f)
+            Kv[:, i] = r
+            dK.append(J)
+        P = self.Pf
+        P11, P12, P21, P22 = P[:, :2, :6], P[:, :2, 6:], P[:, 2:, :6], P[:, 2:, 6:]
+        eye = np.eye(N_U)
+        Kd = Kv[:, :, None] * eye  # (nf, 4, 4) diagonal
+        M = np.linalg.inv(eye - P22 @ Kd)
+        T = P11 + P12 @ Kd @ M @ P21  # (nf, 2, 6)
+        pw = np.sum(np.abs(T) ** 2, axis=2)  # (nf, 2)
+        o = self.objective_output
+        Jv = float(np.sum(self.quad_w * pw[:, o]))
+        c = pw[:, 0] / self.gamma**2
+        if not grad:
+            return Jv, None, c, None
+        N = np.linalg.inv(eye - Kd @ P22)
+        a = P12 @ N  # (nf, 2, 4): column i is a_i
+        b = M @ P21  # (nf, 4, 6): row i is b_i
+        dJ = np.zeros(self.n_params)
+        dc = np.zeros((nf, self.n_params))
+        for i, sl in enumerate(self.slices):
+            # d ||T_r||^2 / dK_i = 2 Re(conj(T_r) . a_ri b_i) dK_i
+            g = a[:, :, i] * np.einsum("kj,krj->kr", b[:, i, :], np.conj(T))  # (nf, 2)
+            dJ[sl] = 2 * np.real((self.quad_w * g[:, o]) @ dK[i])
+            dc[:, sl] = 2 * np.real(g[:, 0][:, None] * dK[i]) / self.gamma**2
+        return Jv, dJ, c, dc
+
+    def _loop_plants(self):
+        """p_theta and p_x on the grid, computed again only when the grid has grown (peak refinement)."""
+        if self._p_grid is None or self._p_grid[0].size != self.f.size:
+            self._p_grid = [self.gp.blocks[name].freqresp(self.f)[0, 0, :] for _, _, name in self.LOOPS]
+        return self._p_grid
+
+    def sensitivity(self, theta):
+        """(g, dg): g = ln(S_max^2 |1 + K p|^2) >= 0 on every grid frequency, theta loop then x loop.
+
+        |S| = 1 / |1 + K p| of each SISO loop (u = -K y on p, with any design delay), the log keeping
+        a constraint that spans ten decades of loop gain well scaled for SLSQP.
+        """
+        nf = self.f.size
+        g = np.empty(2 * nf)
+        dg = np.zeros((2 * nf, self.n_params))
+        for j, ((_, k_index, _), p) in enumerate(zip(self.LOOPS, self._loop_plants())):
+            r, J = self.filters[k_index].response_and_jac(self.split(theta)[k_index], self.f)
+            one_plus_L = 1.0 + r * p
+            mag2 = np.abs(one_plus_L) ** 2
+            g[j * nf:(j + 1) * nf] = np.log(self.max_sensitivity ** 2 * mag2)
+            dg[j * nf:(j + 1) * nf, self.slices[k_index]] = (
+                2 * np.real(np.conj(one_plus_L)[:, None] * p[:, None] * J) / mag2[:, None])
+        return g, dg
+
+    def sensitivity_peaks(self, theta) -> tuple[float, float]:
+        """max |S| on the grid of the theta loop and of the x loop."""
+        out = []
+        for (_, k_index, _), p in zip(self.LOOPS, self._loop_plants()):
+            r = self.filters[k_index].response_and_jac(self.split(theta)[k_index], self.f)[0]
+            out.append(float(np.max(1.0 / np.abs(1.0 + r * p))))
+        return out[0], out[1]
+
+    # -- exact evaluation ------------------------------------------------------------------------
+    def closed_loop(self, theta):
+        """Closed-loop (A, B, C, D) from w to z (complex-step safe, not prescaled)."""
+        P = self._P
+        ks = [flt.ss(th) for flt, th in zip(self.filters, self.split(theta))]
+        dtype = np.result_type(*[k.A.dtype for k in ks], float)
+        nk = [k.nstates for k in ks]
+        n = sum(nk)
+        Ak = np.zeros((n, n), dtype)
+        Bk = np.zeros((n, N_U), dtype)
+        Ck = np.zeros((N_U, n), dtype)
+        Dk = np.zeros((N_U, N_U), dtype)
+        o = 0
+        for i, k in enumerate(ks):
+            Ak[o:o + nk[i], o:o + nk[i]] = k.A
+            Bk[o:o + nk[i], i] = k.B[:, 0]
+            Ck[i, o:o + nk[i]] = k.C[0]
+            Dk[i, i] = k.D[0, 0]
+            o += nk[i]
+        return lft_matrices(P, Ak, Bk, Ck, Dk, N_U)
+
+    def _scaled_closed_loop(self, theta):
+        from offline_opt.statespace import StateSpace
+
+        return StateSpace(*[np.real(m) for m in self.closed_loop(theta)]).prescaled()
+
+    # -- stability ---------------------------------------------------------------------------------
+    # P is a cascade: y1 and y3 carry no platform motion, so H_theta, H_x and the tilt coupling sit
+    # outside every loop.  The closed loop's poles are those of the loops K_theta p_theta and K_x p_x
+    # (small matrices with accurate eigenvalues), of the filters themselves (stable by their
+    # parametrisation) and of P's fixed noise and weight filters.  The whole ~100-state closed loop's
+    # eigenvalues are not accurate enough for a margin of 1e-4 rad/s: its slow poles scatter.
+    LOOPS = (("theta", 1, "p_theta"), ("x", 3, "p_x"))
+
+    def loop_matrix(self, theta, loop: int):
+        """A of loop ``loop`` (0: theta, 1: x): p (with any design delay) under u = -K y (complex-step safe)."""
+        _, k_index, p_name = self.LOOPS[loop]
+        p = self.gp.blocks[p_name]
+        k = self.filters[k_index].ss(self.split(theta)[k_index])
+        Dk = k.D[0, 0]
+        return np.block([[p.A - Dk * (p.B @ p.C), -p.B @ k.C], [k.B @ p.C, k.A]])
+
+    def coupled_matrix(self, theta):
+        """A of the loop on the coupled ISI, noise off (complex-step safe): :func:`coupled_loop_matrix`."""
+        ks = [flt.ss(th) for flt, th in zip(self.filters, self.split(theta))]
+        return coupled_loop_matrix(self.gp.blocks, ks[1], ks[2], ks[3])
+
+    def loop_abscissae(self, theta) -> np.ndarray:
+        """Each loop's damped abscissa max(Re p + zeta_min |Im p|) over its poles p (rad/s): [theta, x
+        (, coupled)].
+
+        With zeta_min > 0 a pole must also be damped (a cone about the negative
+        real axis): a loop pole parked at the margin as a high-Q resonance has a
+        peak narrower than any grid, which the grid's H-infinity bound cannot see.
+        """
+        return np.array([np.max(self._scored(np.linalg.eigvals(np.real(self._matrix(theta, i))), i))
+                         for i in range(self.n_loops)])
+
+    def _scored(self, ev, loop: int):
+        """The damped real parts the constraint holds; on the coupled loop, only of poles above the floor."""
+        d = self._damped(ev, loop)
+        if loop == 2:
+            d = np.where(np.abs(ev) >= self.coupled_floor, d, -np.inf)
+        return d
+
+    def coupled_slow_poles(self, theta) -> np.ndarray:
+        """The coupled loop's poles below the floor (rad/s): set by the tilt regularisation, left free."""
+        ev = np.linalg.eigvals(np.real(self.coupled_matrix(theta)))
+        return ev[np.abs(ev) < self.coupled_floor]
+
+    @property
+    def n_loops(self) -> int:
+        return 3 if self.coupled else 2
+
+    def _matrix(self, theta, i: int):
+        return self.coupled_matrix(theta) if i == 2 else self.loop_matrix(theta, i)
+
+    def _zeta(self, loop: int) -> float:
+        return self.coupled_min_damping if loop == 2 else self.min_damping
+
+    def _damped(self, ev, loop: int = 0):
+        return ev.real + self._zeta(loop) * np.abs(ev.imag)
+
+    def abscissa(self, theta) -> float:
+        """Largest real part of the closed loop's parameter-dependent poles (rad/s).
+
+        For a plant without the cascade's blocks (a generic P), from the whole closed loop.
+        """
+        if not self._cascade:
+            return self.full_abscissa(theta)
+        return float(np.max(self.loop_abscissae(theta)))
+
+    def full_abscissa(self, theta) -> float:
+        """Largest real part of all the closed loop's poles, from the equilibrated ~100-state matrix."""
+        return float(np.max(np.linalg.eigvals(self._scaled_closed_loop(theta).A).real))
+
+    def loop_abscissae_and_jacobian(self, theta, h: float = 1e-30):
+        """Each loop's spectral abscissa and its gradient (simple eigenvalue: d lambda = v^H dA u / v^H u)."""
+        values = np.zeros(self.n_loops)
+        jac = np.zeros((self.n_loops, theta.size))
+        for i in range(self.n_loops):
+            A = np.real(self._matrix(theta, i))
+            ev, vl, vr = scipy.linalg.eig(A, left=True, right=True)
+            j = int(np.argmax(self._scored(ev, i)))
+            u, v = vr[:, j], vl[:, j]
+            denom = np.conj(v) @ u
+            values[i] = self._damped(ev[j], i)
+            sign = self._zeta(i) * np.sign(ev[j].imag)
+            params = range(self.slices[1].start, theta.size) if i == 2 else range(
+                self.slices[self.LOOPS[i][1]].start, self.slices[self.LOOPS[i][1]].stop)
+            for m in params:
+                tc = theta.astype(complex)
+                tc[m] += 1j * h
+                dA = self._matrix(tc, i).imag / h
+                dlam = np.conj(v) @ dA @ u / denom
+                jac[i, m] = float(dlam.real + sign * dlam.imag)
+        return values, jac
+
+    def abscissa_and_gradient(self, theta, h: float = 1e-30):
+        values, jac = self.loop_abscissae_and_jacobian(theta, h)
+        i = int(np.argmax(values))
+        return float(values[i]), jac[i]
+
+    def exact(self, theta) -> Scores:
+        """Exact H2^2 of the objective's output (Lyapunov), exact H-infinity of z1 (AB13DD), spectral abscissa."""
+        cl = self._scaled_closed_loop(theta)
+        abscissa = self.abscissa(theta)
+        if abscissa >= 0:
+            return Scores(float("inf"), float("inf"), abscissa)
+        h2_sq, _method = h2_squared(cl, output=self.objective_output)
+        peak, f_peak = hinf_norm(cl.A, cl.B, cl.C[0:1], cl.D[0:1], with_frequency=True)
+        return Scores(h2_sq, peak, abscissa, f_peak)
+
+    def exact_h2_gradient(self, theta, h: float = 1e-30):
+        """d ||T_z2||_2^2 / d theta: adjoint Lyapunov, with dA, dB, dC of the closed loop by complex step.
+
+        J = tr(C W C^T), A W + W A^T + B B^T = 0, A^T Q + Q A + C^T C = 0:
+        dJ = 2 tr(Q dA W) + 2 tr(B^T Q dB) + 2 tr(C W dC^T).
+        """
+        A, B, C, _ = (np.real(m) for m in self.closed_loop(theta))
+        # Work in balanced coordinates x = diag(S) z (the same S for every derivative).
+        A, B, C, W, Q, S = balanced_gramians(A, B, C[1:2])
+        J = 0.5 * float(np.trace(C @ W @ C.T) + np.trace(B.T @ Q @ B))
+        g = np.zeros(theta.size)
+        for j in range(theta.size):
+            tc = theta.astype(complex)
+            tc[j] += 1j * h
+            Ac, Bc, Cc, _ = self.closed_loop(tc)
+            dA = Ac.imag / h / S[:, None] * S[None, :]
+            dB = Bc.imag / h / S[:, None]
+            dC = Cc[1:2].imag / h * S[None, :]
+            g[j] = 2 * np.trace(Q @ dA @ W) + 2 * np.trace(B.T @ Q @ dB) + 2 * np.trace(C @ W @ dC.T)
+        return J, g
+
+
+def si_filters(gp: GeneralizedPlant, filters) -> dict:
+    """SI state-space of each filter: the optimiser's scaling undone (factor on C and D)."""
+    out = {}
+    for name, flt in zip(("H_theta", "K_theta", "H_x", "K_x"), filters):
+        raw = flt.ss().real()
+        out[name] = raw.scaled(out_scale=gp.to_si[name])
+    return out
+
+
+def si_sos(gp: GeneralizedPlant, filters, fs: float) -> dict:
+    """Each filter's second-order sections at fs, in SI, as the export writes them and the controller runs them."""
+    from offline_opt.plant.discretise import tustin_sos
+
+    return {name: tustin_sos(sys, fs) for name, sys in si_filters(gp, filters).items()}
+
+
+def coupled_loop_matrix(blocks, k_theta, h_x, k_x):
+    """A of the closed loop on the coupled ISI with the noise off, filters in P's units (complex-step safe).
+
+    P's loops use the diagonal of the ISI's actuator response, as the paper's
+    SISO loops do.  On the real platform the force also tilts it and the
+    torque also moves it; the tilt reaches the horizontal sensor through T and
+    its blend H_x, and a loop through K_x, K_theta, T and H_x closes that P
+    never sees (it made a BRS-T360 design unstable in the node graph).  States:
+    [p_coupled, T, K_theta, H_x, K_x]; H_theta only sees noise and stays out.
+    ``blocks`` are the generalized plant's (``p_coupled``: inputs [u4, u2],
+    outputs [x, theta]; ``T``).
+    """
+    p, t = blocks["p_coupled"], blocks["T"]
+    parts = [p.A, t.A, k_theta.A, h_x.A, k_x.A]
+    off = np.cumsum([0] + [a.shape[0] for a in parts])
+    n = int(off[-1])
+    P, T, KT, HX, KX = (slice(int(off[i]), int(off[i + 1])) for i in range(5))
+    A = np.zeros((n, n), np.result_type(k_theta.A, h_x.A, k_x.A, float))
+    A[P, P] = p.A
+    x = np.zeros((1, n), A.dtype)
+    x[:, P] = p.C[0:1]
+    th = np.zeros((1, n), A.dtype)
+    th[:, P] = p.C[1:2]
+
+    def through(k, sl, y):
+        A[sl] += k.B @ y
+        A[sl, sl] += k.A
+        u = k.D[0, 0] * y
+        u[:, sl] += k.C
+        return u
+
+    y3 = through(t, T, th)
+    u2 = through(k_theta, KT, th)
+    u3 = through(h_x, HX, y3)
+    u4 = through(k_x, KX, x + u3)
+    A[P] -= p.B @ np.vstack([u4, u2])  # the minus of negative feedback, as in P
+    return A
+
+
+def h2_squared(cl, output: int, rtol: float = 1e-3) -> tuple[float, str]:
+    """||T_w->z_output||_2^2 of a stable closed loop, and how it was obtained.
+
+    First the Lyapunov route (balanced Gramians, both expressions
+    tr(C W C^T) and tr(B^T Q B)); if the two disagree by more than ``rtol``
+    (a closed loop with poles near the stability margin and nearly
+    non-minimal states can defeat Bartels-Stewart), the integral
+    2 int ||T(j 2 pi f)||^2 df of the state-space response is taken instead,
+    by the trapezoid rule in ln f on 4000 points from 1 uHz to 100 kHz.
+    """
+    C, D = cl.C[output:output + 1], cl.D[output:output + 1]
+    if np.any(D != 0):
+        return float("inf"), "feedthrough"
+    _, Bs, Cs, W, Q, _ = balanced_gramians(cl.A, cl.B, C)
+    j_w, j_q = float(np.trace(Cs @ W @ Cs.T)), float(np.trace(Bs.T @ Q @ Bs))
+    if j_w > 0 and j_q > 0 and abs(j_w - j_q) <= rtol * max(j_w, j_q):
+        return 0.5 * (j_w + j_q), "lyapunov"
+    from offline_opt.statespace import StateSpace
+
+    sub = StateSpace(cl.A, cl.B, C, D)
+
+    f = np.logspace(-6, 5, 4000)
+    pw = np.sum(np.abs(sub.freqresp(f)[0]) ** 2, axis=0)
+    total = float(np.trapezoid(2 * f * pw, np.log(f)))
+    return total, "quadrature"
+
+
+def hinf_norm(A, B, C, D, with_frequency: bool = False):
+    """H-infinity norm of a stable system by slycot's AB13DD (exact, Hamiltonian level sets); and its frequency (Hz)."""
+    import control
+
+    sys = control.ss(A, B, C, D)
+    gpeak, wpeak = control.linfnorm(sys, tol=1e-8)
+    return (float(gpeak), float(wpeak) / (2 * np.pi)) if with_frequency else float(gpeak)
