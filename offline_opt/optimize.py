@@ -28,6 +28,7 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
     from offline_opt.synthesis.objective import si_filters
     from offline_opt.plant.genplant import design_plants
     from offline_opt.synthesis.multistart import Orders, synthesise
+    from offline_opt.synthesis.objective import Constraints
 
     out_dir = Path(out)
     targets = [out_dir / n for n in ("filters.json", "filters_foton.txt", "plant.npz", "summary.json", "bode.png")]
@@ -58,8 +59,8 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         bar.set_postfix_str(f"best {min(feas):.4g}" if feas else "no feasible start yet")
         bar.update(1)
 
-    res = synthesise(gp_design, orders, gamma, starts=starts, jobs=jobs, seed=seed, margin=sp.stability_margin,
-                     max_iter=sp.max_iter, progress=progress, sampled=(gp, fs), min_damping=sp.min_damping)
+    res = synthesise(gp_design, orders, gamma, starts=starts, jobs=jobs, seed=seed, constraints=Constraints.of(sp),
+                     max_iter=sp.max_iter, progress=progress, sampled=(gp, fs))
     if bar is not None:
         bar.close()
     costs = [r.cost for r in res.starts]

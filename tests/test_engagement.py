@@ -6,7 +6,7 @@ import pytest
 from offline_opt.models.configuration import load_configuration
 from offline_opt.runtime.controller_core import ControllerCore
 from offline_opt.synthesis.engagement import growth_rates, ramp_for_rates
-from offline_opt.runtime.filter_file import SosFilter
+from offline_opt.runtime.sos import SosFilter
 from offline_opt.export.nominal import nominal_filters_document
 from offline_opt.plant.discretise import sampled_platform
 from offline_opt.models.tilt import tilt_coupling_sos

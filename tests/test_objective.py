@@ -1,12 +1,21 @@
 """The design problem's scores: grid gradients against finite differences, exact norms against the grid."""
 import functools
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from conftest import plant_for
-from offline_opt.synthesis.objective import DesignProblem
+from offline_opt.synthesis.objective import Constraints, DesignProblem
 from offline_opt.synthesis.multistart import Orders, initial_filters
+
+
+def _constraints(gp, **given):
+    """The constraints these tests were written with: the configuration's sensitivity bound and coupled damping
+    cone, a margin and no damping cone unless given."""
+    return dataclasses.replace(Constraints.of(gp.config.synthesis), stability_margin=given.pop("stability_margin", 1e-4),
+                               min_damping=given.pop("min_damping", 0.0), **given)
 
 
 @functools.lru_cache(maxsize=None)
@@ -17,7 +26,7 @@ def _problem(name, wide=False):
     rng = np.random.default_rng(0)
     f = np.logspace(-6, 5, 3001) if wide else None
     for i in range(50):
-        prob = DesignProblem(gp, initial_filters(gp, orders, rng, i), gamma=30.0, f_grid=f, stability_margin=3e-4)
+        prob = DesignProblem(gp, initial_filters(gp, orders, rng, i), gamma=30.0, f_grid=f, constraints=_constraints(gp, stability_margin=3e-4))
         if prob.abscissa(prob.pack()) < 0:
             return prob
     raise AssertionError("no stable initial design in 50 seeded draws")
@@ -80,7 +89,7 @@ def test_exact_h2_gradient_by_adjoint_matches_the_grid_gradient():
     gp = _SmallPlant()
     filters = [TunableFilter.blend_from_poles([-1.0], 1), TunableFilter.from_zpk("K", [-2.0], [-0.5, -8.0], 0.3),
                TunableFilter.blend_from_poles([-0.7, -1.5], 2), TunableFilter.from_zpk("K", [-1.0], [-0.3, -6.0], 0.2)]
-    prob = DesignProblem(gp, filters, gamma=1e6, f_grid=np.logspace(-5, 5, 4001))
+    prob = DesignProblem(gp, filters, gamma=1e6, f_grid=np.logspace(-5, 5, 4001), constraints=_constraints(gp))
     th = prob.pack()
     assert prob.abscissa(th) < 0
     assert h2_squared(prob._scaled_closed_loop(th), output=1)[1] == "lyapunov"
@@ -167,7 +176,7 @@ def test_the_theta_objective_and_held_filters():
     exact H2 norm of z1, its gradient matches finite differences and is zero for the x loop's filters
     (z1 does not see them); ``fixed`` filters get equal bounds at their values."""
     base = _problem("omnisens", wide=True)
-    prob = DesignProblem(base.gp, base.filters, gamma=30.0, f_grid=base.f, stability_margin=3e-4,
+    prob = DesignProblem(base.gp, base.filters, gamma=30.0, f_grid=base.f, constraints=_constraints(base.gp, stability_margin=3e-4),
                          objective_output=0, fixed=(2, 3))
     th = prob.pack()
     J, dJ, _c, _dc = prob.grid(th)
@@ -190,7 +199,7 @@ def test_the_sensitivity_constraint_and_its_gradient():
     """g = ln(S_max^2 |1 + K p|^2) per loop and frequency; its Jacobian against finite differences; the
     peaks are 1 / min |1 + K p| of each loop (direct evaluation of K and p)."""
     base = _problem("brs_t360")
-    prob = DesignProblem(base.gp, base.filters, gamma=30.0, stability_margin=3e-4)
+    prob = DesignProblem(base.gp, base.filters, gamma=30.0, constraints=_constraints(base.gp, stability_margin=3e-4))
     prob.max_sensitivity = 3.0
     th = prob.pack()
     g, dg = prob.sensitivity(th)

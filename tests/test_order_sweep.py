@@ -6,7 +6,7 @@ import subprocess
 
 import pytest
 
-from offline_opt.synthesis.multistart import order_sweep as order_sweep
+from offline_opt.synthesis import order_sweep
 from offline_opt.synthesis.multistart import Orders
 
 

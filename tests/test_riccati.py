@@ -10,7 +10,7 @@ import pytest
 import scipy.linalg as sl
 
 from conftest import plant_for
-from offline_opt.synthesis.multistart import riccati as rc
+from offline_opt.synthesis import riccati as rc
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

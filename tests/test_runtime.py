@@ -9,7 +9,8 @@ from offline_opt.runtime.colored_noise import ColoredNoise
 from offline_opt.config import ConfigError
 from offline_opt.models.configuration import load_configuration
 from offline_opt.runtime.controller_core import ControllerCore
-from offline_opt.runtime.filter_file import FILTER_ORDER, MAX_SECTIONS, SosFilter, load_filters
+from offline_opt.runtime.filter_file import FILTER_ORDER, MAX_SECTIONS, load_filters
+from offline_opt.runtime.sos import SosFilter
 from offline_opt.models.emulation import model_ground
 from offline_opt.models.noise_models import NoiseModels
 from offline_opt.plant.discretise import sampled_platform

@@ -1,9 +1,18 @@
 """The synthesis driver: what it returns is what it scored."""
+import dataclasses
+
 import numpy as np
 
 from conftest import plant_for
-from offline_opt.synthesis.objective import DesignProblem
+from offline_opt.synthesis.objective import Constraints, DesignProblem
 from offline_opt.synthesis.multistart import Orders, design_grid, synthesise
+
+
+def _constraints(gp, **given):
+    """The constraints these tests were written with: the configuration's sensitivity bound and coupled damping
+    cone, a margin and no damping cone unless given."""
+    return dataclasses.replace(Constraints.of(gp.config.synthesis), stability_margin=given.pop("stability_margin", 1e-4),
+                               min_damping=given.pop("min_damping", 0.0), **given)
 
 
 def test_every_start_carries_the_filters_it_was_scored_with():
@@ -12,10 +21,11 @@ def test_every_start_carries_the_filters_it_was_scored_with():
     check and failed the export's, stop 8 of this project)."""
     gp = plant_for("omnisens")
     orders = Orders(K_x=4, K_theta=3, H_x=3, H_theta=1)
-    res = synthesise(gp, orders, gamma=1e6, starts=3, jobs=1, seed=4, max_iter=3)
+    res = synthesise(gp, orders, gamma=1e6, starts=3, jobs=1, seed=4, max_iter=3,
+                     constraints=_constraints(gp, stability_margin=3e-4))
     for r in res.starts:
         assert r.filters is not None
-        prob = DesignProblem(gp, r.filters, gamma=1e6, f_grid=design_grid(), stability_margin=3e-4)
+        prob = DesignProblem(gp, r.filters, gamma=1e6, f_grid=design_grid(), constraints=_constraints(gp, stability_margin=3e-4))
         assert np.array_equal(prob.pack(), r.theta)
         if np.isfinite(r.h2_sq):
             assert np.isclose(prob.exact(r.theta).h2_sq, r.h2_sq, rtol=1e-9)
@@ -30,11 +40,12 @@ def test_a_start_with_the_sensitivity_bound_survives_peak_refinement():
 
     gp = plant_for("omnisens")
     orders = Orders(K_x=4, K_theta=3, H_x=3, H_theta=1)
+    # the configuration's own coupled cone takes another path, unrefined: this start holds none beyond min_damping
     prob = DesignProblem(gp, initial_filters(gp, orders, np.random.default_rng(0), 0), gamma=2.0,
-                         f_grid=design_grid(), stability_margin=3e-4)
-    prob.max_sensitivity = 3.0
-    prob.coupled_min_damping = prob.min_damping  # the configuration's own cone takes another path, unrefined
+                         f_grid=design_grid(), constraints=_constraints(gp, stability_margin=3e-4, max_sensitivity=3.0,
+                                                                        coupled_min_damping=0.0))
     n0 = prob.f.size
     res = optimise_start(prob, prob.pack(), 0, max_iter=5)
-    assert prob.f.size > n0  # the grid missed the exact peak at least once and was refined
+    assert res.peak_refinements >= 1  # the grid missed the exact peak at least once and was refined
+    assert prob.f.size == n0  # on the search's own copy of the problem
     assert np.all(np.isfinite(res.theta)) and len(res.sensitivity_peaks) == 2

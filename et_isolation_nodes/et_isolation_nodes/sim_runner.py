@@ -58,6 +58,8 @@ class SimRunner(Node):
         self.grant_times = np.zeros(GRANT_RING)
         self.latency = np.full(self.n, np.nan)
         self.missed = 0
+        #: the realtime thread writes granted, grant_times and missed while on_command reads them
+        self._lock = threading.Lock()
         self.max_abs_command = 0.0
         from rclpy.task import Future
 
@@ -126,7 +128,8 @@ class SimRunner(Node):
         m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(k * 1e9 / self.fs), 1_000_000_000)
         m.index = k
         m.node = "sim_runner"
-        self.grant_times[k % GRANT_RING] = time.perf_counter()
+        with self._lock:
+            self.grant_times[k % GRANT_RING] = time.perf_counter()
         self.step_pub.publish(m)
 
     def grant(self) -> None:
@@ -148,20 +151,22 @@ class SimRunner(Node):
                     break
                 if due - now > 2e-4:
                     time.sleep(due - now - 1e-4)
-            if k > 0 and self.acked < k - 1:
-                self.missed += 1
-            self.granted = k
+            with self._lock:
+                if k > 0 and self.acked < k - 1:
+                    self.missed += 1
+                self.granted = k
             self.publish_step(k)
             if self.finished:
                 return
 
     def on_command(self, msg) -> None:
         now = time.perf_counter()
-        for i, values in common.block_samples(msg):
-            self.acked = max(self.acked, i)
-            if 0 <= i < self.n and self.granted - i < GRANT_RING:
-                self.latency[i] = now - self.grant_times[i % GRANT_RING]
-            self.max_abs_command = max(self.max_abs_command, max(abs(v) for v in values))
+        with self._lock:
+            for i, values in common.block_samples(msg):
+                self.acked = max(self.acked, i)
+                if 0 <= i < self.n and self.granted - i < GRANT_RING:
+                    self.latency[i] = now - self.grant_times[i % GRANT_RING]
+                self.max_abs_command = max(self.max_abs_command, max(abs(v) for v in values))
         self.last_progress = time.monotonic()
         if self.mode == "lockstep":
             self.grant()

@@ -20,28 +20,30 @@ from offline_opt.runtime.ground_sources import ModelGround
 
 from .configuration import Configuration
 from .noise_models import NoiseModels
+from .sources import source
 from .tilt import tilt_coupling_sos
 
 
+def _stream(cfg: Configuration, name: str, fs: float, seed: int, stream: str, taps: int) -> ColoredNoise:
+    """Seeded noise with the ASD of the graph source ``name`` (offline_opt.models.sources), stream ``stream``."""
+    models, src = NoiseModels(cfg), source(name)
+    return ColoredNoise(lambda f: src.asd(models, f), fs, stream_seed(seed, stream), taps)
+
+
 def hoqi_emulator(cfg: Configuration, fs: float, seed: int, taps: int = 2**18, calibration=(1.0, 1.0)) -> HoqiEmulator:
-    m = NoiseModels(cfg)
-    lever = cfg.sensors.displacement_lever_arm_m
-    return HoqiEmulator(ColoredNoise(m.hoqi, fs, stream_seed(seed, "hoqi.x"), taps),
-                        ColoredNoise(lambda f: m.hoqi(f) / lever, fs, stream_seed(seed, "hoqi.theta"), taps),
-                        calibration)
+    return HoqiEmulator(_stream(cfg, "hoqi_x", fs, seed, "hoqi.x", taps),
+                        _stream(cfg, "hoqi_theta", fs, seed, "hoqi.theta", taps), calibration)
 
 
 def inertial_x_emulator(cfg: Configuration, fs: float, seed: int, name: str, taps: int = 2**18,
                         calibration: float = 1.0) -> InertialXEmulator:
-    m = NoiseModels(cfg)
-    noise = ColoredNoise(lambda f: m.inertial_noise("x", f), fs, stream_seed(seed, f"{name}.x"), taps)
+    noise = _stream(cfg, "inertial_x", fs, seed, f"{name}.x", taps)
     return InertialXEmulator(name, noise, tilt_coupling_sos(cfg.fit.g_tilt, cfg.fit.tilt_eps_hz, fs), calibration)
 
 
 def inertial_theta_emulator(cfg: Configuration, fs: float, seed: int, name: str, taps: int = 2**18,
                             calibration: float = 1.0) -> InertialThetaEmulator:
-    m = NoiseModels(cfg)
-    noise = ColoredNoise(lambda f: m.inertial_noise("theta", f), fs, stream_seed(seed, f"{name}.theta"), taps)
+    noise = _stream(cfg, "inertial_theta", fs, seed, f"{name}.theta", taps)
     return InertialThetaEmulator(name, noise, calibration)
 
 
@@ -54,9 +56,7 @@ def omnisens_emulator(cfg: Configuration, fs: float, seed: int, taps: int = 2**1
 
 def ground_generators(cfg: Configuration, fs: float, seed: int, taps: int = 2**18):
     """Seeded x_g (m) and theta_g (rad) streams with the configuration's ground model ASDs."""
-    m = NoiseModels(cfg)
-    return (ColoredNoise(lambda f: m.ground("x", f), fs, stream_seed(seed, "ground.x"), taps),
-            ColoredNoise(lambda f: m.ground("theta", f), fs, stream_seed(seed, "ground.theta"), taps))
+    return (_stream(cfg, "x_g", fs, seed, "ground.x", taps), _stream(cfg, "theta_g", fs, seed, "ground.theta", taps))
 
 
 def model_ground(cfg: Configuration, fs: float, seed: int, taps: int = 2**18) -> ModelGround:

@@ -8,6 +8,8 @@ three noise sources of the paper's Sec. 3:
   inertial motion: ground and readout summed in power (d = theta l - g l + n);
 * ``sens``: the inertial sensor's inertial-equivalent self-noise;
 
+(``disp`` and ``sens`` from the graph's sources, :mod:`offline_opt.models.sources`)
+
 and xi, the acausal optimum of the three.
 
 Examples
@@ -29,6 +31,7 @@ from .ground import ground_displacement_asd, ground_tilt_asd
 from .hoqi import hoqi_asd
 from .isi import IsiModel
 from .reference_mass import ReferenceMass
+from .sources import source as graph_source
 from .t360 import t360_displacement_asd
 
 LOOPS = ("theta", "x")
@@ -68,10 +71,9 @@ class NoiseModels:
         if source == "dist":
             a = np.abs(self.transmissibility(loop, f)) * self.ground(loop, f)
             return a * np.abs(self.lambda_x(f)) if loop == "x" else a
-        if source == "disp":
-            readout = self.hoqi(f) if loop == "x" else self.hoqi(f) / self.cfg.sensors.displacement_lever_arm_m
-            return np.hypot(self.ground(loop, f), readout)
-        return self.inertial_noise(loop, f)
+        if source == "disp":  # the displacement sensor as a measure of the inertial motion: ground and readout
+            return np.hypot(graph_source(f"{loop}_g").asd(self, f), graph_source(f"hoqi_{loop}").asd(self, f))
+        return graph_source(f"inertial_{loop}").asd(self, f)
 
     def inertial_noise(self, loop: str, f_hz) -> np.ndarray:
         f = np.asarray(f_hz, dtype=float)

@@ -114,6 +114,87 @@ class _Interconnection:
         return StateSpace(self.A, self.B, C, D)
 
 
+class _FrequencyInterconnection:
+    """The same wiring on the j omega axis: every signal is its response to each input, shape (inputs, nf).
+
+    Each block is evaluated on its own, from its accurate response (the fits from their zeros and poles),
+    so no digits are lost to the dynamic range of the whole.
+    """
+
+    def __init__(self, inputs, nf: int):
+        m = len(inputs)
+        self.signals: dict[str, np.ndarray] = {}
+        for j, name in enumerate(inputs):
+            unit = np.zeros((m, nf), complex)
+            unit[j] = 1.0
+            self.signals[name] = unit
+        self._shape = (m, nf)
+
+    def _expr(self, terms: dict[str, float]) -> np.ndarray:
+        out = np.zeros(self._shape, complex)
+        for name, coef in terms.items():
+            out += coef * self.signals[name]
+        return out
+
+    def sum(self, name: str, terms: dict[str, float]) -> None:
+        self.signals[name] = self._expr(terms)
+
+    def block_mimo(self, names, response: np.ndarray, inputs) -> None:
+        """``response``: (nf,) for a SISO block, (outputs, inputs, nf) for a MIMO one."""
+        exprs = [self._expr(t) for t in inputs]
+        if response.ndim == 1:
+            self.signals[names[0]] = response * exprs[0]
+            return
+        for j, name in enumerate(names):
+            out = np.zeros(self._shape, complex)
+            for k, e in enumerate(exprs):
+                out += response[j, k] * e
+            self.signals[name] = out
+
+
+def _wire(net, steps, block) -> None:
+    """Apply the wiring ``steps`` to an interconnection; ``block(name)`` gives what a block step needs."""
+    for step in steps:
+        if step[0] == "sum":
+            net.sum(step[1], step[2])
+        else:
+            _, names, name, inputs = step
+            net.block_mimo(list(names), block(name), list(inputs))
+
+
+def wiring(coupled: bool) -> list[tuple]:
+    """P, once: the blocks and sums that make it, in order, for the state space and the frequency response.
+
+    A step is ``("block", outputs, block name, inputs)`` (input k of the block is the combination
+    ``inputs[k]`` of known signals) or ``("sum", name, terms)``.  Diagonal P (the paper's): the ground
+    reaches each loop through the ISI's diagonal G~ and each actuator moves its own loop only; coupled:
+    both through the ISI's 2x2 responses.
+    """
+    if coupled:
+        steps = [("block", ("gx",), "ground_x", ({"w_x_dist": 1.0},)),
+                 ("block", ("gth",), "ground_theta", ({"w_theta_dist": 1.0},)),
+                 ("block", ("x_dist", "th_dist"), "G_ground", ({"gx": 1.0}, {"gth": 1.0})),
+                 ("block", ("x_act", "th_act"), "p_coupled", ({"u4": 1.0}, {"u2": 1.0}))]
+    else:
+        steps = [("block", ("th_dist",), "eta_theta_dist", ({"w_theta_dist": 1.0},)),
+                 ("block", ("th_act",), "p_theta", ({"u2": 1.0},)),
+                 ("block", ("x_dist",), "eta_x_dist", ({"w_x_dist": 1.0},)),
+                 ("block", ("x_act",), "p_x", ({"u4": 1.0},))]
+    steps += [("sum", "theta", {"th_dist": 1.0, "th_act": -1.0}),
+              ("sum", "x", {"x_dist": 1.0, "x_act": -1.0})]
+    for loop in ("theta", "x"):
+        for src in ("sens", "disp"):
+            steps.append(("block", (f"{loop}_{src}",), f"eta_{loop}_{src}", ({f"w_{loop}_{src}": 1.0},)))
+    steps += [("block", ("z1",), "W_theta", ({"theta": 1.0},)),
+              ("block", ("z2",), "W_x", ({"x": 1.0},)),
+              ("block", ("tilt",), "T", ({"theta": 1.0},)),
+              ("sum", "y1", {"theta_sens": 1.0, "theta_disp": -1.0}),
+              ("sum", "y2", {"theta": 1.0, "theta_disp": 1.0, "u1": 1.0}),
+              ("sum", "y3", {"tilt": 1.0, "x_sens": 1.0, "x_disp": -1.0}),
+              ("sum", "y4", {"x": 1.0, "x_disp": 1.0, "u3": 1.0})]
+    return steps
+
+
 @dataclasses.dataclass(frozen=True)
 class GeneralizedPlant:
     """P in scaled units, its building blocks and the fits behind them."""
@@ -133,53 +214,47 @@ class GeneralizedPlant:
         return self.ss.nstates
 
     def freqresp(self, f_hz) -> np.ndarray:
-        """P(j 2 pi f), shape (6, 10, n), assembled from the blocks' own responses.
+        """P(j 2 pi f), shape (6, 10, n), from the blocks' own responses through the same wiring as ``ss``."""
+        return self.signal_response(f_hz, self.outputs)
 
-        Each block is evaluated on its own (the fits from their zeros and
-        poles), so no digits are lost to the dynamic range of the whole;
-        the state-space ``ss`` is the same transfer matrix, for norms.
-        """
+    def signal_response(self, f_hz, signals) -> np.ndarray:
+        """The response of named signals of P's wiring (outputs, or internal ones such as "x" and "theta") to
+        each of P's inputs: shape (len(signals), 10, n)."""
         f = np.atleast_1d(np.asarray(f_hz, dtype=float))
-        s2 = (2j * np.pi * f) ** 2
-        # Small physical blocks (4 states or fewer) straight from their realisations.
-        r = {name: self.blocks[name].freqresp(f)[0, 0] for name in ("p_theta", "p_x", "T")}
-        for name in ("eta_theta_sens", "eta_theta_disp", "eta_x_sens", "eta_x_disp", "W_theta"):
-            r[name] = self.fits[name].response(f)
-        g2p = self.blocks["G_ground"].freqresp(f)
+        cache: dict[str, np.ndarray] = {}
+
+        def response(name: str) -> np.ndarray:
+            if name not in cache:
+                cache[name] = self._block_response(name, f, response)
+            return cache[name]
+
+        net = _FrequencyInterconnection(self.inputs, f.size)
+        _wire(net, wiring(self.coupled), response)
+        return np.array([net.signals[name] for name in signals])
+
+    def _block_response(self, name: str, f: np.ndarray, response) -> np.ndarray:
+        """One block on the j omega axis: the ISI's and the tilt's from their realisations, the colouring filters
+        and weights from their fits' zeros and poles (W = s^2 W_acc with the double zero exact)."""
         s = 2j * np.pi * f
-        w = self.config.weights
-        lam = (s + 2 * np.pi * w.lambda_zero_hz) / (s + 2 * np.pi * w.lambda_pole_hz)
-        g_x = self.fits["g_x"].response(f) * lam
-        g_th = self.fits["g_theta"].response(f)
-        r["W_x"] = self.fits["W_x"].response(f) * self.weight_alpha.response(f)
-        i = {n: k for k, n in enumerate(INPUTS)}
-        o = {n: k for k, n in enumerate(OUTPUTS)}
-        # The platform's [x, theta] per input: the ground through G~ and the actuators through p (with a
-        # minus sign); the cross terms only on the coupled design plant.
-        plat = np.zeros((2, 10, f.size), dtype=complex)
-        plat[0, i["w_x_dist"]], plat[1, i["w_theta_dist"]] = g_x * g2p[0, 0], g_th * g2p[1, 1]
-        if self.coupled:
-            pc = self.blocks["p_coupled"].freqresp(f)  # inputs [u4, u2], outputs [x, theta]
-            plat[0, i["w_theta_dist"]], plat[1, i["w_x_dist"]] = g_th * g2p[0, 1], g_x * g2p[1, 0]
-            plat[:, i["u4"]], plat[:, i["u2"]] = -pc[:, 0], -pc[:, 1]
-        else:
-            plat[0, i["u4"]], plat[1, i["u2"]] = -r["p_x"], -r["p_theta"]
-        x, theta = plat[0], plat[1]
-        P = np.zeros((6, 10, f.size), dtype=complex)
-        P[o["z1"]] = r["W_theta"] * s2 * theta
-        P[o["z2"]] = r["W_x"] * s2 * x
-        P[o["y1"], i["w_theta_sens"]] = r["eta_theta_sens"]
-        P[o["y1"], i["w_theta_disp"]] = -r["eta_theta_disp"]
-        P[o["y2"]] = theta
-        P[o["y2"], i["w_theta_disp"]] += r["eta_theta_disp"]
-        P[o["y2"], i["u1"]] += 1.0
-        P[o["y3"]] = r["T"] * theta
-        P[o["y3"], i["w_x_sens"]] += r["eta_x_sens"]
-        P[o["y3"], i["w_x_disp"]] += -r["eta_x_disp"]
-        P[o["y4"]] = x
-        P[o["y4"], i["w_x_disp"]] += r["eta_x_disp"]
-        P[o["y4"], i["u3"]] += 1.0
-        return P
+        if name in ("G_ground", "p_coupled"):
+            return self.blocks[name].freqresp(f)
+        if name in ("p_theta", "p_x", "T"):
+            return self.blocks[name].freqresp(f)[0, 0]
+        if name == "ground_theta":
+            return self.fits["g_theta"].response(f)
+        if name == "ground_x":
+            w = self.config.weights
+            lam = (s + 2 * np.pi * w.lambda_zero_hz) / (s + 2 * np.pi * w.lambda_pole_hz)
+            return self.fits["g_x"].response(f) * lam
+        if name == "eta_theta_dist":
+            return response("ground_theta") * response("G_ground")[1, 1]
+        if name == "eta_x_dist":
+            return response("ground_x") * response("G_ground")[0, 0]
+        if name == "W_theta":
+            return self.fits["W_theta"].response(f) * s**2
+        if name == "W_x":
+            return self.fits["W_x"].response(f) * self.weight_alpha.response(f) * s**2
+        return self.fits[name].response(f)  # eta_{theta,x}_{sens,disp}
 
 
 def fit_colouring_filters(cfg: Configuration, models: NoiseModels | None = None) -> dict[str, AsdFit]:
@@ -276,33 +351,13 @@ def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None =
         "W_x": _times_s_squared(fits["W_x"], cfg.fit.band_hz[0], also=oust),
         "T": tilt_coupling_ss(cfg.fit.g_tilt, cfg.fit.tilt_eps_hz),
     }
+    blocks["ground_x"] = fits["g_x"].ss().series(lam)
+    blocks["ground_theta"] = fits["g_theta"].ss()
+    blocks["G_ground"] = g2p  # the full 2x2 ground response
     coupled = cfg.synthesis.design_plant == "coupled"
     net = _Interconnection(INPUTS)
-    if coupled:
-        ground_x = fits["g_x"].ss().series(lam)
-        net.block("gx", ground_x, {"w_x_dist": 1.0})
-        net.block("gth", fits["g_theta"].ss(), {"w_theta_dist": 1.0})
-        net.block_mimo(["x_dist", "th_dist"], g2p, [{"gx": 1.0}, {"gth": 1.0}])
-        net.block_mimo(["x_act", "th_act"], blocks["p_coupled"], [{"u4": 1.0}, {"u2": 1.0}])
-    else:
-        net.block("th_dist", blocks["eta_theta_dist"], {"w_theta_dist": 1.0})
-        net.block("th_act", blocks["p_theta"], {"u2": 1.0})
-        net.block("x_dist", blocks["eta_x_dist"], {"w_x_dist": 1.0})
-        net.block("x_act", blocks["p_x"], {"u4": 1.0})
-    net.sum("theta", {"th_dist": 1.0, "th_act": -1.0})
-    net.sum("x", {"x_dist": 1.0, "x_act": -1.0})
-    for loop in ("theta", "x"):
-        for src in ("sens", "disp"):
-            net.block(f"{loop}_{src}", blocks[f"eta_{loop}_{src}"], {f"w_{loop}_{src}": 1.0})
-    net.block("z1", blocks["W_theta"], {"theta": 1.0})
-    net.block("z2", blocks["W_x"], {"x": 1.0})
-    net.block("tilt", blocks["T"], {"theta": 1.0})
-    net.sum("y1", {"theta_sens": 1.0, "theta_disp": -1.0})
-    net.sum("y2", {"theta": 1.0, "theta_disp": 1.0, "u1": 1.0})
-    net.sum("y3", {"tilt": 1.0, "x_sens": 1.0, "x_disp": -1.0})
-    net.sum("y4", {"x": 1.0, "x_disp": 1.0, "u3": 1.0})
+    _wire(net, wiring(coupled), lambda name: blocks[name])
     P = net.system(OUTPUTS).prescaled()
-    blocks["G_ground"] = g2p  # the full 2x2 ground response, kept for freqresp and reports
     to_si = {"H_theta": 1.0, "K_theta": cfg.isi.J_yy, "H_x": 1.0, "K_x": cfg.isi.m_u}
     return GeneralizedPlant(P, INPUTS, OUTPUTS, blocks, fits, oust, to_si, cfg, coupled)
 

@@ -31,10 +31,10 @@ import scipy.signal
 
 from offline_opt.models.configuration import Configuration
 from offline_opt.models.noise_models import NoiseModels
-from offline_opt.plant.discretise import zoh_platform_matrices
+from offline_opt.models.sources import SOURCES, source_asds
+from .discretise import zoh_platform_matrices
 from offline_opt.models.tilt import tilt_coupling_sos
 
-SOURCES = ("x_g", "theta_g", "hoqi_x", "hoqi_theta", "inertial_x", "inertial_theta")
 
 
 class SampledGraph:
@@ -61,24 +61,27 @@ class SampledGraph:
         Gg, Gu = G[:, :, :2], G[:, :, 2:] / z[:, None, None]
         Ht, Kt, Hx, Kx = (self._freqz(self.sos[k], f) for k in ("H_theta", "K_theta", "H_x", "K_x"))
         Tz = self._freqz(self.tilt_sos, f)
-        # Sensors: x_disp = x - x_g + hx, th_disp = th - th_g + ht, x_in = x + T th + sx, th_in = th + st;
-        # u2 = Kt (th_disp + Ht (th_in - th_disp)), u4 = Kx (x_disp + Hx (x_in - x_disp)); u = -(My y + Mn n).
+        # The controller on its inputs: u4 = Kx ((1 - Hx) x_disp + Hx x_inertial), u2 likewise; u = -(My y + Mn n)
+        # with y the platform's [x, theta] and n the sources (offline_opt.models.sources).
         zero = np.zeros(f.size, complex)
+        controller = {"x_disp": (Kx * (1 - Hx), zero), "theta_disp": (zero, Kt * (1 - Ht)),
+                      "x_inertial": (Kx * Hx, zero), "theta_inertial": (zero, Kt * Ht)}
         My = np.stack([np.stack([Kx, Kx * Hx * Tz], -1), np.stack([zero, Kt], -1)], -2)
-        Mn = np.stack([np.stack([-Kx * (1 - Hx), zero, Kx * (1 - Hx), zero, Kx * Hx, zero], -1),
-                       np.stack([zero, -Kt * (1 - Ht), zero, Kt * (1 - Ht), zero, Kt * Ht], -1)], -2)
-        Sg = np.zeros((2, 6))
-        Sg[0, 0] = Sg[1, 1] = 1.0
+        Mn = np.zeros((f.size, 2, len(SOURCES)), complex)
+        Sg = np.zeros((2, len(SOURCES)))
+        for j, src in enumerate(SOURCES):
+            for channel, sign in src.sensors:
+                for row in range(2):
+                    Mn[:, row, j] += controller[channel][row] if sign > 0 else -controller[channel][row]
+            if src.platform_input is not None:
+                Sg[src.platform_input, j] = 1.0
         # y = Gg Sg n - Gu (My y + Mn n)  =>  (I + Gu My) y = (Gg Sg - Gu Mn) n
-        H = np.linalg.solve(np.eye(2) + Gu @ My, Gg @ Sg - Gu @ Mn)  # (nf, 2, 6)
+        H = np.linalg.solve(np.eye(2) + Gu @ My, Gg @ Sg - Gu @ Mn)  # (nf, 2, sources)
         return np.moveaxis(H, 0, -1)
 
     def source_asd(self, f_hz) -> np.ndarray:
-        """ASD of each source (SI/sqrt(Hz)) as the graph's nodes generate it: (6, nf)."""
-        m, f = self.models, np.asarray(f_hz, float)
-        lever = self.cfg.sensors.displacement_lever_arm_m
-        return np.array([m.ground("x", f), m.ground("theta", f), m.hoqi(f), m.hoqi(f) / lever,
-                         m.inertial_noise("x", f), m.inertial_noise("theta", f)])
+        """ASD of each source (SI/sqrt(Hz)) as the graph's nodes generate it: (len(SOURCES), nf)."""
+        return source_asds(self.models, f_hz)
 
     def platform_psd(self, f_hz) -> np.ndarray:
         """Predicted one-sided PSD of the platform's [x, theta] (m^2/Hz, rad^2/Hz): (2, nf)."""
@@ -93,7 +96,8 @@ class SampledGraph:
         n = self.Ap.shape[0]
         B = np.broadcast_to(self.Bp[:, :2], (f.size, n, 2))
         Gg = self.Cp @ np.linalg.solve(z[:, None, None] * np.eye(n) - self.Ap, B)
-        S = self.source_asd(f)[:2] ** 2
+        ground = sorted((s.platform_input, j) for j, s in enumerate(SOURCES) if s.platform_input is not None)
+        S = self.source_asd(f)[[j for _, j in ground]] ** 2
         return np.einsum("fos,sf->of", np.abs(Gg) ** 2, S)
 
 

@@ -40,7 +40,7 @@ def model_summary(gp: GeneralizedPlant, models: NoiseModels) -> dict:
             "hankel_singular_values_max_min": [float(hsv[0]), float(hsv[-1])],
             "conditioning": "diagonal (power-of-two) equilibration of [[A, B], [C, 0]]; Gramian balancing is not "
                             "used because the Hankel singular values span ~1e12 (nearly non-minimal states)",
-            "block_states": {k: b.nstates for k, b in gp.blocks.items() if k not in ("G_ground", "p_coupled")},
+            "block_states": {k: b.nstates for k, b in gp.blocks.items() if k not in ("G_ground", "p_coupled", "ground_x", "ground_theta")},
             "units": {"theta, y1, y2, u1": "nrad", "x, y3, y4, u3": "nm", "u2": "nrad/s^2 (torque = J_yy u2 1e-9)",
                       "u4": "nm/s^2 (force = m_u u4 1e-9)", "z1, z2, w": "dimensionless"},
             "to_si": gp.to_si,

@@ -20,11 +20,12 @@ times, with the grid bound also tightened by the ratio from the second.  Starts 
 Examples
 --------
 >>> orders = Orders(K_x=2, K_theta=2, H_x=1, H_theta=1)
->>> orders.as_list()
-[1, 2, 1, 2]
+>>> orders.in_contract_order(), orders.total
+([1, 2, 1, 2], 6)
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import os
 import time
@@ -34,7 +35,7 @@ import numpy as np
 import scipy.optimize
 
 from offline_opt.plant.genplant import GeneralizedPlant
-from .objective import DesignProblem
+from .objective import FILTER_NAMES, Constraints, DesignProblem
 from .tunable import TunableFilter
 
 
@@ -47,9 +48,14 @@ class Orders:
     H_x: int
     H_theta: int
 
-    def as_list(self) -> list[int]:
-        """In the contract order [H_theta, K_theta, H_x, K_x]."""
-        return [self.H_theta, self.K_theta, self.H_x, self.K_x]
+    def in_contract_order(self) -> list[int]:
+        """The orders as P's filters are closed: [H_theta, K_theta, H_x, K_x] (objective.FILTER_NAMES)."""
+        return [getattr(self, name) for name in FILTER_NAMES]
+
+    @property
+    def total(self) -> int:
+        """States of all four filters together."""
+        return self.K_x + self.K_theta + self.H_x + self.H_theta
 
 
 def design_grid() -> np.ndarray:
@@ -152,128 +158,174 @@ class StartResult:
     filters: list | None = None
     #: max |1 / (1 + K p)| of the theta and the x loop on the design grid (design plant, with its delay)
     sensitivity_peaks: tuple = (float("nan"), float("nan"))
+    #: how often the exact H-infinity peak was added to the constraint grid
+    peak_refinements: int = 0
 
     @property
     def cost(self) -> float:
         return float(np.sqrt(self.h2_sq)) if np.isfinite(self.h2_sq) else float("inf")
 
 
+#: The grid's H-infinity bound sits this fraction below gamma: the exact peak lies a little above the
+#: grid's maximum (it falls between grid points).
+GRID_BOUND_ROOM = 0.99
+#: When the exact peak still exceeds gamma after its frequency joined the grid, the grid bound is lowered by
+#: the ratio gamma / peak and this further fraction.
+TIGHTEN_ROOM = 0.98
+#: Peak refinements after the first local search (each adds the exact peak's neighbourhood to the grid).
+PEAK_REFINEMENTS = 3
+#: The stability constraint in units of 1e-3 rad/s: abscissae of order 1e-4 rad/s are then of order one for
+#: SLSQP, like the other constraints.
+MARGIN_UNIT = 1e-3
+
+
+class _Evaluations:
+    """The problem's grid, stability and sensitivity evaluations, remembered for the latest few iterates.
+
+    SLSQP asks for a value and its gradient in separate calls at the same point; each kind of evaluation is
+    kept per (theta, grid size): the grid grows with peak refinement, and what it gives changes with it.
+    """
+
+    def __init__(self, problem: DesignProblem, keep: int = 8):
+        self.problem, self.keep = problem, keep
+        self._memo: dict = {}
+
+    def _get(self, kind: str, th, compute):
+        key = (kind, th.tobytes(), self.problem.f.size)
+        if key not in self._memo:
+            if len(self._memo) >= 3 * self.keep:
+                self._memo.clear()
+            self._memo[key] = compute(th)
+        return self._memo[key]
+
+    def grid(self, th):
+        """(J, dJ, c, dc) of DesignProblem.grid."""
+        return self._get("grid", th, self.problem.grid)
+
+    def loops(self, th):
+        """Each loop's damped abscissa and its Jacobian."""
+        return self._get("loops", th, self.problem.loop_abscissae_and_jacobian)
+
+    def sensitivity(self, th):
+        return self._get("sens", th, self.problem.sensitivity)
+
+    def abscissa(self, th) -> float:
+        return float(np.max(self.loops(th)[0]))
+
+
+class _LocalSearch:
+    """One start: SLSQP on the grid problem, re-scored exactly, the H-infinity grid refined at the exact peak.
+
+    Works on its own copy of the problem: peak refinement grows the constraint grid of that copy only.
+    """
+
+    def __init__(self, problem: DesignProblem, theta0: np.ndarray, max_iter: int):
+        self.problem = copy.copy(problem)
+        self.theta = theta0.copy()
+        self.max_iter = max_iter
+        self.evals = _Evaluations(self.problem)
+        self.gamma_grid = problem.gamma * GRID_BOUND_ROOM
+        self.J0 = max(self.problem.grid(self.theta, grad=False)[0], 1e-300)  # the cost's scale for SLSQP
+        self.nit = self.nfev = 0
+        self.message = ""
+
+    def _violation(self, th, scale: float) -> float:
+        """How far an iterate is outside the grid constraints (0: inside)."""
+        c = self.evals.grid(th)[2]
+        violation = max(float(np.max(c)) * scale - 1.0, 0.0)
+        if self.problem.max_sensitivity > 0:
+            violation = max(violation, -float(np.min(self.evals.sensitivity(th)[0])))
+        return violation
+
+    def _constraints(self, scale: float) -> list[dict]:
+        e, prob = self.evals, self.problem
+        out = [{"type": "ineq", "fun": lambda th: 1.0 - scale * e.grid(th)[2], "jac": lambda th: -scale * e.grid(th)[3]},
+               {"type": "ineq", "fun": lambda th: -(e.loops(th)[0] + prob.margin) / MARGIN_UNIT,
+                "jac": lambda th: -e.loops(th)[1] / MARGIN_UNIT}]
+        if prob.max_sensitivity > 0:
+            out.append({"type": "ineq", "fun": lambda th: e.sensitivity(th)[0], "jac": lambda th: e.sensitivity(th)[1]})
+        return out
+
+    def _round(self) -> None:
+        """One SLSQP run from self.theta; keeps the best stable iterate it visited, ranked by (violation, cost)
+        (SLSQP may end, or wander, outside the feasible set)."""
+        scale = (self.problem.gamma / self.gamma_grid) ** 2
+        best = {"key": (np.inf, np.inf), "theta": self.theta.copy()}
+
+        def track(th):
+            key = (self._violation(th, scale), self.evals.grid(th)[0])
+            if key < best["key"] and self.evals.abscissa(th) < -self.problem.margin:
+                best.update(key=key, theta=th.copy())
+
+        track(self.theta)
+        res = scipy.optimize.minimize(
+            lambda th: (self.evals.grid(th)[0] / self.J0, self.evals.grid(th)[1] / self.J0), self.theta, jac=True,
+            method="SLSQP", bounds=self.problem.bounds(), constraints=self._constraints(scale),
+            options={"maxiter": self.max_iter, "ftol": 1e-9}, callback=track)
+        self.nit += int(res.nit)
+        self.nfev += int(res.nfev)
+        self.message = str(res.message)
+        if np.all(np.isfinite(res.x)):
+            track(res.x)
+        self.theta = best["theta"]
+
+    def _refine_at_peak(self, exact, refinement: int) -> None:
+        """The grid missed the exact peak: add it (and its neighbourhood) to the constraint grid; from the
+        second miss on, also lower the grid bound by the ratio."""
+        fp = exact.z1_peak_hz
+        if np.isfinite(fp) and fp > 0:
+            self.problem.add_constraint_frequencies(fp * np.exp(np.linspace(-0.02, 0.02, 9)))
+        if refinement >= 1:
+            self.gamma_grid = self.gamma_grid * self.problem.gamma / exact.z1_peak * TIGHTEN_ROOM
+
+    def run(self, index: int) -> StartResult:
+        t0 = time.perf_counter()
+        prob = self.problem
+        refinements = 0
+        for refinement in range(PEAK_REFINEMENTS + 1):
+            self._round()
+            exact = prob.exact(self.theta)
+            if exact.abscissa >= -prob.margin or not np.isfinite(exact.z1_peak) or exact.z1_peak <= prob.gamma:
+                break
+            self._refine_at_peak(exact, refinement)
+            refinements += 1
+        theta = self.theta
+        J_grid = prob.grid(theta, grad=False)[0]
+        peaks = prob.sensitivity_peaks(theta)
+        feasible = bool(exact.abscissa < -prob.margin and exact.z1_peak <= prob.gamma * (1 + 1e-6)
+                        and np.isfinite(exact.h2_sq) and exact.h2_sq > 0 and np.all(np.isfinite(theta))
+                        and (prob.max_sensitivity == 0 or max(peaks) <= prob.max_sensitivity * (1 + 1e-3)))
+        return StartResult(index, theta, J_grid, exact.h2_sq, exact.z1_peak, exact.abscissa, feasible, self.nit,
+                           self.nfev, self.message, time.perf_counter() - t0, sensitivity_peaks=peaks,
+                           peak_refinements=refinements)
+
+
 def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_iter: int = 100) -> StartResult:
     """One local optimisation (SLSQP) from theta0, re-scored exactly.
 
-    Constraints: |T_z1(j w_k)|^2 <= gamma_grid^2 on every grid frequency, and
-    each loop's spectral abscissa below -margin (gradient from eigenvalue
-    perturbation theory; the other closed-loop poles do not depend on the
-    parameters: see DesignProblem.loop_matrix).  If the exact H-infinity norm then
-    exceeds gamma, the peak's frequency joins the constraint grid (and, from
-    the second time, the grid bound is tightened by the ratio) and the start
-    continues from where it stopped, at most three times.
+    Constraints: |T_z1(j w_k)|^2 <= gamma_grid^2 on every grid frequency, each loop's damped spectral
+    abscissa below -margin (gradient from eigenvalue perturbation theory; the other closed-loop poles do not
+    depend on the parameters: see DesignProblem.loop_matrix), and the loops' sensitivity bound.  If the exact
+    H-infinity norm then exceeds gamma, the peak's frequency joins the constraint grid (and, from the second
+    time, the grid bound is tightened by the ratio) and the start continues from where it stopped, at most
+    PEAK_REFINEMENTS times.  ``problem`` itself is not changed.
     """
-    t0 = time.perf_counter()
-    theta = theta0.copy()
-    nit = nfev = 0
-    message = ""
-    gamma_grid = problem.gamma * 0.99  # a sliver of room: the exact peak sits a little above the grid's
-    J0 = max(problem.grid(theta, grad=False)[0], 1e-300)
-    cache: dict = {}
-    margin_scale = 1e-3
-
-    def grid(th):
-        key = (th.tobytes(), problem.f.size)
-        if key not in cache:
-            cache.clear()
-            cache[key] = problem.grid(th)
-        return cache[key]
-
-    abscissa_cache: dict = {}
-
-    def loops(th):
-        """Both loops' spectral abscissae and their Jacobian, cached per iterate."""
-        key = th.tobytes()
-        if key not in abscissa_cache:
-            if len(abscissa_cache) > 8:
-                abscissa_cache.clear()
-            abscissa_cache[key] = problem.loop_abscissae_and_jacobian(th)
-        return abscissa_cache[key]
-
-    def abscissa(th):
-        return float(np.max(loops(th)[0]))
-
-    sens_cache: dict = {}
-
-    def sens(th):
-        key = (th.tobytes(), problem.f.size)  # the constraint grows with the grid (peak refinement)
-        if key not in sens_cache:
-            sens_cache.clear()
-            sens_cache[key] = problem.sensitivity(th)
-        return sens_cache[key]
-
-    for attempt in range(4):
-        scale = (problem.gamma / gamma_grid) ** 2
-        # SLSQP may end (or wander) outside the feasible set: keep the best stable
-        # iterate it visited, ranked by (constraint violation, cost).
-        best = {"key": (np.inf, np.inf), "theta": theta.copy()}
-
-        def track(th):
-            J, _, c, _ = grid(th)
-            violation = max(float(np.max(c)) * scale - 1.0, 0.0)
-            if problem.max_sensitivity > 0:
-                violation = max(violation, -float(np.min(sens(th)[0])))
-            key = (violation, J)
-            if key < best["key"] and abscissa(th) < -problem.margin:
-                best.update(key=key, theta=th.copy())
-
-        track(theta)
-        constraints = [
-            {"type": "ineq", "fun": lambda th: 1.0 - scale * grid(th)[2], "jac": lambda th: -scale * grid(th)[3]},
-            {"type": "ineq", "fun": lambda th: -(loops(th)[0] + problem.margin) / margin_scale,
-             "jac": lambda th: -loops(th)[1] / margin_scale},
-        ]
-        if problem.max_sensitivity > 0:
-            constraints.append({"type": "ineq", "fun": lambda th: sens(th)[0], "jac": lambda th: sens(th)[1]})
-        res = scipy.optimize.minimize(
-            lambda th: (grid(th)[0] / J0, grid(th)[1] / J0), theta, jac=True, method="SLSQP",
-            bounds=problem.bounds(),
-            constraints=constraints,
-            options={"maxiter": max_iter, "ftol": 1e-9}, callback=track)
-        nit += int(res.nit)
-        nfev += int(res.nfev)
-        message = str(res.message)
-        if np.all(np.isfinite(res.x)):
-            track(res.x)
-        theta = best["theta"]
-        exact = problem.exact(theta)
-        if exact.abscissa >= -problem.margin or not np.isfinite(exact.z1_peak) or exact.z1_peak <= problem.gamma:
-            break
-        # The grid missed the exact peak: add it (and its neighbourhood) to the constraint grid and go on
-        # from here; from the second miss on, also tighten the grid bound.
-        fp = exact.z1_peak_hz
-        if np.isfinite(fp) and fp > 0:
-            problem.add_constraint_frequencies(fp * np.exp(np.linspace(-0.02, 0.02, 9)))
-            cache.clear()
-        if attempt >= 1:
-            gamma_grid = gamma_grid * problem.gamma / exact.z1_peak * 0.98
-    J_grid = problem.grid(theta, grad=False)[0]
-    peaks = problem.sensitivity_peaks(theta)
-    feasible = bool(exact.abscissa < -problem.margin and exact.z1_peak <= problem.gamma * (1 + 1e-6)
-                    and np.isfinite(exact.h2_sq) and exact.h2_sq > 0 and np.all(np.isfinite(theta))
-                    and (problem.max_sensitivity == 0 or max(peaks) <= problem.max_sensitivity * (1 + 1e-3)))
-    return StartResult(index, theta, J_grid, exact.h2_sq, exact.z1_peak, exact.abscissa, feasible, nit, nfev,
-                       message, time.perf_counter() - t0, sensitivity_peaks=peaks)
+    return _LocalSearch(problem, theta0, max_iter).run(index)
 
 
 # -- parallel driver ------------------------------------------------------------------------------
 _WORKER: dict = {}
 
 
-def _init_worker(gp, orders, gamma, margin, max_iter, seed, sampled=None, min_damping=0.0):
+def _init_worker(gp, orders, gamma, constraints, max_iter, seed, sampled=None):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    _WORKER.update(gp=gp, orders=orders, gamma=gamma, margin=margin, max_iter=max_iter, seed=seed, sampled=sampled,
-                   min_damping=min_damping)
+    _WORKER.update(gp=gp, orders=orders, gamma=gamma, constraints=constraints, max_iter=max_iter, seed=seed,
+                   sampled=sampled)
 
 
-def _problem_for(gp, orders, gamma, margin, filters, min_damping=0.0):
-    return DesignProblem(gp, filters, gamma, f_grid=design_grid(), stability_margin=margin, min_damping=min_damping)
+def problem_for(gp, gamma: float, constraints: Constraints, filters) -> DesignProblem:
+    """The design problem of a start: these filters on the optimiser's grid."""
+    return DesignProblem(gp, filters, gamma, f_grid=design_grid(), constraints=constraints)
 
 
 def _run_start(index: int) -> StartResult:
@@ -282,8 +334,8 @@ def _run_start(index: int) -> StartResult:
     # Random starts are drawn until the closed loop is stable (at most 50 draws, all seeded).
     for _ in range(50):
         filters = initial_filters(w["gp"], w["orders"], rng, index)
-        problem = _problem_for(w["gp"], w["orders"], w["gamma"], w["margin"], filters, w["min_damping"])
-        if problem.abscissa(problem.pack()) < -w["margin"] or index == 0:
+        problem = problem_for(w["gp"], w["gamma"], w["constraints"], filters)
+        if problem.abscissa(problem.pack()) < -problem.margin or index == 0:
             break
     result = optimise_start(problem, problem.pack(), index, w["max_iter"])
     for flt, th in zip(problem.filters, problem.split(result.theta)):
@@ -328,15 +380,16 @@ class SynthesisResult:
 
 
 def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int = 30, jobs: int = 1,
-               seed: int = 0, margin: float = 3e-4, max_iter: int = 100, progress=None,
-               sampled: tuple[GeneralizedPlant, float] | None = None, min_damping: float = 0.0) -> SynthesisResult:
+               seed: int = 0, constraints: Constraints = Constraints(stability_margin=3e-4), max_iter: int = 100,
+               progress=None, sampled: tuple[GeneralizedPlant, float] | None = None) -> SynthesisResult:
     """Run ``starts`` seeded local optimisations on ``jobs`` processes; keep the best feasible one.
 
+    ``constraints``: what every start must hold (usually ``Constraints.of(cfg.synthesis)``).
     ``sampled = (plant, fs)``: a start is feasible only if its filters also
     keep ``plant`` stable when sampled at fs with a one-sample delay.
     """
     t0 = time.perf_counter()
-    args = (gp, orders, gamma, margin, max_iter, seed, sampled, min_damping)
+    args = (gp, orders, gamma, constraints, max_iter, seed, sampled)
     results: list[StartResult] = []
     if jobs <= 1:
         _init_worker(*args)

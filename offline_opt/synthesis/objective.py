@@ -30,6 +30,44 @@ from .tunable import TunableFilter
 
 FILTER_NAMES = ("H_theta", "K_theta", "H_x", "K_x")
 N_U = 4
+H_THETA, K_THETA, H_X, K_X = range(4)  #: positions of the filters in the contract order
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Constraints:
+    """What a design must hold besides the H-infinity bound on z1: the configuration's synthesis section.
+
+    ``Constraints.of(cfg.synthesis)`` takes them from a configuration; a study changes one with
+    ``dataclasses.replace``.
+    """
+
+    stability_margin: float = 1.0e-4  #: every loop pole p has Re p < -margin (rad/s)
+    min_damping: float = 0.0  #: and Re p + min_damping |Im p| < -margin (a damping cone)
+    max_sensitivity: float = 0.0  #: |1 / (1 + K p)| <= this on the design grid, each loop (0: no bound)
+    #: the damping cone of the loop the ISI's cross terms close (at least min_damping): the paper's SISO
+    #: loops never see its poles, and a stable but lightly damped one is a resonance of the real platform
+    #: that no H2 cost on a diagonal P counts
+    coupled_min_damping: float = 0.0
+
+    @classmethod
+    def of(cls, synthesis) -> "Constraints":
+        return cls(stability_margin=synthesis.stability_margin, min_damping=synthesis.min_damping,
+                   max_sensitivity=synthesis.max_sensitivity, coupled_min_damping=synthesis.coupled_min_damping)
+
+
+@dataclasses.dataclass(frozen=True)
+class Loop:
+    """A loop whose poles the stability constraint holds: which filters move them, and the plant it closes."""
+
+    name: str
+    filters: tuple  #: indices (contract order) of the filters whose parameters move its poles
+    plant: str | None  #: the SISO plant block K closes (None: the coupled loop, see coupled_loop_matrix)
+
+
+#: The paper's SISO loops K_theta p_theta and K_x p_x, and the loop the ISI's cross terms close through
+#: K_theta, T, H_x and K_x (H_theta sees noise only and stays out of every loop).
+SISO_LOOPS = (Loop("theta", (K_THETA,), "p_theta"), Loop("x", (K_X,), "p_x"))
+COUPLED_LOOP = Loop("coupled", (K_THETA, H_X, K_X), None)
 
 
 @dataclasses.dataclass
@@ -44,9 +82,10 @@ class DesignProblem:
     """Filters, plant and grid for one configuration."""
 
     def __init__(self, gp: GeneralizedPlant, filters: list[TunableFilter], gamma: float,
-                 f_grid: np.ndarray | None = None, stability_margin: float = 1e-4, min_damping: float = 0.0,
+                 f_grid: np.ndarray | None = None, constraints: Constraints = Constraints(),
                  coupled: bool = True, objective_output: int = 1, fixed: tuple = ()):
-        """``objective_output``: 1 minimises the H2 norm of z2 (the paper's design), 0 that of z1 (a
+        """``constraints``: margins, damping cones and the sensitivity bound (:class:`Constraints`).
+        ``objective_output``: 1 minimises the H2 norm of z2 (the paper's design), 0 that of z1 (a
         theta loop designed on its own: the SISO comparison).  ``fixed``: indices of filters whose
         parameters are held at their current values (bounds lb = ub)."""
         if [f.kind for f in filters] != ["H", "K", "H", "K"]:
@@ -56,8 +95,9 @@ class DesignProblem:
         self.objective_output = int(objective_output)
         self.fixed = tuple(fixed)
         self.gamma = float(gamma)
-        self.margin = stability_margin
-        self.min_damping = float(min_damping)
+        self.constraints = constraints
+        self.margin = constraints.stability_margin
+        self.min_damping = float(constraints.min_damping)
         self.f = np.logspace(-3, 3, 301) if f_grid is None else np.asarray(f_grid, float)
         Pf = gp.freqresp(self.f)  # (6, 10, nf)
         self.Pf = np.moveaxis(Pf, -1, 0)  # (nf, 6, 10)
@@ -74,19 +114,15 @@ class DesignProblem:
         self._cascade = "p_theta" in getattr(gp, "blocks", {})
         #: also hold the loop the ISI's cross terms close (:meth:`coupled_matrix`)
         self.coupled = bool(coupled and "p_coupled" in getattr(gp, "blocks", {}))
+        self.loops = SISO_LOOPS + ((COUPLED_LOOP,) if self.coupled else ())
         # Its slowest poles sit at the zeros of H_x and at T's regularisation (tilt_eps_hz, not physics:
         # one is at H_x's zero at the origin whatever the filters); the constraint holds the poles above
         # ten times the regularisation's frequency.
         cfg = getattr(gp, "config", None)
         eps_hz = cfg.fit.tilt_eps_hz if cfg is not None else 1.0e-4
         self.coupled_floor = 2 * np.pi * 10 * eps_hz  #: rad/s
-        #: the loops' sensitivity bound (configuration's synthesis.max_sensitivity; 0: none)
-        self.max_sensitivity = float(getattr(getattr(cfg, "synthesis", None), "max_sensitivity", 0.0) or 0.0)
-        #: the coupled loop's damping cone (configuration's synthesis.coupled_min_damping), at least min_damping:
-        #: the paper's SISO loops never see its poles, and a stable but lightly damped one is a resonance
-        #: of the real platform that no H2 cost on P counts
-        self.coupled_min_damping = max(self.min_damping, float(
-            getattr(getattr(cfg, "synthesis", None), "coupled_min_damping", 0.0) or 0.0))
+        self.max_sensitivity = float(constraints.max_sensitivity)
+        self.coupled_min_damping = max(self.min_damping, float(constraints.coupled_min_damping))
         self._p_grid = None
 
     # -- parameters ------------------------------------------------------------------------------
@@ -149,7 +185,7 @@ class DesignProblem:
     def _loop_plants(self):
         """p_theta and p_x on the grid, computed again only when the grid has grown (peak refinement)."""
         if self._p_grid is None or self._p_grid[0].size != self.f.size:
-            self._p_grid = [self.gp.blocks[name].freqresp(self.f)[0, 0, :] for _, _, name in self.LOOPS]
+            self._p_grid = [self.gp.blocks[loop.plant].freqresp(self.f)[0, 0, :] for loop in SISO_LOOPS]
         return self._p_grid
 
     def sensitivity(self, theta):
@@ -161,7 +197,8 @@ class DesignProblem:
         nf = self.f.size
         g = np.empty(2 * nf)
         dg = np.zeros((2 * nf, self.n_params))
-        for j, ((_, k_index, _), p) in enumerate(zip(self.LOOPS, self._loop_plants())):
+        for j, (loop, p) in enumerate(zip(SISO_LOOPS, self._loop_plants())):
+            (k_index,) = loop.filters
             r, J = self.filters[k_index].response_and_jac(self.split(theta)[k_index], self.f)
             one_plus_L = 1.0 + r * p
             mag2 = np.abs(one_plus_L) ** 2
@@ -173,7 +210,8 @@ class DesignProblem:
     def sensitivity_peaks(self, theta) -> tuple[float, float]:
         """max |S| on the grid of the theta loop and of the x loop."""
         out = []
-        for (_, k_index, _), p in zip(self.LOOPS, self._loop_plants()):
+        for loop, p in zip(SISO_LOOPS, self._loop_plants()):
+            (k_index,) = loop.filters
             r = self.filters[k_index].response_and_jac(self.split(theta)[k_index], self.f)[0]
             out.append(float(np.max(1.0 / np.abs(1.0 + r * p))))
         return out[0], out[1]
@@ -210,12 +248,10 @@ class DesignProblem:
     # (small matrices with accurate eigenvalues), of the filters themselves (stable by their
     # parametrisation) and of P's fixed noise and weight filters.  The whole ~100-state closed loop's
     # eigenvalues are not accurate enough for a margin of 1e-4 rad/s: its slow poles scatter.
-    LOOPS = (("theta", 1, "p_theta"), ("x", 3, "p_x"))
-
     def loop_matrix(self, theta, loop: int):
-        """A of loop ``loop`` (0: theta, 1: x): p (with any design delay) under u = -K y (complex-step safe)."""
-        _, k_index, p_name = self.LOOPS[loop]
-        p = self.gp.blocks[p_name]
+        """A of SISO loop ``loop`` (0: theta, 1: x): p (with any design delay) under u = -K y (complex-step safe)."""
+        (k_index,) = SISO_LOOPS[loop].filters
+        p = self.gp.blocks[SISO_LOOPS[loop].plant]
         k = self.filters[k_index].ss(self.split(theta)[k_index])
         Dk = k.D[0, 0]
         return np.block([[p.A - Dk * (p.B @ p.C), -p.B @ k.C], [k.B @ p.C, k.A]])
@@ -223,7 +259,7 @@ class DesignProblem:
     def coupled_matrix(self, theta):
         """A of the loop on the coupled ISI, noise off (complex-step safe): :func:`coupled_loop_matrix`."""
         ks = [flt.ss(th) for flt, th in zip(self.filters, self.split(theta))]
-        return coupled_loop_matrix(self.gp.blocks, ks[1], ks[2], ks[3])
+        return coupled_loop_matrix(self.gp.blocks, ks[K_THETA], ks[H_X], ks[K_X])
 
     def loop_abscissae(self, theta) -> np.ndarray:
         """Each loop's damped abscissa max(Re p + zeta_min |Im p|) over its poles p (rad/s): [theta, x
@@ -233,33 +269,28 @@ class DesignProblem:
         real axis): a loop pole parked at the margin as a high-Q resonance has a
         peak narrower than any grid, which the grid's H-infinity bound cannot see.
         """
-        return np.array([np.max(self._scored(np.linalg.eigvals(np.real(self._matrix(theta, i))), i))
-                         for i in range(self.n_loops)])
+        return np.array([np.max(self._scored(np.linalg.eigvals(np.real(self._matrix(theta, loop))), loop))
+                         for loop in self.loops])
 
-    def _scored(self, ev, loop: int):
+    def _scored(self, ev, loop: Loop):
         """The damped real parts the constraint holds; on the coupled loop, only of poles above the floor."""
         d = self._damped(ev, loop)
-        if loop == 2:
+        if loop is COUPLED_LOOP:
             d = np.where(np.abs(ev) >= self.coupled_floor, d, -np.inf)
         return d
 
-    def coupled_slow_poles(self, theta) -> np.ndarray:
-        """The coupled loop's poles below the floor (rad/s): set by the tilt regularisation, left free."""
-        ev = np.linalg.eigvals(np.real(self.coupled_matrix(theta)))
-        return ev[np.abs(ev) < self.coupled_floor]
+    def _matrix(self, theta, loop: Loop):
+        return self.coupled_matrix(theta) if loop is COUPLED_LOOP else self.loop_matrix(theta, SISO_LOOPS.index(loop))
 
-    @property
-    def n_loops(self) -> int:
-        return 3 if self.coupled else 2
+    def _zeta(self, loop: Loop) -> float:
+        return self.coupled_min_damping if loop is COUPLED_LOOP else self.min_damping
 
-    def _matrix(self, theta, i: int):
-        return self.coupled_matrix(theta) if i == 2 else self.loop_matrix(theta, i)
-
-    def _zeta(self, loop: int) -> float:
-        return self.coupled_min_damping if loop == 2 else self.min_damping
-
-    def _damped(self, ev, loop: int = 0):
+    def _damped(self, ev, loop: Loop):
         return ev.real + self._zeta(loop) * np.abs(ev.imag)
+
+    def _parameters_of(self, loop: Loop) -> list[int]:
+        """Indices into theta of the parameters that move ``loop``'s poles."""
+        return [m for k in loop.filters for m in range(self.slices[k].start, self.slices[k].stop)]
 
     def abscissa(self, theta) -> float:
         """Largest real part of the closed loop's parameter-dependent poles (rad/s).
@@ -276,30 +307,23 @@ class DesignProblem:
 
     def loop_abscissae_and_jacobian(self, theta, h: float = 1e-30):
         """Each loop's spectral abscissa and its gradient (simple eigenvalue: d lambda = v^H dA u / v^H u)."""
-        values = np.zeros(self.n_loops)
-        jac = np.zeros((self.n_loops, theta.size))
-        for i in range(self.n_loops):
-            A = np.real(self._matrix(theta, i))
+        values = np.zeros(len(self.loops))
+        jac = np.zeros((len(self.loops), theta.size))
+        for i, loop in enumerate(self.loops):
+            A = np.real(self._matrix(theta, loop))
             ev, vl, vr = scipy.linalg.eig(A, left=True, right=True)
-            j = int(np.argmax(self._scored(ev, i)))
+            j = int(np.argmax(self._scored(ev, loop)))
             u, v = vr[:, j], vl[:, j]
             denom = np.conj(v) @ u
-            values[i] = self._damped(ev[j], i)
-            sign = self._zeta(i) * np.sign(ev[j].imag)
-            params = range(self.slices[1].start, theta.size) if i == 2 else range(
-                self.slices[self.LOOPS[i][1]].start, self.slices[self.LOOPS[i][1]].stop)
-            for m in params:
+            values[i] = self._damped(ev[j], loop)
+            sign = self._zeta(loop) * np.sign(ev[j].imag)
+            for m in self._parameters_of(loop):
                 tc = theta.astype(complex)
                 tc[m] += 1j * h
-                dA = self._matrix(tc, i).imag / h
+                dA = self._matrix(tc, loop).imag / h
                 dlam = np.conj(v) @ dA @ u / denom
                 jac[i, m] = float(dlam.real + sign * dlam.imag)
         return values, jac
-
-    def abscissa_and_gradient(self, theta, h: float = 1e-30):
-        values, jac = self.loop_abscissae_and_jacobian(theta, h)
-        i = int(np.argmax(values))
-        return float(values[i]), jac[i]
 
     def exact(self, theta) -> Scores:
         """Exact H2^2 of the objective's output (Lyapunov), exact H-infinity of z1 (AB13DD), spectral abscissa."""
@@ -336,7 +360,7 @@ class DesignProblem:
 def si_filters(gp: GeneralizedPlant, filters) -> dict:
     """SI state-space of each filter: the optimiser's scaling undone (factor on C and D)."""
     out = {}
-    for name, flt in zip(("H_theta", "K_theta", "H_x", "K_x"), filters):
+    for name, flt in zip(FILTER_NAMES, filters):
         raw = flt.ss().real()
         out[name] = raw.scaled(out_scale=gp.to_si[name])
     return out

@@ -25,6 +25,7 @@ import time
 import numpy as np
 
 from .multistart import Orders, synthesise
+from .objective import Constraints
 
 MINIMAL = Orders(K_x=2, K_theta=2, H_x=1, H_theta=1)  #: proper K with a pole pair, first-order blends
 
@@ -44,14 +45,14 @@ def _best_cost(res) -> float:
 
 
 def sweep_orders(gp_design, gamma: float, *, sampled, starts: int = 2, jobs: int = 1, seed: int = 0,
-                 margin: float = 3e-4, max_iter: int = 100, min_damping: float = 0.0, tol: float = 0.02,
+                 constraints: Constraints = Constraints(stability_margin=3e-4), max_iter: int = 100, tol: float = 0.02,
                  start: Orders = MINIMAL, max_order: int = 10, patience: int = 2,
                  log=None) -> tuple[Orders, list[SweepStep]]:
     """The chosen orders and every synthesis the sweep ran, in order."""
     def run(orders: Orders, raised: str) -> SweepStep:
         t0 = time.perf_counter()
-        res = synthesise(gp_design, orders, gamma, starts=starts, jobs=jobs, seed=seed, margin=margin,
-                         max_iter=max_iter, sampled=sampled, min_damping=min_damping)
+        res = synthesise(gp_design, orders, gamma, starts=starts, jobs=jobs, seed=seed, constraints=constraints,
+                         max_iter=max_iter, sampled=sampled)
         step = SweepStep(orders, _best_cost(res), sum(r.feasible for r in res.starts), starts,
                          time.perf_counter() - t0, raised)
         if log:
@@ -73,7 +74,7 @@ def sweep_orders(gp_design, gamma: float, *, sampled, starts: int = 2, jobs: int
         history.extend(trials)
         best = min(trials, key=lambda s: s.cost)
         if not np.isfinite(best.cost):  # none feasible yet: raise on, the smallest total order first
-            current = min(trials, key=lambda s: sum(s.orders.as_list()))
+            current = min(trials, key=lambda s: s.orders.total)
             continue
         if best.cost < chosen.cost * (1.0 - tol):
             chosen, stale = best, 0
@@ -122,7 +123,7 @@ def run_sweep(config: str, starts: int, jobs: int, seed: int, out: str, fs: floa
     t0 = time.perf_counter()
     log(f"{cfg.name}: order sweep, {starts} start(s) per trial, stop below {100 * tol:g} % improvement")
     chosen, history = sweep_orders(gp_design, sp.gamma_theta, sampled=(gp, fs), starts=starts, jobs=jobs, seed=seed,
-                                   margin=sp.stability_margin, max_iter=sp.max_iter, min_damping=sp.min_damping,
+                                   constraints=Constraints.of(sp), max_iter=sp.max_iter,
                                    tol=tol, log=log)
     doc = {"config": cfg.name, "plant_states": gp.states, "chosen": dataclasses.asdict(chosen),
            "paper_table_2": dict(zip(("P", "K_x", "K_theta", "H_x", "H_theta"), PAPER_TABLE_2.get(cfg.name, ()))),

@@ -21,7 +21,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from offline_opt.analysis.analyze import band_rms
-from .objective import DesignProblem, si_sos
+from .objective import Constraints, DesignProblem, si_sos
 from .multistart import (COUPLED_RESOLUTION, Orders, coupled_radius, design_grid, initial_filters, optimise_start,
                         synthesise)
 
@@ -29,16 +29,15 @@ GAMMA_OFF = 1.0e12  #: an H-infinity bound that never binds
 _W: dict = {}
 
 
-def _init(gp, gp_check, fs, orders, margin, max_iter, seed, min_damping):
+def _init(gp, gp_check, fs, orders, constraints, max_iter, seed):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    _W.update(gp=gp, gp_check=gp_check, fs=fs, orders=orders, margin=margin, max_iter=max_iter, seed=seed,
-              min_damping=min_damping)
+    _W.update(gp=gp, gp_check=gp_check, fs=fs, orders=orders, constraints=constraints, max_iter=max_iter, seed=seed)
 
 
 def _problem(filters, objective_output, fixed=()):
     w = _W
-    return DesignProblem(w["gp"], filters, GAMMA_OFF, f_grid=design_grid(), stability_margin=w["margin"],
-                         min_damping=w["min_damping"], objective_output=objective_output, fixed=fixed)
+    return DesignProblem(w["gp"], filters, GAMMA_OFF, f_grid=design_grid(), constraints=w["constraints"],
+                         objective_output=objective_output, fixed=fixed)
 
 
 def _siso_start(index: int) -> dict:
@@ -50,7 +49,7 @@ def _siso_start(index: int) -> dict:
     for _ in range(50):  # as synthesis._run_start: seeded draws until the loops start stable
         filters = initial_filters(w["gp"], w["orders"], rng, index)
         first = _problem(filters, 0, fixed=(2, 3))  # the x loop held at its start: no say in the theta design
-        if first.abscissa(first.pack()) < -w["margin"] or index == 0:
+        if first.abscissa(first.pack()) < -first.margin or index == 0:
             break
     t0 = time.perf_counter()
     r1 = optimise_start(first, first.pack(), index, w["max_iter"])
@@ -72,10 +71,10 @@ def _siso_start(index: int) -> dict:
             "wall_s": time.perf_counter() - t0}
 
 
-def siso_design(gp_design, gp_check, fs, orders: Orders, starts: int, jobs: int, seed: int, margin: float,
-                max_iter: int, min_damping: float) -> list[dict]:
+def siso_design(gp_design, gp_check, fs, orders: Orders, starts: int, jobs: int, seed: int, constraints: Constraints,
+                max_iter: int) -> list[dict]:
     """Every SISO start's result (see the module docstring)."""
-    args = (gp_design, gp_check, fs, orders, margin, max_iter, seed, min_damping)
+    args = (gp_design, gp_check, fs, orders, constraints, max_iter, seed)
     if jobs <= 1:
         _init(*args)
         return [_siso_start(i) for i in range(starts)]
@@ -86,9 +85,8 @@ def siso_design(gp_design, gp_check, fs, orders: Orders, starts: int, jobs: int,
         return list(pool.map(_siso_start, range(starts)))
 
 
-def _theta_cost(gp_design, filters, margin, min_damping) -> float:
-    p = DesignProblem(gp_design, filters, GAMMA_OFF, f_grid=design_grid(), stability_margin=margin,
-                      min_damping=min_damping, objective_output=0)
+def _theta_cost(gp_design, filters, constraints: Constraints) -> float:
+    p = DesignProblem(gp_design, filters, GAMMA_OFF, f_grid=design_grid(), constraints=constraints, objective_output=0)
     return float(np.sqrt(p.exact(p.pack()).h2_sq))
 
 
@@ -117,11 +115,11 @@ def run_siso_mimo(config: str, starts: int, jobs: int, seed: int, out: str, fs: 
     orders = Orders(**dataclasses.asdict(sp.orders))
     t0 = time.perf_counter()
     log(f"{cfg.name}: SISO ({starts} starts: theta loop for z1, then x for z2) ...")
-    siso = siso_design(gp_design, gp, fs, orders, starts, jobs, seed, sp.stability_margin, sp.max_iter,
-                       sp.min_damping)
+    constraints = Constraints.of(sp)
+    siso = siso_design(gp_design, gp, fs, orders, starts, jobs, seed, constraints, sp.max_iter)
     log(f"{cfg.name}: MIMO ({starts} starts: z2 subject to ||z1||_inf < {sp.gamma_theta:g}) ...")
     mimo = synthesise(gp_design, orders, sp.gamma_theta, starts=starts, jobs=jobs, seed=seed,
-                      margin=sp.stability_margin, max_iter=sp.max_iter, sampled=(gp, fs), min_damping=sp.min_damping)
+                      constraints=constraints, max_iter=sp.max_iter, sampled=(gp, fs))
     good = [r for r in siso if r["feasible"]]
     if not good or mimo.best is None:
         raise RuntimeError(f"{cfg.name}: no feasible {'SISO' if not good else 'MIMO'} design in {starts} starts")
@@ -134,8 +132,7 @@ def run_siso_mimo(config: str, starts: int, jobs: int, seed: int, out: str, fs: 
         asd = np.sqrt(graph.platform_psd(f))
         curves[name] = asd
         exact_x = mimo.best.cost if name == "MIMO" else best_siso["x_cost"]
-        theta_cost = best_siso["theta_cost"] if name == "SISO" else _theta_cost(
-            gp_design, filters, sp.stability_margin, sp.min_damping)
+        theta_cost = best_siso["theta_cost"] if name == "SISO" else _theta_cost(gp_design, filters, constraints)
         hinf = best_siso["hinf_theta"] if name == "SISO" else mimo.best.hinf_theta
         rows[name] = {"theta_h2_cost": theta_cost, "x_h2_cost": exact_x, "hinf_theta": hinf,
                       "theta_rms_rad": {"0.01-0.1 Hz": band_rms(f, asd[1], 0.01, 0.1),
