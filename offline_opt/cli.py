@@ -11,7 +11,7 @@ import json
 import sys
 from pathlib import Path
 
-from .config import ConfigError
+from .errors import ConfigError
 
 EXIT_BAD_INPUT = 2
 

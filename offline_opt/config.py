@@ -16,7 +16,7 @@ Examples
 >>> load_mapping(Mass, {"m": 2.0, "q": 1.0}, where="example.yaml")
 Traceback (most recent call last):
 ...
-offline_opt.config.ConfigError: example.yaml: q: unknown key (allowed: m)
+offline_opt.errors.ConfigError: example.yaml: q: unknown key (allowed: m)
 """
 from __future__ import annotations
 

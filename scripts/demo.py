@@ -100,7 +100,7 @@ def comparison_figure(out: Path) -> Path:
 
 
 def table(out: Path) -> str:
-    from offline_opt.analysis.analyze import band_rms
+    from offline_opt.models.spectra import band_rms
 
     rows = {}
     for cfg in CONFIGS:

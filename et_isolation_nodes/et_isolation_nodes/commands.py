@@ -124,6 +124,6 @@ def _cmd_replay(args) -> int:
 
 def _cmd_node(args) -> int:
     """``etiso node NAME [--ros-args ...]``: the arguments are handed to the node untouched."""
-    from .sim import node_entry
+    from .registry import node_entry
 
     return node_entry([args.name, *args.ros_args])

@@ -1,4 +1,6 @@
-"""Every runnable node: name -> module (each module has ``main(args=None)``)."""
+"""Every runnable node: name -> module (each module has ``main(args=None)``), and ``etiso node NAME``."""
+import sys
+
 NODES = {
     "ground_playback": "et_isolation_nodes.ground_playback",
     "plant_sim": "et_isolation_nodes.plant_sim",
@@ -27,3 +29,11 @@ def node_main(name: str):
     import importlib
 
     return importlib.import_module(NODES[name]).main
+
+
+def node_entry(argv: list[str]) -> int:
+    """``etiso node NAME [--ros-args ...]``."""
+    if not argv or argv[0] not in NODES:
+        print(f"etiso node: expected one of {', '.join(NODES)}", file=sys.stderr)
+        return 2
+    return node_main(argv[0])(args=[sys.argv[0]] + argv[1:])

@@ -9,11 +9,10 @@ Run from a shell (needs the ros extra)::
 from __future__ import annotations
 
 import os
-import sys
 import time
 from pathlib import Path
 
-from offline_opt.config import ConfigError
+from offline_opt.errors import ConfigError
 
 from . import common
 from .domain import reserve_domain_id
@@ -101,13 +100,3 @@ def _controller_status(built) -> dict:
             return {k: getattr(s, k) for k in ("state", "gain", "nonfinite_inputs", "missing_inputs", "safe_entries",
                                                "saturations", "index_gaps", "duplicates", "disordered")}
     return {}
-
-
-def node_entry(argv: list[str]) -> int:
-    """``etiso node NAME [--ros-args ...]``."""
-    from .registry import NODES, node_main
-
-    if not argv or argv[0] not in NODES:
-        print(f"etiso node: expected one of {', '.join(NODES)}", file=sys.stderr)
-        return 2
-    return node_main(argv[0])(args=[sys.argv[0]] + argv[1:])

@@ -90,13 +90,6 @@ def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
     return welch, fs, expected, info["custom_data"]
 
 
-def band_rms(freq, asd, lo: float, hi: float) -> float:
-    """RMS over lo..hi Hz of a one-sided ASD on the grid ``freq`` (trapezoid in f)."""
-    f, a = np.asarray(freq), np.asarray(asd)
-    sel = (f >= lo) & (f <= hi)
-    return float(np.sqrt(np.trapezoid(a[sel] ** 2, f[sel])))
-
-
 def total_samples(info: dict, topic: str, fs: float = 0.0) -> int:
     """The record's length in samples, from metadata.yaml: its duration times fs (the topic's message
     count where that is larger: a message may hold one sample or a block)."""

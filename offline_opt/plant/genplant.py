@@ -48,6 +48,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -257,9 +258,18 @@ class GeneralizedPlant:
         return self.fits[name].response(f)  # eta_{theta,x}_{sens,disp}
 
 
-def fit_colouring_filters(cfg: Configuration, models: NoiseModels | None = None) -> dict[str, AsdFit]:
-    """Fit every colouring filter and weight of a configuration (in nm / nrad)."""
-    nm = models or NoiseModels(cfg)
+def fit_colouring_filters(cfg: Configuration) -> dict[str, AsdFit]:
+    """Fit every colouring filter and weight of a configuration (in nm / nrad).
+
+    The fits are a function of the configuration alone, and take seconds: they are made once per process
+    and configuration (the returned dict is shared; AsdFit is frozen).
+    """
+    return dict(_fits(cfg))
+
+
+@functools.lru_cache(maxsize=8)
+def _fits(cfg: Configuration) -> tuple:
+    nm = NoiseModels(cfg)
     fp = cfg.fit
     kw = dict(band_hz=fp.band_hz, target_db=fp.target_db, max_order=fp.max_order, per_decade=fp.per_decade)
     fits = {
@@ -278,7 +288,7 @@ def fit_colouring_filters(cfg: Configuration, models: NoiseModels | None = None)
                                     rolloff_poles=3, **kw)
     # The HoQI readout on its own: reported (it is inside eta_disp and eta_sens), not a block of P.
     fits["hoqi"] = fit_asd("hoqi", lambda f: NM * nm.hoqi(f), **kw)
-    return fits
+    return tuple(fits.items())
 
 
 def _times_s_squared(fit: AsdFit, f_lo_hz: float, also: OustaloupWeight | None = None) -> StateSpace:
@@ -321,7 +331,7 @@ def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None =
     sample as the blend they join, so they are not delayed.
     """
     models = NoiseModels(cfg)
-    fits = fits or fit_colouring_filters(cfg, models)
+    fits = fits or fit_colouring_filters(cfg)
     isi = models.isi
     g2p = isi.ground_to_platform()
     act = isi.actuator_to_platform()

@@ -20,7 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from offline_opt.analysis.analyze import band_rms
+from offline_opt.models.spectra import band_rms
 from .objective import Constraints, DesignProblem, si_sos
 from .multistart import (COUPLED_RESOLUTION, Orders, coupled_radius, design_grid, initial_filters, optimise_start,
                         synthesise)

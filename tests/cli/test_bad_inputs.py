@@ -3,13 +3,14 @@
 Each case builds its bad input in a fresh folder, runs `etiso`, and expects exit code 2, a message
 naming the offending file, key or argument, no traceback, and no output left behind that looks whole.
 """
+import functools
 import json
 import subprocess
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 OMNISENS_YAML = ROOT / "offline_opt" / "configs" / "omnisens.yaml"
 
 
@@ -19,10 +20,15 @@ def _config(tmp, text):
     return p
 
 
-def _filters(tmp, mutate):
+@functools.lru_cache(maxsize=1)
+def _nominal_text() -> str:
     from offline_opt.export.nominal import nominal_filters_document
 
-    doc = nominal_filters_document("omnisens", 1024.0)
+    return json.dumps(nominal_filters_document("omnisens", 1024.0))
+
+
+def _filters(tmp, mutate):
+    doc = json.loads(_nominal_text())  # a fresh copy for each case to break
     text = mutate(doc)
     p = tmp / "filters.json"
     p.write_text(text if isinstance(text, str) else json.dumps(doc))

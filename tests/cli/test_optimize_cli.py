@@ -2,6 +2,8 @@
 import json
 import subprocess
 
+import pytest
+
 
 def test_refuses_to_overwrite(etiso, env, tmp_path):
     (tmp_path / "filters.json").write_text("{}")
@@ -17,6 +19,7 @@ def test_bad_arguments(etiso, env, tmp_path):
     assert res.returncode == 2 and "--starts" in res.stderr and "Traceback" not in res.stderr
 
 
+@pytest.mark.slow
 def test_one_start_is_exported_or_rejected_with_a_reason(etiso, env, tmp_path):
     out = tmp_path / "design"
     res = subprocess.run(etiso + ["optimize", "brs_t360", "--starts", "1", "--jobs", "1", "--seed", "0", "--out",

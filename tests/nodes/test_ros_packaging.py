@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 NODES = ["bag_replay", "brs_sensor", "controller", "ground_playback", "hoqi_sensor", "omnisens_sensor",
          "plant_sim", "recorder", "t360_sensor"]
 

@@ -90,6 +90,7 @@ def test_h2syn_approaches_the_infimum_as_its_control_penalty_vanishes(tau):
         assert inf > 1.2 * no_delay  # the delay costs something visible
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["omnisens", "brs_t360"])
 def test_the_full_order_bound_lies_between_the_acausal_bound_and_the_open_loop(name):
     gp = plant_for(name)
@@ -114,6 +115,7 @@ def test_a_plant_whose_actuation_has_a_right_half_plane_zero_is_refused():
         rc.full_order_h2(gp)
 
 
+@pytest.mark.slow
 def test_on_the_coupled_plant_the_x_loop_bound_checks_the_path_its_theta_loop_leaves():
     import dataclasses
 

@@ -14,7 +14,9 @@ from offline_opt.synthesis.multistart import Orders, initial_filters
 def _constraints(gp, **given):
     """The constraints these tests were written with: the configuration's sensitivity bound and coupled damping
     cone, a margin and no damping cone unless given."""
-    return dataclasses.replace(Constraints.of(gp.config.synthesis), stability_margin=given.pop("stability_margin", 1e-4),
+    cfg = getattr(gp, "config", None)  # a generic plant has none: no bound, no cone
+    base = Constraints.of(cfg.synthesis) if cfg is not None else Constraints()
+    return dataclasses.replace(base, stability_margin=given.pop("stability_margin", 1e-4),
                                min_damping=given.pop("min_damping", 0.0), **given)
 
 

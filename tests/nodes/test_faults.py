@@ -11,6 +11,8 @@ import time
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.ros
+
 FS = 1024.0
 DROP = (500, 530)  # OmniSens silent (its node killed): HoQI and the grants go on
 NAN_AT, INF_AT = 1000, 1001

@@ -44,6 +44,7 @@ def _node_maths_growth(cfg, sos, gain, seconds=80.0):
     return np.polyfit(times, np.log(peaks), 1)[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gain_index", [1, 9])
 def test_growth_rate_matches_the_node_maths(gain_index):
     """The nominal OmniSens design is unstable on the coupled ISI (0.18 Hz) at every gain: a clean case."""

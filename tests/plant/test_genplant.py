@@ -145,6 +145,7 @@ def _coupled(name):
         cfg, synthesis=dataclasses.replace(cfg.synthesis, design_plant="coupled")))
 
 
+@pytest.mark.slow
 def test_the_coupled_plant_closes_the_loop_the_platform_does():
     """synthesis.design_plant = coupled: P closed by the filters against the 2x2 ISI closed by hand.
 

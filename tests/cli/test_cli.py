@@ -10,6 +10,7 @@ from offline_opt.models.configuration import CONFIG_DIR
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["omnisens", "brs_t360"])
 def test_models_json_and_plots(etiso, env, tmp_path, name):
     out = tmp_path / "plots"
