@@ -5,6 +5,12 @@ it.  It is parsed with :func:`yaml.safe_load` and mapped field by field onto a
 frozen dataclass; an unknown key, a missing key or a value of the wrong type
 raises :class:`ConfigError`, whose message names the file and the dotted key.
 
+A section whose dataclass has a ``sources`` field (:class:`Sources`) must say
+where each of its numbers comes from: ``sources`` maps every numeric field to a
+line that begins with ``checked:`` (a public figure that was read, and where) or
+``assumed:`` (ours, with the reason).  A number without one, or a source for a
+field that does not exist, is an error naming the key.
+
 Examples
 --------
 >>> import dataclasses
@@ -30,7 +36,59 @@ import yaml
 
 from .errors import ConfigError
 
-__all__ = ["ConfigError", "load_mapping", "read_yaml", "require_asd_table", "require_positive"]
+__all__ = ["ConfigError", "Sources", "load_mapping", "read_yaml", "require_asd_table", "require_positive"]
+
+
+SOURCE_KINDS = ("checked:", "assumed:")
+
+
+@dataclasses.dataclass(frozen=True)
+class Sources:
+    """Where each number of a configuration section comes from: field -> "checked: ..." or "assumed: ..."."""
+
+    items: tuple = ()
+
+    def get(self, key: str, default: str = "") -> str:
+        return dict(self.items).get(key, default)
+
+    def as_dict(self) -> dict:
+        return dict(self.items)
+
+    def __contains__(self, key) -> bool:
+        return key in dict(self.items)
+
+
+def _sources(value, where: str, key: str) -> Sources:
+    if not isinstance(value, dict):
+        raise _fail(where, key, f"expected a mapping of field -> source line, got {type(value).__name__}")
+    for k, v in value.items():
+        if not isinstance(v, str) or not v.startswith(SOURCE_KINDS):
+            raise _fail(where, f"{key}.{k}", f"must be a line beginning with 'checked:' or 'assumed:', got {v!r}")
+    return Sources(tuple(sorted(value.items())))
+
+
+def _is_number_like(value) -> bool:
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, (int, float)):
+        return True
+    return isinstance(value, tuple) and bool(value) and all(_is_number_like(v) for v in value)
+
+
+def _require_sources(obj, where: str, prefix: str) -> None:
+    """Every number of ``obj`` (and every nested section without sources of its own) has a source line."""
+    sources = obj.sources
+    names = {f.name for f in dataclasses.fields(obj)} - {"sources"}
+    dotted = f"{prefix}.sources" if prefix else "sources"
+    for key in sources.as_dict():
+        if key not in names:
+            raise _fail(where, f"{dotted}.{key}", f"no such field to source (fields: {', '.join(sorted(names))})")
+    for name in sorted(names):
+        value = getattr(obj, name)
+        nested = dataclasses.is_dataclass(value) and not any(f.name == "sources" for f in dataclasses.fields(value))
+        if (_is_number_like(value) or nested) and name not in sources:
+            raise _fail(where, f"{dotted}.{name}", "missing: every number says where it comes from ('checked: ...' "
+                                                   "with the public figure read, or 'assumed: ...' with the reason)")
 
 
 def _fail(where: str, key: str, reason: str) -> ConfigError:
@@ -39,6 +97,8 @@ def _fail(where: str, key: str, reason: str) -> ConfigError:
 
 def _convert(tp, value, where: str, key: str):
     origin = typing.get_origin(tp)
+    if tp is Sources:
+        return _sources(value, where, key)
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise _fail(where, key, f"expected a mapping, got {type(value).__name__}")
@@ -118,6 +178,8 @@ def load_mapping(cls, mapping: dict, *, where: str, prefix: str = ""):
             continue
         kwargs[name] = _convert(hints[name], mapping[name], where, dotted)
     obj = cls(**kwargs)
+    if "sources" in fields and fields["sources"].type in (Sources, "Sources"):
+        _require_sources(obj, where, prefix)
     validate = getattr(obj, "validate", None)
     if validate is not None:
         validate(where, prefix)

@@ -66,20 +66,20 @@ class Controller(LifecycleNode):
     # -- lifecycle -------------------------------------------------------------------------------
     def on_configure(self, state) -> TransitionCallbackReturn:
         from offline_opt.runtime.controller_core import ControllerCore
-        from offline_opt.runtime.filter_file import load_filters, load_max_ramp_s
+        from offline_opt.runtime.filter_file import read_filter_file
 
         try:
-            sos = load_filters(self.p["filters"], self.fs)
+            design = read_filter_file(self.p["filters"], self.fs)
             ramp_s = float(self.p["ramp_s"])
-            bound = load_max_ramp_s(self.p["filters"])
+            bound = design.max_ramp_s
             if bound is not None and ramp_s > bound:
                 # A conditionally stable design: a slower ramp lets disturbances grow (offline_opt.synthesis.engagement).
                 self.get_logger().info(f"ramp_s {ramp_s:g} s shortened to the filters' engagement bound {bound:.3g} s")
                 ramp_s = bound
             self.ramp_s = ramp_s
-            self.core = ControllerCore(sos, self.fs, self.p["force_limit_n"], self.p["torque_limit_nm"],
+            self.core = ControllerCore(design.sos, self.fs, self.p["force_limit_n"], self.p["torque_limit_nm"],
                                        ramp_s, int(self.p["stale_limit"]),
-                                       tuple(float(c) for c in self.p["calibration"]))
+                                       tuple(float(c) for c in self.p["calibration"]), design.structure)
         except Exception as exc:
             self.configure_error = f"filters: {exc}"
             self.get_logger().error(self.configure_error)

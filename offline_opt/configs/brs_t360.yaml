@@ -1,9 +1,9 @@
 # BRS-T360: a BRS with interferometric readout senses theta, a Trillium 360 senses x (paper, Sec. 2).
-# Every section says where its numbers come from.  Floats are written 5.0e-6, never 5e-6.
+# Every number says where it comes from (sources: "checked: ..." a public figure read, with where, or
+# "assumed: ..." ours, with the reason).  Floats are written 5.0e-6, never 5e-6.
 name: brs_t360
 description: "ISI platform with a BRS (interferometric readout) for tilt, a T360 for translation, HoQI displacement sensors"
 isi:
-  source: "paper, Appendix B table (OmniSens ISI); damping_ratio is ours (Q = 100)"
   m_u: 415.35
   m_s: 209.65
   J_yy: 72.4
@@ -15,56 +15,80 @@ isi:
   k_zz: 3.34e+4
   g: 9.81
   damping_ratio: 0.005
+  sources:
+    m_u: "checked: paper, Appendix B table (moving mass of platform, 415.35 kg)"
+    m_s: "checked: paper, Appendix B table (moving mass of payload, 209.65 kg)"
+    J_yy: "checked: paper, Appendix B table (J_yy = 72.4 kg m^2)"
+    r_s: "checked: paper, Appendix B table (blade-spring tip radius 300 mm)"
+    z_cog: "checked: paper, Appendix B table (z_CoG = 694.9 mm)"
+    z_lzmp: "checked: paper, Appendix B table (z_LZMP = 612.8 mm)"
+    z_s: "checked: paper, Appendix B table (payload CoG z_s = 900 mm)"
+    k_xx: "checked: paper, Appendix B table (flexure k_xx = 1.37e4 N/m, from FEA)"
+    k_zz: "checked: paper, Appendix B table (blade spring k_zz = 3.34e4 N/m, from FEA)"
+    g: "assumed: standard gravity; Appendix B gives none (the paper's Appendix A uses 9.834)"
+    damping_ratio: "assumed: a flexure Q of 100 on both coupled modes; the paper's model is undamped"
 ground:
-  source: "parametric high-noise deep-site model (offline_opt/ground.py); microseism about 2x the Sos Enattos Rayleigh ASD, Rayleigh speeds of Sos Enattos (shared/reference/noise_anchors.md)"
-  lf_asd: 1.0e-6
-  lf_f_hz: 1.0e-2
-  lf_slope: 2.0
-  ms_asd: 3.0e-7
-  ms_f_hz: 0.18
-  ms_sigma: 0.6
-  hf_asd: 5.0e-9
-  hf_f_hz: 1.0
-  hf_slope: 2.0
-  rayleigh_f_hz: [0.1, 1.0, 10.0]
-  rayleigh_speed_m_s: [3500.0, 2600.0, 1200.0]
+  site: sos_enattos
+  smoothing_decades: 0.03
+  sources:
+    smoothing_decades: "assumed: the site table's log ASD averaged over a Gaussian of 0.03 decade: its 0.1-Hz and 1-Hz steps and the 10 Hz line, one step wide, would need colouring filters of 18 states; it moves the file's values by at most 0.2 dB at 0.1, 0.5 and 1 Hz, 0.8 dB at the 0.2 Hz microseism peak and 2 dB at the 10 Hz line"
+    site: "checked: the Sos Enattos Rayleigh-wave PSD and dispersion of the ET-NoiseBudget files (public copy lpesenti/Archimedes_repo, ET-NoiseBudget-master/acoustic_spectra/; configs/sites/sos_enattos.yaml): an ET candidate site's measured spectrum, as the paper designs on measured site data (its LNGS GIGS 90th percentile is not public here); below the file's 0.1 Hz the ratio to Peterson's NLNM there is held and above 50 Hz the acceleration is held flat (assumed)"
 hoqi:
-  source: "Cooper et al. 2018 (CQG 35 095007): ~2e-14 m/rtHz white, ~7e-11 m/rtHz at 10 mHz (noise_anchors.md, from memory); slope 1.5 ours"
-  floor_asd: 2.0e-14
-  asd_at_ref: 7.0e-11
-  f_ref_hz: 1.0e-2
-  slope: 1.5
+  freq_hz: [0.01, 0.03, 0.1, 0.2, 0.5, 1.0, 10.0, 100.0, 300.0]
+  asd_m: [1.4142e-11, 3.5355e-12, 7.0711e-13, 4.2426e-13, 2.1213e-13, 1.4142e-13, 4.2426e-14, 1.4142e-14, 1.4142e-14]
+  sources:
+    freq_hz: "checked: pygwinc 0.6.2, gwinc/noise/seismic.py, seismic_BSC_ISI_6D: the frequencies of its rotation self-noise table (SEI_F)"
+    asd_m: "checked: pygwinc 0.6.2 seismic_BSC_ISI_6D rotation self-noise (SEI_R_self: 2e-11, 5e-12, 1e-12, 6e-13, 3e-13, 2e-13, 6e-14, 2e-14, 2e-14 rad/rtHz; a 6D interferometric isolator after Mow-Lowry and Martynov, arXiv 1801.01468), referred to one interferometer's displacement through the OmniSens tilt readout: n = theta sqrt(2) p_r with p_r = 0.5 m (assumed, sensors.reference_mass.p_r). No public HoQI measurement was found (the paper fits Mitchell et al. 2024)"
 sensors:
   kind: brs_t360
-  source: "displacement_lever_arm_m = r_s, the blade-tip radius where the ISI's vertical sensors sit (our choice)"
   displacement_lever_arm_m: 0.300
+  sources:
+    displacement_lever_arm_m: "assumed: r_s, the blade-tip radius where the ISI's vertical displacement sensors sit"
   brs:
-    source: "period 120 s: BRS beam balances have 120-300 s periods (M. P. Ross, public BRS page, checked); I_beam 0.59 kg m^2, Q 3000, 0.45 m readout arm from memory of Venkateswara et al. 2014 (RSI 85 015005), not checked; HoQI readout as the paper's upgrade (Mitchell et al. 2024)"
-    I_beam: 0.59
-    period_s: 120.0
-    q_flexure: 3000.0
-    arm_m: 0.45
+    I_beam: 0.0941
+    period_s: 56.18
+    q_flexure: 294.0
+    arm_m: 0.1524
     temperature: 293.0
     mode_q: 10.0
+    sources:
+      I_beam: "checked: the CRS, the BRS's compact sibling with the interferometric readout the paper's upgrade follows (mpross/CRS-Analysis, CRSSpec_RSI.m: I = 0.0941 kg m^2); no public figure of the upgraded BRS itself"
+      period_s: "checked: CRSSpec_RSI.m, f0 = 17.8 mHz (period 1/f0 = 56.18 s; fielded BRSs have 120-300 s, mpross.net/rotation-sensors)"
+      q_flexure: "checked: CRSSpec_RSI.m, Q = 294"
+      arm_m: "checked: CRSSpec_RSI.m, lever arm R = 15.24e-2 m (each interferometer's distance from the pivot)"
+      temperature: "checked: CRSSpec_RSI.m, T = 293 K"
+      mode_q: "assumed: Q = 10 given to the mode in the noise referral only (as for the OmniSens reference mass)"
   t360:
-    source: "no public T360 table could be checked; Trillium 240 specification self-noise (B. Lantz, SEI_sensor_noise.m, checked in noise_anchors.md) converted to acceleration, a = (2 pi f)^2 x"
-    freq_hz: [1.0e-2, 1.0e-1, 1.0, 10.0]
-    accel_asd_nm_s2: [0.5527, 0.3119, 0.4343, 3.948]
+    freq_hz: [1.0e-2, 8.0e-2, 0.23, 1.0, 10.0]
+    accel_asd_nm_s2: [0.5527, 0.312, 0.312, 0.4343, 3.948]
+    sources:
+      freq_hz: "assumed: no public T360 table was found (the paper takes the manufacturer's GSN curve); the Trillium 240 specification stands in, at the frequencies where its figures are checked"
+      accel_asd_nm_s2: "assumed: the T240 specification self-noise as the T360's (checked: B. Lantz SEI_sensor_noise.m T240spec, 1.4e-7, 1.1e-11, 1.0e-12 m/rtHz at 0.01, 1, 10 Hz, converted a = (2 pi f)^2 x; and 3.12e-10 m/s^2/rtHz from 0.08 to 0.23 Hz, pygwinc and SEI_sensor_noise.m); docs/fidelity.md gives the headline ratio with it halved and doubled"
 weights:
-  source: "paper, Sec. 3: alpha = 0.5; lambda_x corners ours (pole and zero below the 1.1 Hz table mode, DC gain 10)"
   alpha: 0.5
   oustaloup_sections_per_decade: 1.5
   lambda_pole_hz: 0.05
   lambda_zero_hz: 0.5
+  sources:
+    alpha: "checked: paper, Sec. 3 (alpha = 0.5, the value used in the study)"
+    oustaloup_sections_per_decade: "assumed: 1.5 sections a decade keeps the weight within 0.1 dB of f^-alpha in band (Oustaloup 2000; etiso models reports it)"
+    lambda_pole_hz: "assumed: the paper puts lambda_x's pole below the table resonance and gives no number; 0.05 Hz"
+    lambda_zero_hz: "assumed: lambda_x's zero at 0.5 Hz, a DC gain of 10 on the open-loop motion below the pole"
 fit:
   band_hz: [1.0e-2, 1.0e+2]
   target_db: 1.0
-  max_order: 12
+  max_order: 20
   per_decade: 40
   tilt_eps_hz: 1.0e-4
   g_tilt: 9.81
+  sources:
+    band_hz: "assumed: the design band, 10 mHz to 100 Hz"
+    target_db: "assumed: every colouring filter and weight within 1 dB of its ASD over the band"
+    max_order: "assumed: up to 20 states a fit (the site spectra's measured structure needs 16-17 to reach 1 dB)"
+    per_decade: "assumed: 40 fit points a decade (the error is judged on a grid 4x denser)"
+    tilt_eps_hz: "assumed: T = -g/s^2 regularised two decades below the band (offline_opt/models/tilt.py)"
+    g_tilt: "assumed: standard gravity in the tilt coupling"
 synthesis:
-  source: "orders: etiso sweep (2 starts a trial, max_sensitivity 3: best cost 36.8; the paper's Table 2 orders K_x/K_theta/H_x/H_theta = 8/6/7/3 gave no feasible design in 2 starts with our optimiser); gamma_theta ours and relaxed, as the paper allows (Sec. 3: theta residual within 150x xi_theta; xi_theta is far lower with the BRS, and 30 was not reached: best stable 101.8 over 4 starts); margin below the slowest tilt-regularisation pole (6.3e-4 rad/s); delay_samples = 1 sample of compute + 1/2 of zero-order hold; coupled_min_damping 0.3: the loop the ISI cross terms close had a pole at 0.18 Hz damped 0.002, a resonance 1000x above the open loop in the graph that P (SISO diagonal) never weighs; 0.05 still left a 0.24 Hz resonance (x 10.8x the open loop, in the microseism) in the 30-start design; 0.3 (8 starts) cost 2 % on P; max_sensitivity 3 keeps at least 19 deg of phase margin on the delayed design plant (without it the x loop kept 0.3 deg when sampled); min_damping 0.002, below the ISI modes' own 0.005 so that a mode the loop leaves alone never binds, keeps fast loop poles clear of what the discretisation moves them by (about 0.005 rad/s at 16 Hz, seen)"
   orders:
     K_x: 4
     K_theta: 4
@@ -77,3 +101,15 @@ synthesis:
   min_damping: 0.002
   max_sensitivity: 3.0
   coupled_min_damping: 0.3
+  design_plant: coupled
+  tilt_subtraction: false
+  actuator_decoupling: false
+  sources:
+    orders: "assumed: etiso sweep (2 starts a trial, max_sensitivity 3: best cost 36.8); the paper's Table 2 orders 8/6/7/3 gave no feasible design in 2 starts with our optimiser"
+    gamma_theta: "assumed: relaxed, as the paper allows (Sec. 3): theta residual within 150x xi_theta; 30 was not reached (best stable 101.8 over 4 starts)"
+    stability_margin: "assumed: below the slowest tilt-regularisation pole (6.3e-4 rad/s)"
+    max_iter: "assumed: SLSQP iterations per local round"
+    delay_samples: "assumed: one sample of compute plus half a sample of zero-order hold at the node rate"
+    min_damping: "assumed: below the ISI modes' own 0.005, so that a mode the loop leaves alone never binds"
+    max_sensitivity: "assumed: |S| <= 3 keeps at least 19 deg of phase margin on the delayed design plant"
+    coupled_min_damping: "assumed: 0.3: the loop the ISI cross terms close had a 0.18 Hz pole damped 0.002 (1000x the open loop on the graph); 0.05 still left a 0.24 Hz resonance"

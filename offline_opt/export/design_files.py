@@ -48,6 +48,7 @@ def filter_record(name: str, sys: StateSpace, fs: float) -> dict:
 
 
 def filters_document(gp: GeneralizedPlant, si: dict[str, StateSpace], fs: float) -> dict:
+    from offline_opt.plant.sampled_graph import design_structure
     from offline_opt.synthesis.engagement import engagement
 
     records = {name: filter_record(name, sys, fs) for name, sys in si.items()}
@@ -62,8 +63,18 @@ def filters_document(gp: GeneralizedPlant, si: dict[str, StateSpace], fs: float)
                            "positive feedback u = K y with the minus signs inside the plant",
         "units": "SI: s in rad/s, roots in rad/s, K_theta N m/rad, K_x N/m, H dimensionless",
         "filters": records,
+        "structure": structure_record(design_structure(gp.config, fs)),
         "engagement": engagement(gp.config, sos, fs),
     }
+
+
+def structure_record(structure) -> dict:
+    """filters.json's ``structure``: [F_x, tau_y] = actuation_matrix [x command, theta command] (SI), and the
+    tilt coupling's sections when the x inertial sensor is corrected as x_in - T theta_in (null: not)."""
+    return {"actuation_matrix": [list(map(float, row)) for row in structure.actuation],
+            "tilt_subtraction_sos": None if structure.tilt_sos is None else np.asarray(structure.tilt_sos).tolist(),
+            "note": "F_x, tau_y = -gain * actuation_matrix @ [u4, u2]; with tilt_subtraction_sos the controller "
+                    "blends x_inertial - T(theta_inertial)"}
 
 
 def plant_npz_bytes(gp: GeneralizedPlant) -> bytes:

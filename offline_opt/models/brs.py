@@ -31,7 +31,7 @@ import dataclasses
 
 import numpy as np
 
-from offline_opt.config import require_positive
+from offline_opt.config import Sources, require_positive
 from .reference_mass import K_BOLTZMANN
 
 
@@ -43,7 +43,7 @@ class BrsParams:
     arm_m: float  #: distance of each interferometric readout from the pivot, m
     temperature: float  #: K
     mode_q: float = 10.0  #: Q given to the mode in the noise referral (ours)
-    source: str = ""
+    sources: Sources = Sources()
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "I_beam", "period_s", "q_flexure", "arm_m", "temperature", "mode_q")

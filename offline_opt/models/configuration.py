@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import Literal
 
 from .brs import BrsParams
-from offline_opt.config import ConfigError, load_mapping, read_yaml, require_positive
-from .ground import GroundParams
+from offline_opt.config import ConfigError, Sources, load_mapping, read_yaml, require_positive
+from .ground import GroundParams, ground_model
 from .hoqi import HoqiParams
 from .isi import IsiParams
 from .reference_mass import ReferenceMassParams
@@ -36,7 +36,7 @@ class SensorsParams:
     reference_mass: ReferenceMassParams | None = None
     brs: BrsParams | None = None
     t360: T360Params | None = None
-    source: str = ""
+    sources: Sources = Sources()
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "displacement_lever_arm_m")
@@ -52,7 +52,7 @@ class WeightsParams:
     oustaloup_sections_per_decade: float
     lambda_pole_hz: float  #: lambda_x = (s + w_z)/(s + w_p): its pole (below the table resonance)
     lambda_zero_hz: float  #: and its zero; DC gain w_z/w_p
-    source: str = ""
+    sources: Sources = Sources()
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "alpha", "oustaloup_sections_per_decade", "lambda_pole_hz", "lambda_zero_hz")
@@ -70,6 +70,7 @@ class FitParams:
     per_decade: int
     tilt_eps_hz: float  #: regularisation of T = -g/s^2, see offline_opt.models.tilt
     g_tilt: float  #: g used in the tilt coupling, m/s^2
+    sources: Sources = Sources()
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "target_db", "max_order", "per_decade", "tilt_eps_hz", "g_tilt")
@@ -113,7 +114,13 @@ class SynthesisParams:
     #: "diagonal": P holds the ISI's diagonal responses only, as the paper's Appendix C; "coupled": P holds
     #: the whole 2x2 ground and actuator responses of the ISI, the platform the nodes simulate
     design_plant: str = "diagonal"
-    source: str = ""
+    #: the horizontal inertial sensor corrected by the tilt sensor before the blend, x_in - T theta_in (the
+    #: BRS tilt-subtraction practice): the platform's tilt leaves the x loop, the tilt sensor's noise enters
+    tilt_subtraction: bool = False
+    #: actuate in the ISI's static Cartesian basis: the x command is a force with the torque F h that keeps the
+    #: platform level at DC, the theta command a torque with the force that keeps it in place (LIGO ISI practice)
+    actuator_decoupling: bool = False
+    sources: Sources = Sources()
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "gamma_theta", "stability_margin", "max_iter")
@@ -156,4 +163,5 @@ def load_configuration(name_or_path: str) -> Configuration:
     if "path" in data:
         raise ConfigError(f"{path}: path: unknown key")
     cfg = load_mapping(Configuration, data, where=str(path))
+    ground_model(cfg.ground, path.parent)  # the ground's files (a site's, an asd_file) read and checked now
     return dataclasses.replace(cfg, path=str(path))

@@ -1,23 +1,20 @@
 """HoQI displacement-sensor noise.
 
-The Homodyne Quadrature Interferometer (Cooper et al. 2018, CQG 35 095007) is
-used for the ISI's platform-to-ground displacement sensors and for the
-OmniSens reference-mass readout.  Its noise is modelled as a white floor plus
-a low-frequency power law, summed in power::
+The Homodyne Quadrature Interferometer (Cooper et al. 2018, CQG 35 095007) reads the ISI's platform-to-ground
+displacement sensors and the OmniSens reference mass (and, as the paper's upgrade, the BRS).  Its readout
+noise is a table of ASD in m/sqrt(Hz), interpolated log-log with the end slopes continued (the project's
+"HoQI fit" is the colouring filter fitted to it).
 
-    n(f) = sqrt(floor**2 + (asd_at_ref * (f_ref / f)**slope)**2)   [m/sqrt(Hz)]
-
-The two anchor figures (about 2e-14 m/sqrt(Hz) at high frequency and about
-7e-11 m/sqrt(Hz) at 10 mHz) are from ``shared/reference/noise_anchors.md``,
-marked there as not checked against the paper; the slope 1.5 is our choice to
-join them smoothly.  The colouring filter fitted to this curve is the
-project's "HoQI fit".
+The shipped table has no direct public measurement behind it: it is pygwinc's rotation self-noise of a 6D
+interferometric inertial isolator of the OmniSens family (``seismic_BSC_ISI_6D``, after Mow-Lowry and
+Martynov, arXiv 1801.01468) referred back to one interferometer through the OmniSens geometry, n = theta
+sqrt(2) p_r (the configs say so, number by number).
 
 Examples
 --------
->>> p = HoqiParams(floor_asd=2.0e-14, asd_at_ref=7.0e-11, f_ref_hz=1.0e-2, slope=1.5)
->>> float(hoqi_asd(p, [1.0e-2])[0]) > 7.0e-11
-True
+>>> p = HoqiParams(freq_hz=(0.01, 1.0), asd_m=(1.0e-11, 1.0e-13))
+>>> f"{float(hoqi_asd(p, [0.1])[0]):.1e}"
+'1.0e-12'
 """
 from __future__ import annotations
 
@@ -25,22 +22,21 @@ import dataclasses
 
 import numpy as np
 
-from offline_opt.config import require_positive
+from offline_opt.config import Sources, require_asd_table
+
+from .tables import loglog_interp
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class HoqiParams:
-    floor_asd: float  #: white floor, m/sqrt(Hz)
-    asd_at_ref: float  #: low-frequency term at f_ref_hz, m/sqrt(Hz)
-    f_ref_hz: float
-    slope: float  #: power-law exponent of the low-frequency term
-    source: str = ""
+    freq_hz: tuple[float, ...]
+    asd_m: tuple[float, ...]  #: readout noise ASD, m/sqrt(Hz)
+    sources: Sources = Sources()
 
     def validate(self, where: str, prefix: str) -> None:
-        require_positive(where, prefix, self, "floor_asd", "asd_at_ref", "f_ref_hz", "slope")
+        require_asd_table(where, prefix, "freq_hz", "asd_m", self.freq_hz, self.asd_m)
 
 
 def hoqi_asd(params: HoqiParams, f_hz) -> np.ndarray:
     """HoQI displacement noise ASD in m/sqrt(Hz)."""
-    f = np.asarray(f_hz, dtype=float)
-    return np.hypot(params.floor_asd, params.asd_at_ref * (params.f_ref_hz / f) ** params.slope)
+    return loglog_interp(f_hz, params.freq_hz, params.asd_m)

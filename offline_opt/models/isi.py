@@ -21,7 +21,7 @@ Examples
 --------
 >>> isi = IsiModel(IsiParams(m_u=415.35, m_s=209.65, J_yy=72.4, r_s=0.3,
 ...                          z_cog=0.6949, z_lzmp=0.6128, z_s=0.9, k_xx=1.37e4,
-...                          k_zz=3.34e4, g=9.81, damping_ratio=0.005, source="paper"))
+...                          k_zz=3.34e4, g=9.81, damping_ratio=0.005))
 >>> round(isi.k_theta, 1)
 4029.7
 >>> [round(f, 3) for f in isi.modes_hz()]
@@ -34,7 +34,7 @@ import dataclasses
 import numpy as np
 import scipy.linalg
 
-from offline_opt.config import require_positive
+from offline_opt.config import Sources, require_positive
 from offline_opt.statespace import StateSpace
 
 
@@ -53,7 +53,7 @@ class IsiParams:
     k_zz: float  #: blade-spring stiffness along z, N/m
     g: float  #: gravitational acceleration, m/s^2
     damping_ratio: float  #: modal damping added to both modes (not in the paper)
-    source: str = ""
+    sources: Sources = Sources()
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "m_u", "m_s", "J_yy", "r_s", "k_xx", "k_zz", "g", "damping_ratio")
@@ -109,3 +109,13 @@ class IsiModel:
     def actuator_to_platform(self) -> StateSpace:
         """Transfer matrix [F_x, tau_y] -> [x, theta] (N -> m, N m -> rad)."""
         return self._ss(np.eye(2), np.zeros((2, 2)))
+
+    def decoupling_matrix(self) -> np.ndarray:
+        """[F_x, tau_y] = M [x command (N), theta command (N m)]: the ISI's static Cartesian basis.
+
+        The x command's torque h F makes K^-1 [F, tau] level (theta = 0 at DC), the theta command's force
+        3 k_xx h tau / k_theta keeps it in place (x = 0 at DC); above the modes the mass matrix, diagonal
+        at the centre of gravity, couples them again.
+        """
+        kx = self.K[0, 0]
+        return np.array([[1.0, kx * self.h / self.k_theta], [self.h, 1.0]])

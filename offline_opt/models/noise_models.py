@@ -16,23 +16,30 @@ Examples
 --------
 >>> from offline_opt.models.configuration import load_configuration
 >>> nm = NoiseModels(load_configuration("omnisens"))
->>> import numpy as np
+>>> from pathlib import Path
+
+from pathlib import Path
+
+import numpy as np
 >>> bool(np.all(nm.xi("x", [0.1, 1.0]) < nm.asd("x", "dist", [0.1, 1.0])))
 True
 """
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 
 from .acausal import acausal_optimum
 from .brs import brs_tilt_noise_asd
 from .configuration import Configuration
-from .ground import ground_displacement_asd, ground_tilt_asd
+from .ground import ground_model
 from .hoqi import hoqi_asd
 from .isi import IsiModel
 from .reference_mass import ReferenceMass
 from .sources import source as graph_source
 from .t360 import t360_displacement_asd
+from .tilt import tilt_coupling_regularised
 
 LOOPS = ("theta", "x")
 SOURCES = ("dist", "disp", "sens")
@@ -44,6 +51,7 @@ class NoiseModels:
     def __init__(self, cfg: Configuration):
         self.cfg = cfg
         self.isi = IsiModel(cfg.isi)
+        self.ground_model = ground_model(cfg.ground, Path(cfg.path).parent if cfg.path else ".")
         self._g2p = self.isi.ground_to_platform()
         self.reference_mass = ReferenceMass(cfg.sensors.reference_mass) if cfg.sensors.kind == "omnisens" else None
 
@@ -54,7 +62,7 @@ class NoiseModels:
         return (s + 2 * np.pi * w.lambda_zero_hz) / (s + 2 * np.pi * w.lambda_pole_hz)
 
     def ground(self, loop: str, f_hz) -> np.ndarray:
-        return ground_displacement_asd(self.cfg.ground, f_hz) if loop == "x" else ground_tilt_asd(self.cfg.ground, f_hz)
+        return self.ground_model.displacement_asd(f_hz) if loop == "x" else self.ground_model.tilt_asd(f_hz)
 
     def transmissibility(self, loop: str, f_hz) -> np.ndarray:
         """Diagonal ground-to-platform response G~ of the coupled ISI."""
@@ -64,16 +72,42 @@ class NoiseModels:
     def hoqi(self, f_hz) -> np.ndarray:
         return hoqi_asd(self.cfg.hoqi, f_hz)
 
-    def asd(self, loop: str, source: str, f_hz) -> np.ndarray:
+    @property
+    def coupled(self) -> bool:
+        """The configuration designs on the coupled ISI (synthesis.design_plant), so its xi is the coupled one."""
+        return self.cfg.synthesis.design_plant == "coupled"
+
+    def asd(self, loop: str, source: str, f_hz, coupled: bool | None = None, weighted: bool = True) -> np.ndarray:
+        """One of the paper's three noise sources of a loop (``dist``, ``disp``, ``sens``), SI/sqrt(Hz).
+
+        ``coupled`` (default: the configuration's design plant): ``dist`` is the coupled ISI's open-loop
+        platform motion from both ground inputs, and the horizontal inertial sensor's ``sens`` holds its tilt
+        term T theta at the coupled theta optimum xi_theta (where the paper's structure puts it; with
+        synthesis.tilt_subtraction, at the tilt sensor's own noise, which the subtraction puts there).
+        ``weighted``: the x ground with the design weight lambda_x, as P holds it (False: the physical ground).
+        """
         f = np.asarray(f_hz, dtype=float)
         if loop not in LOOPS or source not in SOURCES:
             raise KeyError(f"unknown loop/source {loop}/{source}")
+        coupled = self.coupled if coupled is None else coupled
         if source == "dist":
-            a = np.abs(self.transmissibility(loop, f)) * self.ground(loop, f)
-            return a * np.abs(self.lambda_x(f)) if loop == "x" else a
+            x_g = self.ground("x", f) * (np.abs(self.lambda_x(f)) if weighted else 1.0)
+            if not coupled:
+                return np.abs(self.transmissibility(loop, f)) * (x_g if loop == "x" else self.ground("theta", f))
+            G = self._g2p.freqresp(f)[0 if loop == "x" else 1]  # this loop's response to [x_g, theta_g]
+            return np.hypot(np.abs(G[0]) * x_g, np.abs(G[1]) * self.ground("theta", f))
         if source == "disp":  # the displacement sensor as a measure of the inertial motion: ground and readout
             return np.hypot(graph_source(f"{loop}_g").asd(self, f), graph_source(f"hoqi_{loop}").asd(self, f))
-        return graph_source(f"inertial_{loop}").asd(self, f)
+        own = graph_source(f"inertial_{loop}").asd(self, f)
+        if loop == "theta" or not coupled:
+            return own
+        tilt_at = (graph_source("inertial_theta").asd(self, f) if self.cfg.synthesis.tilt_subtraction
+                   else self.xi("theta", f, coupled=True, weighted=weighted))
+        return np.hypot(own, np.abs(self.tilt(f)) * tilt_at)
+
+    def tilt(self, f_hz) -> np.ndarray:
+        """The horizontal inertial sensor's tilt coupling T(j w), regularised as in P (offline_opt.models.tilt)."""
+        return tilt_coupling_regularised(f_hz, self.cfg.fit.g_tilt, self.cfg.fit.tilt_eps_hz)
 
     def inertial_noise(self, loop: str, f_hz) -> np.ndarray:
         f = np.asarray(f_hz, dtype=float)
@@ -85,5 +119,6 @@ class NoiseModels:
             return t360_displacement_asd(s.t360, f)
         return brs_tilt_noise_asd(s.brs, f, self.hoqi(f))
 
-    def xi(self, loop: str, f_hz) -> np.ndarray:
-        return acausal_optimum(*(self.asd(loop, src, f_hz) for src in SOURCES))
+    def xi(self, loop: str, f_hz, coupled: bool | None = None, weighted: bool = True) -> np.ndarray:
+        """The acausal optimum of a loop (see :meth:`asd` for ``coupled`` and ``weighted``)."""
+        return acausal_optimum(*(self.asd(loop, src, f_hz, coupled, weighted) for src in SOURCES))

@@ -54,7 +54,7 @@ import dataclasses
 
 import numpy as np
 
-from offline_opt.config import require_positive
+from offline_opt.config import Sources, require_positive
 
 K_BOLTZMANN = 1.380649e-23  # J/K, exact (SI 2019)
 
@@ -72,7 +72,7 @@ class ReferenceMassParams:
     mode_q: float = 10.0  #: quality factor given to both modes in the noise referral (ours)
     p_r: float | None = None  #: vertical-sensor arm, m (default sqrt(I_m/m))
     c_ls1: float | None = None  #: horizontal-sensor height below the top bending point, m (default p_l)
-    source: str = ""
+    sources: Sources = Sources()
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "g", "p_l", "kappa_el", "m", "I_m", "phi_eff", "temperature", "mode_q")

@@ -22,29 +22,19 @@ import dataclasses
 
 import numpy as np
 
-from offline_opt.config import require_asd_table
+from offline_opt.config import Sources, require_asd_table
+
+from .tables import loglog_interp
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class T360Params:
     freq_hz: tuple[float, ...]
     accel_asd_nm_s2: tuple[float, ...]  #: nm/s^2/sqrt(Hz)
-    source: str = ""
+    sources: Sources = Sources()
 
     def validate(self, where: str, prefix: str) -> None:
         require_asd_table(where, prefix, "freq_hz", "accel_asd_nm_s2", self.freq_hz, self.accel_asd_nm_s2)
-
-
-def loglog_interp(f_hz, table_f, table_asd) -> np.ndarray:
-    """Log-log linear interpolation with the end slopes extended."""
-    lf, la = np.log(np.asarray(table_f, float)), np.log(np.asarray(table_asd, float))
-    x = np.log(np.asarray(f_hz, dtype=float))
-    y = np.interp(x, lf, la)
-    lo_slope = (la[1] - la[0]) / (lf[1] - lf[0])
-    hi_slope = (la[-1] - la[-2]) / (lf[-1] - lf[-2])
-    y = np.where(x < lf[0], la[0] + lo_slope * (x - lf[0]), y)
-    y = np.where(x > lf[-1], la[-1] + hi_slope * (x - lf[-1]), y)
-    return np.exp(y)
 
 
 def t360_accel_asd(p: T360Params, f_hz) -> np.ndarray:

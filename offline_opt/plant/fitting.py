@@ -196,50 +196,75 @@ def _roots_to_params(zeros, poles):
     return layout, np.array(params)
 
 
+class _Layout:
+    """Where each root's parameters sit in the vector of :func:`_roots_to_params`, as index arrays.
+
+    Every evaluation of the refinement turns parameters into roots, a log magnitude and its derivatives;
+    with the layout as arrays these are a few vectorised operations, not a Python loop over the roots.
+    """
+
+    def __init__(self, layout):
+        self.layout = layout
+        starts = np.cumsum([0] + [n for _, n in layout])[:-1]
+        real = [(k, s) for k, ((kind, n), s) in enumerate(zip(layout, starts)) if n == 1]
+        pair = [(k, s) for k, ((kind, n), s) in enumerate(zip(layout, starts)) if n == 2]
+        self.real_at = np.array([s for _, s in real], int)
+        self.pair_at = np.array([s for _, s in pair], int)
+        self.real_sign = np.array([1.0 if layout[k][0] == "z" else -1.0 for k, _ in real])
+        self.pair_sign = np.array([1.0 if layout[k][0] == "z" else -1.0 for k, _ in pair])
+        # the order of the roots as _params_to_roots lists them: entry by entry, a pair as (root, conjugate)
+        order = {k: ("r", i) for i, (k, _) in enumerate(real)} | {k: ("p", i) for i, (k, _) in enumerate(pair)}
+        self._zeros, self._poles = [], []
+        for k, (kind, n) in enumerate(layout):
+            which, i = order[k]
+            target = self._zeros if kind == "z" else self._poles
+            target.extend([(which, i, False)] if n == 1 else [(which, i, False), (which, i, True)])
+
+    def roots(self, params):
+        """(real roots, pair roots with Im > 0) of a parameter vector."""
+        real = -np.exp(params[self.real_at])
+        wn, zeta = np.exp(params[self.pair_at]), 1.0 / (1.0 + np.exp(-params[self.pair_at + 1]))
+        pair = -zeta * wn + 1j * wn * np.sqrt(np.maximum(1 - zeta**2, 0.0))
+        return real, pair, wn, zeta
+
+    def zeros_poles(self, params):
+        real, pair, _, _ = self.roots(params)
+
+        def pick(which, i, conj):
+            return complex(real[i]) if which == "r" else complex(np.conj(pair[i]) if conj else pair[i])
+
+        return (np.array([pick(*e) for e in self._zeros], complex), np.array([pick(*e) for e in self._poles], complex))
+
+    def log_mag(self, s, params):
+        """log |H(s)| / gain: sum over zeros minus sum over poles of log |s - root|."""
+        real, pair, _, _ = self.roots(params)
+        out = np.log(np.abs(s[:, None] - real[None, :])) @ self.real_sign
+        # a conjugate pair: log|s - r| + log|s - conj r|
+        both = np.log(np.abs(s[:, None] - pair[None, :])) + np.log(np.abs(s[:, None] - np.conj(pair)[None, :]))
+        return out + both @ self.pair_sign
+
+    def derivatives(self, s, params):
+        """Columns d log|H(s_k)| / d params (dr/dlog p = r for a real root; log wn and logit zeta for a pair)."""
+        real, pair, wn, zeta = self.roots(params)
+        J = np.zeros((s.size, params.size))
+        J[:, self.real_at] = self.real_sign * np.real(-real / (s[:, None] - real))
+        root = -zeta * wn + 1j * wn * np.sqrt(np.maximum(1 - zeta**2, 1e-300))
+        dr_dzeta = -wn - 1j * wn * zeta / np.sqrt(np.maximum(1 - zeta**2, 1e-300))
+        for offset, dr in ((0, root), (1, dr_dzeta * zeta * (1 - zeta))):
+            col = (np.real(-dr / (s[:, None] - root)) + np.real(-np.conj(dr) / (s[:, None] - np.conj(root))))
+            J[:, self.pair_at + offset] = self.pair_sign * col
+        return J
+
+
 def _params_to_roots(layout, params):
-    zeros, poles, i = [], [], 0
-    for kind, n in layout:
-        if n == 1:
-            roots = [-np.exp(params[i])]
-            i += 1
-        else:
-            wn, zeta = np.exp(params[i]), 1.0 / (1.0 + np.exp(-params[i + 1]))
-            re, im = -zeta * wn, wn * np.sqrt(max(1 - zeta**2, 0.0))
-            roots = [complex(re, im), complex(re, -im)]
-            i += 2
-        (zeros if kind == "z" else poles).extend(roots)
-    return np.array(zeros, complex), np.array(poles, complex)
+    return _Layout(layout).zeros_poles(params)
 
 
 def _log_mag(s, zeros, poles):
-    out = np.zeros(s.size)
-    for z in zeros:
-        out += np.log(np.abs(s - z))
-    for p in poles:
-        out -= np.log(np.abs(s - p))
+    out = np.sum(np.log(np.abs(s[:, None] - np.asarray(zeros, complex)[None, :])), axis=1) if len(zeros) else np.zeros(s.size)
+    if len(poles):
+        out = out - np.sum(np.log(np.abs(s[:, None] - np.asarray(poles, complex)[None, :])), axis=1)
     return out
-
-
-def _root_derivatives(s, layout, params):
-    """Columns d log|H(s_k)| / d params for the root parametrisation of _params_to_roots."""
-    cols, i = [], 0
-    for kind, n in layout:
-        sign = 1.0 if kind == "z" else -1.0
-        if n == 1:
-            r = -np.exp(params[i])
-            cols.append(sign * np.real(-r / (s - r)))  # dr/dtheta = r
-            i += 1
-        else:
-            wn, zeta = np.exp(params[i]), 1.0 / (1.0 + np.exp(-params[i + 1]))
-            root = complex(-zeta * wn, wn * np.sqrt(max(1 - zeta**2, 1e-300)))
-            dr_dlogw = root
-            dr_dzeta = complex(-wn, -wn * zeta / np.sqrt(max(1 - zeta**2, 1e-300)))
-            dr_dq = dr_dzeta * zeta * (1 - zeta)
-            for dr in (dr_dlogw, dr_dq):
-                col = np.real(-dr / (s - root)) + np.real(-np.conj(dr) / (s - np.conj(root)))
-                cols.append(sign * col)
-            i += 2
-    return np.array(cols).T
 
 
 def _refine(s, log_target, zeros, poles, rounds: int = 3):
@@ -257,13 +282,14 @@ def _refine(s, log_target, zeros, poles, rounds: int = 3):
     lo_b, hi_b = np.array(lo_b), np.array(hi_b)
     x0 = np.clip(x0, lo_b + 1e-9, hi_b - 1e-9)
 
+    lay = _Layout(layout)
+
     def resid(x, wt):
-        z, p = _params_to_roots(layout, x)
-        e = log_target - _log_mag(s, z, p)
+        e = log_target - lay.log_mag(s, x)
         return (e - np.average(e, weights=wt)) * np.sqrt(wt)
 
     def jac(x, wt):
-        J = -_root_derivatives(s, layout, x)
+        J = -lay.derivatives(s, x)
         J = J - np.average(J, axis=0, weights=wt)
         return J * np.sqrt(wt)[:, None]
 
@@ -274,12 +300,11 @@ def _refine(s, log_target, zeros, poles, rounds: int = 3):
                                              method="trf", max_nfev=30 * (len(x) + 1)).x
         except ValueError:
             break
-        z, p = _params_to_roots(layout, x)
-        err = np.abs(log_target - _log_mag(s, z, p))
+        err = np.abs(log_target - lay.log_mag(s, x))
         err = np.abs(err - np.average(err, weights=weights))
         weights = weights * (err / max(err.mean(), 1e-12) + 0.1)
         weights /= weights.mean()
-    return _params_to_roots(layout, x)
+    return lay.zeros_poles(x)
 
 
 def _drop_far_roots(zeros, poles, w_hi, factor: float = 1e3):

@@ -30,13 +30,27 @@ fitted in the acceleration basis, W_acc = 1/(omega^2 xi) in 1/(nm/s^2) and
 as W = s^2 W_acc with the double zero at the origin exact.  SI filters follow as
 K_theta_SI = J_yy K_theta (N m/rad), K_x_SI = m_u K_x (N/m), H unchanged.
 
-p_x and p_theta are the diagonal entries of the coupled ISI's actuator
-response, and G~ the diagonal entries of its ground response, as the paper's
-SISO loops use them; the cross terms are left out, as in the paper, unless
-the configuration's ``synthesis.design_plant`` is ``coupled``: then theta
-and x are the coupled ISI's own response to both ground inputs and both
-actuators (the platform the nodes simulate), and the loops' cross-talk is in
-the cost, not only constrained.
+That is the paper's P (``synthesis.design_plant: diagonal``): p_x and p_theta
+are the diagonal entries of the coupled ISI's actuator response and G~ the
+diagonal entries of its ground response, as the paper's SISO loops use them,
+and the displacement sensors' error (ground and readout) is a source of its own.
+
+``design_plant: coupled`` holds the platform the nodes simulate: theta and x
+are the coupled ISI's response to both ground inputs (g_x lambda_x w_x_dist,
+g_theta w_theta_dist) and both actuators, and the displacement sensors see that
+same ground (the graph's x_disp = x - x_g + readout), so ``w_*_disp`` is the
+HoQI readout alone::
+
+    [x, theta] = G(s) [g_x w_x_dist, g_th w_th_dist] - p(s) [u4, u2]
+    y1 = eta_th_sens w_th_sens + g_th w_th_dist - hoqi_th w_th_disp
+    y2 = theta - g_th w_th_dist + hoqi_th w_th_disp + u1
+    y3 = T theta + eta_x_sens w_x_sens + g_x w_x_dist - hoqi_x w_x_disp
+    y4 = x - g_x w_x_dist + hoqi_x w_x_disp + u3
+
+Two structure options act on either (``synthesis.tilt_subtraction``: y3 holds
+-T eta_th_sens w_th_sens in place of T theta; ``synthesis.actuator_decoupling``:
+u4 and u2 drive the force and torque combinations of :func:`actuation_matrix`).
+One wiring (:func:`wiring`) builds both the state space and the frequency response.
 
 Examples
 --------
@@ -53,8 +67,10 @@ import functools
 import numpy as np
 
 from offline_opt.models.configuration import Configuration
-from .fitting import AsdFit, fit_asd
 from offline_opt.models.noise_models import NoiseModels
+from offline_opt.models.sources import source as graph_source
+
+from .fitting import AsdFit, fit_asd
 from .oustaloup import OustaloupWeight
 from offline_opt.statespace import StateSpace, zpk_to_ss
 from offline_opt.models.tilt import tilt_coupling_ss
@@ -163,13 +179,19 @@ def _wire(net, steps, block) -> None:
             net.block_mimo(list(names), block(name), list(inputs))
 
 
-def wiring(coupled: bool) -> list[tuple]:
+def wiring(coupled: bool, tilt_subtraction: bool = False) -> list[tuple]:
     """P, once: the blocks and sums that make it, in order, for the state space and the frequency response.
 
     A step is ``("block", outputs, block name, inputs)`` (input k of the block is the combination
-    ``inputs[k]`` of known signals) or ``("sum", name, terms)``.  Diagonal P (the paper's): the ground
-    reaches each loop through the ISI's diagonal G~ and each actuator moves its own loop only; coupled:
-    both through the ISI's 2x2 responses.
+    ``inputs[k]`` of known signals) or ``("sum", name, terms)``.
+
+    Diagonal P (the paper's Appendix C): the ground reaches each loop through the ISI's diagonal G~, each
+    actuator moves its own loop only, and the displacement sensor's error as an inertial measurement
+    (ground and readout) is a source of its own, ``w_*_disp``.  Coupled P (the platform the nodes run):
+    the ground and the actuators act through the ISI's 2x2 responses, and the displacement sensors see the
+    same ground that moves the platform (x_disp = x - x_g + readout, ``w_*_disp`` the readout alone), as
+    the graph's sensors do (offline_opt.models.sources).  ``tilt_subtraction``: the horizontal inertial
+    sensor enters the blend as x_in - T theta_in.
     """
     if coupled:
         steps = [("block", ("gx",), "ground_x", ({"w_x_dist": 1.0},)),
@@ -184,15 +206,28 @@ def wiring(coupled: bool) -> list[tuple]:
     steps += [("sum", "theta", {"th_dist": 1.0, "th_act": -1.0}),
               ("sum", "x", {"x_dist": 1.0, "x_act": -1.0})]
     for loop in ("theta", "x"):
-        for src in ("sens", "disp"):
-            steps.append(("block", (f"{loop}_{src}",), f"eta_{loop}_{src}", ({f"w_{loop}_{src}": 1.0},)))
+        steps.append(("block", (f"{loop}_sens",), f"eta_{loop}_sens", ({f"w_{loop}_sens": 1.0},)))
+        if coupled:
+            steps.append(("block", (f"{loop}_hoqi",), f"hoqi_{loop}", ({f"w_{loop}_disp": 1.0},)))
+        else:
+            steps.append(("block", (f"{loop}_disp",), f"eta_{loop}_disp", ({f"w_{loop}_disp": 1.0},)))
     steps += [("block", ("z1",), "W_theta", ({"theta": 1.0},)),
-              ("block", ("z2",), "W_x", ({"x": 1.0},)),
-              ("block", ("tilt",), "T", ({"theta": 1.0},)),
-              ("sum", "y1", {"theta_sens": 1.0, "theta_disp": -1.0}),
-              ("sum", "y2", {"theta": 1.0, "theta_disp": 1.0, "u1": 1.0}),
-              ("sum", "y3", {"tilt": 1.0, "x_sens": 1.0, "x_disp": -1.0}),
-              ("sum", "y4", {"x": 1.0, "x_disp": 1.0, "u3": 1.0})]
+              ("block", ("z2",), "W_x", ({"x": 1.0},))]
+    if tilt_subtraction:  # x_in - T theta_in: the platform's tilt cancels, T times the tilt sensor's noise stays
+        steps.append(("block", ("tilt",), "T", ({"theta_sens": -1.0},)))
+    else:
+        steps.append(("block", ("tilt",), "T", ({"theta": 1.0},)))
+    if coupled:
+        # x_disp = x - x_g + n_hoqi, x_in = x + T theta + n_sens: y3 = x_in - x_disp, y4 = x_disp + u3; likewise theta
+        steps += [("sum", "y1", {"theta_sens": 1.0, "gth": 1.0, "theta_hoqi": -1.0}),
+                  ("sum", "y2", {"theta": 1.0, "gth": -1.0, "theta_hoqi": 1.0, "u1": 1.0}),
+                  ("sum", "y3", {"tilt": 1.0, "x_sens": 1.0, "gx": 1.0, "x_hoqi": -1.0}),
+                  ("sum", "y4", {"x": 1.0, "gx": -1.0, "x_hoqi": 1.0, "u3": 1.0})]
+    else:
+        steps += [("sum", "y1", {"theta_sens": 1.0, "theta_disp": -1.0}),
+                  ("sum", "y2", {"theta": 1.0, "theta_disp": 1.0, "u1": 1.0}),
+                  ("sum", "y3", {"tilt": 1.0, "x_sens": 1.0, "x_disp": -1.0}),
+                  ("sum", "y4", {"x": 1.0, "x_disp": 1.0, "u3": 1.0})]
     return steps
 
 
@@ -214,15 +249,23 @@ class GeneralizedPlant:
     def states(self) -> int:
         return self.ss.nstates
 
+    def poles(self) -> np.ndarray:
+        """P's poles, block by block: P is a cascade of its blocks (no loop closes inside it), so its poles are
+        theirs.  The eigenvalues of the whole ~90-state A are not that accurate: its slow poles, from 1e-4 Hz,
+        sit beside couplings of 1e8 and scatter by ~1e-3 rad/s, some into the right half plane."""
+        names = [step[2] for step in wiring(self.coupled, self.config.synthesis.tilt_subtraction) if step[0] == "block"]
+        return np.concatenate([self.blocks[name].poles() for name in names])
+
     def freqresp(self, f_hz) -> np.ndarray:
         """P(j 2 pi f), shape (6, 10, n), from the blocks' own responses through the same wiring as ``ss``."""
         return self.signal_response(f_hz, self.outputs)
 
-    def signal_response(self, f_hz, signals) -> np.ndarray:
+    def signal_response(self, f_hz, signals, overrides: dict | None = None) -> np.ndarray:
         """The response of named signals of P's wiring (outputs, or internal ones such as "x" and "theta") to
-        each of P's inputs: shape (len(signals), 10, n)."""
+        each of P's inputs: shape (len(signals), 10, n).  ``overrides``: block name -> its response on f_hz,
+        in place of the block's own (a prediction puts the exact source ASDs in place of the colouring fits)."""
         f = np.atleast_1d(np.asarray(f_hz, dtype=float))
-        cache: dict[str, np.ndarray] = {}
+        cache: dict[str, np.ndarray] = dict(overrides or {})
 
         def response(name: str) -> np.ndarray:
             if name not in cache:
@@ -230,7 +273,7 @@ class GeneralizedPlant:
             return cache[name]
 
         net = _FrequencyInterconnection(self.inputs, f.size)
-        _wire(net, wiring(self.coupled), response)
+        _wire(net, wiring(self.coupled, self.config.synthesis.tilt_subtraction), response)
         return np.array([net.signals[name] for name in signals])
 
     def _block_response(self, name: str, f: np.ndarray, response) -> np.ndarray:
@@ -251,6 +294,10 @@ class GeneralizedPlant:
             return response("ground_theta") * response("G_ground")[1, 1]
         if name == "eta_x_dist":
             return response("ground_x") * response("G_ground")[0, 0]
+        if name == "hoqi_x":
+            return self.fits["hoqi"].response(f)
+        if name == "hoqi_theta":
+            return self.fits["hoqi"].response(f) / self.config.sensors.displacement_lever_arm_m
         if name == "W_theta":
             return self.fits["W_theta"].response(f) * s**2
         if name == "W_x":
@@ -277,16 +324,19 @@ def _fits(cfg: Configuration) -> tuple:
         "g_theta": fit_asd("g_theta", lambda f: NM * nm.ground("theta", f), **kw),
     }
     for loop in ("theta", "x"):
-        for src in ("disp", "sens"):
-            name = f"eta_{loop}_{src}"
-            fits[name] = fit_asd(name, lambda f, l=loop, s=src: NM * nm.asd(l, s, f), **kw)
+        # the inertial sensor's own noise (its tilt term is P's T theta, not a source)
+        fits[f"eta_{loop}_sens"] = fit_asd(f"eta_{loop}_sens",
+                                           lambda f, l=loop: NM * graph_source(f"inertial_{l}").asd(nm, f), **kw)
+        if not nm.coupled:  # the coupled P's displacement sensors see the platform's own ground and the readout
+            fits[f"eta_{loop}_disp"] = fit_asd(f"eta_{loop}_disp", lambda f, l=loop: NM * nm.asd(l, "disp", f), **kw)
         # The weight is fitted in the acceleration basis, W_acc = 1 / (omega^2 xi): about
         # two decades of range where 1/xi spans nine (the paper's reason for this basis).
         # Three roll-off poles beyond the band keep W_p = s^2 W_acc strictly proper (no D + C x
         # cancellation where W_p is small).
         fits[f"W_{loop}"] = fit_asd(f"W_{loop}", lambda f, l=loop: 1.0 / (NM * (2 * np.pi * f) ** 2 * nm.xi(l, f)),
                                     rolloff_poles=3, **kw)
-    # The HoQI readout on its own: reported (it is inside eta_disp and eta_sens), not a block of P.
+    # The HoQI readout on its own: the coupled P's displacement-sensor noise (the tilt pair's over the lever arm);
+    # inside eta_disp on the diagonal P.
     fits["hoqi"] = fit_asd("hoqi", lambda f: NM * nm.hoqi(f), **kw)
     return tuple(fits.items())
 
@@ -342,15 +392,24 @@ def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None =
         "eta_theta_dist": fits["g_theta"].ss().series(g2p.select([1], [1])),
         "eta_x_dist": fits["g_x"].ss().series(lam).series(g2p.select([0], [0])),
         "eta_theta_sens": fits["eta_theta_sens"].ss(),
-        "eta_theta_disp": fits["eta_theta_disp"].ss(),
         "eta_x_sens": fits["eta_x_sens"].ss(),
-        "eta_x_disp": fits["eta_x_disp"].ss(),
-        "p_theta": act.select([1], [1]).scaled(out_scale=cfg.isi.J_yy),
-        "p_x": act.select([0], [0]).scaled(out_scale=cfg.isi.m_u),
+        "hoqi_x": fits["hoqi"].ss(),
+        "hoqi_theta": fits["hoqi"].ss(scale=1.0 / cfg.sensors.displacement_lever_arm_m),
     }
-    # The whole 2x2 actuator response, inputs [u4, u2] and outputs [x, theta] in P's units: not in P (the
-    # paper's loops are SISO) but the design must also hold the loop that the cross terms close.
-    blocks["p_coupled"] = act.scaled(in_scale=[cfg.isi.m_u, cfg.isi.J_yy])
+    blocks |= {name: fits[name].ss() for name in ("eta_theta_disp", "eta_x_disp") if name in fits}
+    # The whole 2x2 actuator response, inputs [u4, u2] and outputs [x, theta] in P's units (the coupled P's, and
+    # on the diagonal P the loop its cross terms close, which the design must hold too); with the actuator
+    # decoupling, u4 and u2 drive the combinations actuation_matrix(cfg) gives.
+    M = actuation_matrix(cfg)
+    if np.array_equal(M, np.eye(2)):
+        blocks["p_theta"] = act.select([1], [1]).scaled(out_scale=cfg.isi.J_yy)
+        blocks["p_x"] = act.select([0], [0]).scaled(out_scale=cfg.isi.m_u)
+        blocks["p_coupled"] = act.scaled(in_scale=[cfg.isi.m_u, cfg.isi.J_yy])
+    else:
+        m_in = M @ np.diag([cfg.isi.m_u, cfg.isi.J_yy])
+        blocks["p_coupled"] = StateSpace(act.A, act.B @ m_in, act.C, act.D @ m_in)
+        blocks["p_theta"] = blocks["p_coupled"].select([1], [1])
+        blocks["p_x"] = blocks["p_coupled"].select([0], [0])
     if actuation_delay_s > 0:
         delay = actuation_delay(actuation_delay_s)
         blocks["p_theta"] = delay.series(blocks["p_theta"])
@@ -366,10 +425,20 @@ def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None =
     blocks["G_ground"] = g2p  # the full 2x2 ground response
     coupled = cfg.synthesis.design_plant == "coupled"
     net = _Interconnection(INPUTS)
-    _wire(net, wiring(coupled), lambda name: blocks[name])
+    _wire(net, wiring(coupled, cfg.synthesis.tilt_subtraction), lambda name: blocks[name])
     P = net.system(OUTPUTS).prescaled()
     to_si = {"H_theta": 1.0, "K_theta": cfg.isi.J_yy, "H_x": 1.0, "K_x": cfg.isi.m_u}
     return GeneralizedPlant(P, INPUTS, OUTPUTS, blocks, fits, oust, to_si, cfg, coupled)
+
+
+def actuation_matrix(cfg: Configuration) -> np.ndarray:
+    """[F_x, tau_y] = M [x command, theta command] (SI): the identity, or with synthesis.actuator_decoupling
+    the ISI's static Cartesian basis (:meth:`IsiModel.decoupling_matrix`)."""
+    if cfg.synthesis.actuator_decoupling:
+        from offline_opt.models.isi import IsiModel
+
+        return IsiModel(cfg.isi).decoupling_matrix()
+    return np.eye(2)
 
 
 def design_plants(cfg: Configuration, fs: float) -> tuple[GeneralizedPlant, GeneralizedPlant]:

@@ -32,19 +32,35 @@ import scipy.signal
 from offline_opt.models.configuration import Configuration
 from offline_opt.models.noise_models import NoiseModels
 from offline_opt.models.sources import SOURCES, source_asds
-from .discretise import zoh_platform_matrices
 from offline_opt.models.tilt import tilt_coupling_sos
+from offline_opt.runtime.filter_file import Structure
 
+from .discretise import zoh_platform_matrices
+from .genplant import actuation_matrix
+
+
+
+
+def design_structure(cfg: Configuration, fs: float) -> Structure:
+    """The controller's structure a configuration designs for: the actuation matrix and, with
+    synthesis.tilt_subtraction, the tilt coupling's sections at fs (what filters.json carries)."""
+    tilt = tilt_coupling_sos(cfg.fit.g_tilt, cfg.fit.tilt_eps_hz, fs) if cfg.synthesis.tilt_subtraction else None
+    return Structure(tuple(map(tuple, actuation_matrix(cfg).tolist())), tilt)
 
 
 class SampledGraph:
-    """The closed loop of the graph at fs, from the configuration and the filters' SOS (as loaded by the node)."""
+    """The closed loop of the graph at fs, from the configuration and the filters' SOS (as loaded by the node).
 
-    def __init__(self, cfg: Configuration, sos: dict, fs: float):
+    ``structure``: the controller's actuation matrix and tilt subtraction (default: the configuration's, as
+    :func:`design_structure` gives it; an analysis passes the filter file's own).
+    """
+
+    def __init__(self, cfg: Configuration, sos: dict, fs: float, structure: Structure | None = None):
         self.cfg, self.fs = cfg, float(fs)
         self.Ap, self.Bp, self.Cp = zoh_platform_matrices(cfg.isi, fs)
         self.tilt_sos = tilt_coupling_sos(cfg.fit.g_tilt, cfg.fit.tilt_eps_hz, fs)
         self.sos = {name: np.asarray(s, float) for name, s in sos.items()}
+        self.structure = design_structure(cfg, fs) if structure is None else structure
         self.models = NoiseModels(cfg)
 
     def _freqz(self, sos, f):
@@ -59,14 +75,21 @@ class SampledGraph:
         R = np.linalg.solve(z[:, None, None] * np.eye(n) - self.Ap, np.broadcast_to(self.Bp, (f.size,) + self.Bp.shape))
         G = self.Cp @ R  # (nf, 2, 4)
         Gg, Gu = G[:, :, :2], G[:, :, 2:] / z[:, None, None]
+        M = np.asarray(self.structure.actuation, float)
+        if not np.array_equal(M, np.eye(2)):
+            Gu = Gu @ M  # [F, tau] = -M [u4, u2]
         Ht, Kt, Hx, Kx = (self._freqz(self.sos[k], f) for k in ("H_theta", "K_theta", "H_x", "K_x"))
         Tz = self._freqz(self.tilt_sos, f)
         # The controller on its inputs: u4 = Kx ((1 - Hx) x_disp + Hx x_inertial), u2 likewise; u = -(My y + Mn n)
-        # with y the platform's [x, theta] and n the sources (offline_opt.models.sources).
+        # with y the platform's [x, theta] and n the sources (offline_opt.models.sources).  With tilt
+        # subtraction x_inertial enters as x_inertial - Ts theta_inertial (Ts the controller's own T).
         zero = np.zeros(f.size, complex)
+        Ts = self._freqz(self.structure.tilt_sos, f) if self.structure.tilt_sos is not None else None
         controller = {"x_disp": (Kx * (1 - Hx), zero), "theta_disp": (zero, Kt * (1 - Ht)),
-                      "x_inertial": (Kx * Hx, zero), "theta_inertial": (zero, Kt * Ht)}
-        My = np.stack([np.stack([Kx, Kx * Hx * Tz], -1), np.stack([zero, Kt], -1)], -2)
+                      "x_inertial": (Kx * Hx, zero),
+                      "theta_inertial": (zero if Ts is None else -Kx * Hx * Ts, Kt * Ht)}
+        tilt_seen = Tz if Ts is None else Tz - Ts  # what of the platform's tilt reaches the x blend
+        My = np.stack([np.stack([Kx, Kx * Hx * tilt_seen], -1), np.stack([zero, Kt], -1)], -2)
         Mn = np.zeros((f.size, 2, len(SOURCES)), complex)
         Sg = np.zeros((2, len(SOURCES)))
         for j, src in enumerate(SOURCES):
@@ -118,16 +141,19 @@ def sos_to_ss(sos):
     return A, B, C, D
 
 
-def sampled_graph_poles(cfg: Configuration, sos: dict, fs: float, gain: float = 1.0) -> np.ndarray:
+def sampled_graph_poles(cfg: Configuration, sos: dict, fs: float, gain: float = 1.0,
+                        structure: Structure | None = None) -> np.ndarray:
     """Poles of the graph's closed loop, noise off: the coupled ISI (cross terms included), ZOH, the sensors'
     tilt coupling, the filters' sections as the controller runs them, one sample of command delay.
 
     The design and its continuous and loop-by-loop sampled checks use the diagonal of the ISI, as the
     paper does.  On the coupled platform a force also tilts it, the tilt reaches the horizontal sensor
     through T, and a loop closes that the design never saw: this is the check that it is held too.
-    ``gain`` scales the commands as the controller's engagement ramp does (0 to 1 over ramp_s).
+    ``gain`` scales the commands as the controller's engagement ramp does (0 to 1 over ramp_s);
+    ``structure`` as for :class:`SampledGraph` (with tilt subtraction the platform's tilt cancels in the x
+    blend: the sensor's T and the controller's are the same sections).
     """
-    g = SampledGraph(cfg, sos, fs)
+    g = SampledGraph(cfg, sos, fs, structure)
     Ap, Bp, Cp = g.Ap, g.Bp, g.Cp
     F = {k: sos_to_ss(v) for k, v in g.sos.items()}
     At, Bt, Ct, Dt = sos_to_ss(g.tilt_sos)
@@ -142,8 +168,9 @@ def sampled_graph_poles(cfg: Configuration, sos: dict, fs: float, gain: float = 
     A[T, S] = Bt @ ct  # tilt coupling inside the horizontal sensor: t+ = At t + Bt theta
     A[T, T] = At
     y3 = np.zeros((1, n))  # x_in - x_disp with the noise off: the tilt coupling's output
-    y3[:, S] = Dt * ct
-    y3[:, T] = Ct
+    if g.structure.tilt_sos is None:
+        y3[:, S] = Dt * ct
+        y3[:, T] = Ct
     a, _b, c, _d = F["H_theta"]
     A[HT, HT] = a  # H_theta sees noise only (y1 = 0 here)
     y2 = np.zeros((1, n))
@@ -163,5 +190,6 @@ def sampled_graph_poles(cfg: Configuration, sos: dict, fs: float, gain: float = 
     y4 = u3.copy()
     y4[:, S] += cx
     u4 = through("K_x", KX, y4)
-    A[D] = -gain * np.vstack([u4, u2])  # d+ = -gain [u4, u2]
+    M = np.asarray(g.structure.actuation, float)
+    A[D] = -gain * (M @ np.vstack([u4, u2]) if not np.array_equal(M, np.eye(2)) else np.vstack([u4, u2]))  # d+ = -gain M [u4, u2]
     return np.linalg.eigvals(A)

@@ -6,6 +6,7 @@ import numpy as np
 from .genplant import GeneralizedPlant
 from offline_opt.models.ground import peterson_displacement_asd
 from offline_opt.models.noise_models import NoiseModels
+from offline_opt.models.spectra import XI_BANDS, band_rms_of
 
 COMPARE_HZ = (0.1, 0.2, 1.0, 10.0)
 
@@ -14,8 +15,12 @@ def model_summary(gp: GeneralizedPlant, models: NoiseModels) -> dict:
     cfg = gp.config
     isi = models.isi
     P = gp.ss
-    poles = P.poles()
-    hsv = P.hankel_singular_values()
+    poles = gp.poles()
+    try:
+        hsv = P.hankel_singular_values()
+        hsv_span = [float(hsv[0]), float(hsv[-1])]
+    except ValueError:  # the whole A's computed eigenvalues can stray across the axis (see GeneralizedPlant.poles)
+        hsv_span = None
     lo, hi = cfg.fit.band_hz
     f_band = np.logspace(np.log10(lo), np.log10(hi), 401)
     nlnm, nhnm = peterson_displacement_asd(COMPARE_HZ)
@@ -34,10 +39,10 @@ def model_summary(gp: GeneralizedPlant, models: NoiseModels) -> dict:
             "states": P.nstates,
             "inputs": list(gp.inputs),
             "outputs": list(gp.outputs),
-            "stable": P.is_stable(),
+            "stable": bool(np.all(poles.real < 0)),
             "pole_span_rad_s": [float(np.abs(poles).min()), float(np.abs(poles).max())],
             "cond_A": float(np.linalg.cond(P.A)),
-            "hankel_singular_values_max_min": [float(hsv[0]), float(hsv[-1])],
+            "hankel_singular_values_max_min": hsv_span,
             "conditioning": "diagonal (power-of-two) equilibration of [[A, B], [C, 0]]; Gramian balancing is not "
                             "used because the Hankel singular values span ~1e12 (nearly non-minimal states)",
             "block_states": {k: b.nstates for k, b in gp.blocks.items() if k not in ("G_ground", "p_coupled", "ground_x", "ground_theta")},
@@ -46,6 +51,7 @@ def model_summary(gp: GeneralizedPlant, models: NoiseModels) -> dict:
             "to_si": gp.to_si,
         },
         "fits": {name: round(fit.worst_db, 4) for name, fit in gp.fits.items()},
+        "fits_units": "worst error in dB over fit_band_hz",
         "fit_orders": {name: fit.order for name, fit in gp.fits.items()},
         "fit_band_hz": [lo, hi],
         "exact_blocks": ["lambda_x (designed lag, not fitted)", "G~ and p (ISI model)", "T (tilt coupling)"],
@@ -58,6 +64,16 @@ def model_summary(gp: GeneralizedPlant, models: NoiseModels) -> dict:
         "tilt_coupling": {"convention": "x_meas = x + T theta, T(s) = -g/s^2 (+g/omega^2 on j omega)",
                           "regularised": f"T(s) = -g/((s + eps)(s + 2 eps)), eps = 2 pi {cfg.fit.tilt_eps_hz:g} Hz"},
     }
+    # xi of the physical noise (lambda_x is a design weight, not ground motion), of the design plant's kind
+    out["xi_band_rms"] = {loop: band_rms_of(lambda f, lp=loop: models.xi(lp, f, weighted=False), XI_BANDS)
+                          for loop in ("x", "theta")}
+    out["xi_band_rms_units"] = {"x": "m", "theta": "rad"}
+    out["xi_kind"] = "coupled ISI" if models.coupled else "diagonal ISI (the paper's)"
+    f_fit = np.logspace(np.log10(lo), np.log10(hi), 81)
+    out["ground_asd"] = {"freq_hz": f_fit.tolist(), "x_m": models.ground("x", f_fit).tolist(),
+                         "theta_rad": models.ground("theta", f_fit).tolist(),
+                         "units": {"x_m": "m/sqrt(Hz)", "theta_rad": "rad/sqrt(Hz)"},
+                         "model": models.ground_model.label}
     if models.reference_mass is not None:
         rm = models.reference_mass
         out["reference_mass"] = {"pendulum_hz": rm.pendulum_hz, "tilt_hz": rm.tilt_hz, "p_r_m": rm.p_r,

@@ -68,6 +68,8 @@ class Loop:
 #: K_theta, T, H_x and K_x (H_theta sees noise only and stays out of every loop).
 SISO_LOOPS = (Loop("theta", (K_THETA,), "p_theta"), Loop("x", (K_X,), "p_x"))
 COUPLED_LOOP = Loop("coupled", (K_THETA, H_X, K_X), None)
+#: with tilt subtraction the platform's tilt no longer reaches the x blend: H_x sees noise only
+COUPLED_LOOP_TILT_SUBTRACTED = Loop("coupled", (K_THETA, K_X), None)
 
 
 @dataclasses.dataclass
@@ -114,7 +116,10 @@ class DesignProblem:
         self._cascade = "p_theta" in getattr(gp, "blocks", {})
         #: also hold the loop the ISI's cross terms close (:meth:`coupled_matrix`)
         self.coupled = bool(coupled and "p_coupled" in getattr(gp, "blocks", {}))
-        self.loops = SISO_LOOPS + ((COUPLED_LOOP,) if self.coupled else ())
+        self.tilt_subtraction = bool(getattr(getattr(getattr(gp, "config", None), "synthesis", None),
+                                             "tilt_subtraction", False))
+        self.coupled_loop = COUPLED_LOOP_TILT_SUBTRACTED if self.tilt_subtraction else COUPLED_LOOP
+        self.loops = SISO_LOOPS + ((self.coupled_loop,) if self.coupled else ())
         # Its slowest poles sit at the zeros of H_x and at T's regularisation (tilt_eps_hz, not physics:
         # one is at H_x's zero at the origin whatever the filters); the constraint holds the poles above
         # ten times the regularisation's frequency.
@@ -259,7 +264,7 @@ class DesignProblem:
     def coupled_matrix(self, theta):
         """A of the loop on the coupled ISI, noise off (complex-step safe): :func:`coupled_loop_matrix`."""
         ks = [flt.ss(th) for flt, th in zip(self.filters, self.split(theta))]
-        return coupled_loop_matrix(self.gp.blocks, ks[K_THETA], ks[H_X], ks[K_X])
+        return coupled_loop_matrix(self.gp.blocks, ks[K_THETA], ks[H_X], ks[K_X], self.tilt_subtraction)
 
     def loop_abscissae(self, theta) -> np.ndarray:
         """Each loop's damped abscissa max(Re p + zeta_min |Im p|) over its poles p (rad/s): [theta, x
@@ -275,15 +280,15 @@ class DesignProblem:
     def _scored(self, ev, loop: Loop):
         """The damped real parts the constraint holds; on the coupled loop, only of poles above the floor."""
         d = self._damped(ev, loop)
-        if loop is COUPLED_LOOP:
+        if loop.plant is None:
             d = np.where(np.abs(ev) >= self.coupled_floor, d, -np.inf)
         return d
 
     def _matrix(self, theta, loop: Loop):
-        return self.coupled_matrix(theta) if loop is COUPLED_LOOP else self.loop_matrix(theta, SISO_LOOPS.index(loop))
+        return self.coupled_matrix(theta) if loop.plant is None else self.loop_matrix(theta, SISO_LOOPS.index(loop))
 
     def _zeta(self, loop: Loop) -> float:
-        return self.coupled_min_damping if loop is COUPLED_LOOP else self.min_damping
+        return self.coupled_min_damping if loop.plant is None else self.min_damping
 
     def _damped(self, ev, loop: Loop):
         return ev.real + self._zeta(loop) * np.abs(ev.imag)
@@ -373,7 +378,7 @@ def si_sos(gp: GeneralizedPlant, filters, fs: float) -> dict:
     return {name: tustin_sos(sys, fs) for name, sys in si_filters(gp, filters).items()}
 
 
-def coupled_loop_matrix(blocks, k_theta, h_x, k_x):
+def coupled_loop_matrix(blocks, k_theta, h_x, k_x, tilt_subtraction: bool = False):
     """A of the closed loop on the coupled ISI with the noise off, filters in P's units (complex-step safe).
 
     P's loops use the diagonal of the ISI's actuator response, as the paper's
@@ -383,9 +388,12 @@ def coupled_loop_matrix(blocks, k_theta, h_x, k_x):
     never sees (it made a BRS-T360 design unstable in the node graph).  States:
     [p_coupled, T, K_theta, H_x, K_x]; H_theta only sees noise and stays out.
     ``blocks`` are the generalized plant's (``p_coupled``: inputs [u4, u2],
-    outputs [x, theta]; ``T``).
+    outputs [x, theta]; ``T``).  With ``tilt_subtraction`` the platform's tilt cancels in the x blend
+    (x_in - T theta_in): T and H_x see noise only and leave the loop, states [p_coupled, K_theta, K_x].
     """
     p, t = blocks["p_coupled"], blocks["T"]
+    if tilt_subtraction:
+        return _tilt_subtracted_loop_matrix(p, k_theta, k_x)
     parts = [p.A, t.A, k_theta.A, h_x.A, k_x.A]
     off = np.cumsum([0] + [a.shape[0] for a in parts])
     n = int(off[-1])
@@ -409,6 +417,27 @@ def coupled_loop_matrix(blocks, k_theta, h_x, k_x):
     u3 = through(h_x, HX, y3)
     u4 = through(k_x, KX, x + u3)
     A[P] -= p.B @ np.vstack([u4, u2])  # the minus of negative feedback, as in P
+    return A
+
+
+def _tilt_subtracted_loop_matrix(p, k_theta, k_x):
+    """A of the coupled loop when the x blend sees no platform tilt: K_theta on theta, K_x on x (complex-step safe)."""
+    parts = [p.A, k_theta.A, k_x.A]
+    off = np.cumsum([0] + [a.shape[0] for a in parts])
+    n = int(off[-1])
+    P, KT, KX = (slice(int(off[i]), int(off[i + 1])) for i in range(3))
+    A = np.zeros((n, n), np.result_type(k_theta.A, k_x.A, float))
+    A[P, P] = p.A
+    rows = []
+    for k, sl, c in ((k_x, KX, p.C[0:1]), (k_theta, KT, p.C[1:2])):
+        y = np.zeros((1, n), A.dtype)
+        y[:, P] = c
+        A[sl] += k.B @ y
+        A[sl, sl] += k.A
+        u = k.D[0, 0] * y
+        u[:, sl] += k.C
+        rows.append(u)
+    A[P] -= p.B @ np.vstack(rows)  # [u4, u2]: the minus of negative feedback, as in P
     return A
 
 

@@ -210,7 +210,8 @@ def _check_cheap_control_applies(P: StateSpace, gp: GeneralizedPlant, delay_s: f
     may reach z2 (the coupled design plant): no controller beats the estimation bound whatever it
     does with u2, and u4 alone approaches it.
     """
-    if not np.max(np.linalg.eigvals(P.A).real) < 0:
+    poles = gp.poles() if P is gp.ss else np.linalg.eigvals(P.A)  # P's own poles block by block (accurate)
+    if not np.max(poles.real) < 0:
         raise ValueError("the infimum is the estimation bound only for a stable plant")
     others = [c for c in range(N_W, P.B.shape[1]) if c not in (U_X, U_THETA)]
     reach = _reached(P.A, P.B[:, others])

@@ -66,7 +66,7 @@ CASES = [
                                                                                     "max_sensitivity: 0.5")))],
      ["max_sensitivity"], None),
     ("config-unknown-design-plant", lambda t: ["models", str(_config(t, base.replace(
-        "max_sensitivity: 3.0", "max_sensitivity: 3.0\n  design_plant: sideways")))], ["design_plant", "sideways"], None),
+        "design_plant: coupled", "design_plant: sideways")))], ["design_plant", "sideways"], None),
     ("config-missing-file", lambda t: ["models", str(t / "nope.yaml")], ["nope.yaml"], None),
     ("filters-empty", lambda t: _sim(t, _filters(t, lambda d: "")), ["filters.json"], "bag"),
     ("filters-truncated", lambda t: _sim(t, _filters(t, lambda d: json.dumps(d)[:200])), ["filters.json", "JSON"],

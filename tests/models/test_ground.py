@@ -1,15 +1,29 @@
-"""Ground model, Peterson's curves and the percentile path on real data."""
+"""Ground: the ET candidate sites against their public files, a user's percentile ASD, the parametric stress
+case, Peterson's curves, and the percentile path on real data."""
+import dataclasses
 import json
 import subprocess
 
 import numpy as np
 import pytest
 
+from offline_opt.config import Sources
+from offline_opt.errors import ConfigError
 from offline_opt.models.configuration import load_configuration
-from offline_opt.models.ground import ground_displacement_asd, ground_tilt_asd, peterson_displacement_asd, rayleigh_speed
+from offline_opt.models.ground import (GroundParams, ParametricGround, ground_model, load_site,
+                                       peterson_displacement_asd)
+from offline_opt.models.noise_models import NoiseModels
 
 # noise_anchors.md, "Peterson NLNM and NHNM, converted to displacement ASD" (checked).
 ANCHORS = {0.1: (1.65e-8, 4.1e-6), 0.2: (5.5e-8, 8.3e-6), 1.0: (1.2e-10, 3.6e-8), 10.0: (1.0e-12, 6.7e-9)}
+
+# The public files read (lpesenti/Archimedes_repo, ET-NoiseBudget-master/acoustic_spectra/rwave_spectrum_*.txt):
+# PSDs in m^2/Hz at 0.1, 0.2, 0.5, 1 and 10 Hz, typed in here from the files themselves, not from our YAML.
+SITE_PSD = {"sos_enattos": {0.1: 1.28021e-14, 0.2: 2.00984e-14, 0.5: 1.29241e-16, 1.0: 1.61169e-18, 10.0: 6.41624e-22},
+            "terziet": {0.1: 6.41624e-15, 0.2: 4.01015e-15, 0.5: 1.5399e-16, 1.0: 1.92487e-18, 10.0: 3.20812e-18}}
+# ... and rwave_dispersion_*.txt: Rayleigh phase speed (m/s).
+SITE_SPEED = {"sos_enattos": {0.1: 3500.0, 0.3: 3000.0, 1.0: 2600.0, 10.0: 1200.0},
+              "terziet": {0.1: 3500.0, 1.0: 1500.0, 10.0: 250.0}}
 
 
 def test_peterson_conversion_matches_the_anchor_table():
@@ -20,28 +34,59 @@ def test_peterson_conversion_matches_the_anchor_table():
         assert nhnm[i] == pytest.approx(ANCHORS[fi][1], rel=0.03)
 
 
-def test_model_lies_between_nlnm_and_nhnm():
-    p = load_configuration("omnisens").ground
+@pytest.mark.parametrize("site", ["sos_enattos", "terziet"])
+def test_a_site_is_its_public_file_with_the_asd_the_square_root_of_its_psd(site):
+    """Unsmoothed, the site model is the file at its points: the ASD is sqrt(PSD) (the files hold m^2/Hz)."""
+    g = load_site(site)
+    f = np.array(list(SITE_PSD[site]))
+    assert np.allclose(g.displacement_asd(f), np.sqrt(list(SITE_PSD[site].values())), rtol=1e-9, atol=0)
+    fs = np.array(list(SITE_SPEED[site]))
+    assert np.allclose(g.rayleigh_speed(fs), list(SITE_SPEED[site].values()), rtol=1e-9, atol=0)
+    assert np.allclose(g.tilt_asd(fs), 2 * np.pi * fs / np.array(list(SITE_SPEED[site].values())) * g.displacement_asd(fs),
+                       rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("name", ["omnisens", "brs_t360"])
+def test_the_configurations_ground_follows_the_sos_enattos_file(name):
+    """The shipped configurations design on Sos Enattos, smoothed over 0.03 decade: within 1 dB of the file at
+    0.1, 0.2, 0.5 and 1 Hz, and within 2.5 dB at 10 Hz, a line one table step wide (the smoothing's cost,
+    stated in the configs)."""
+    cfg = load_configuration(name)
+    assert cfg.ground.site == "sos_enattos" and cfg.ground.smoothing_decades == 0.03
+    x = NoiseModels(cfg).ground("x", list(SITE_PSD["sos_enattos"]))
+    db = 20 * np.log10(x / np.sqrt(list(SITE_PSD["sos_enattos"].values())))
+    assert np.all(np.abs(db[:4]) < 1.0) and abs(db[4]) < 2.5, db
+
+
+def test_outside_the_file_the_site_keeps_its_nlnm_ratio_below_and_a_flat_acceleration_above():
+    g = load_site("sos_enattos")
+    nlnm = peterson_displacement_asd([0.1, 0.02])[0]
+    assert g.displacement_asd([0.02])[0] / nlnm[1] == pytest.approx(np.sqrt(1.28021e-14) / nlnm[0], rel=1e-6)
+    top = np.sqrt(1.0266e-21)  # the file's last point, 50 Hz
+    assert g.displacement_asd([100.0])[0] == pytest.approx(top * (50.0 / 100.0) ** 2, rel=1e-9)
+
+
+def test_the_parametric_stress_case_lies_between_nlnm_and_nhnm():
+    p = ParametricGround(lf_asd=1.0e-6, lf_f_hz=1.0e-2, lf_slope=2.0, ms_asd=3.0e-7, ms_f_hz=0.18, ms_sigma=0.6,
+                         hf_asd=5.0e-9, hf_f_hz=1.0, hf_slope=2.0)
+    g = ground_model(GroundParams(parametric=p, rayleigh_f_hz=(0.1, 1.0), rayleigh_speed_m_s=(3500.0, 2600.0)))
     f = np.logspace(-2, 1, 200)
     nlnm, nhnm = peterson_displacement_asd(f)
-    x = ground_displacement_asd(p, f)
+    x = g.displacement_asd(f)
     assert np.all(x > nlnm) and np.all(x < nhnm)
 
 
-def test_tilt_is_rayleigh_wave_slope():
-    p = load_configuration("omnisens").ground
-    f = np.array([0.05, 0.1, 1.0, 10.0, 50.0])
-    expected = 2 * np.pi * f / np.array([3500.0, 3500.0, 2600.0, 1200.0, 1200.0]) * ground_displacement_asd(p, f)
-    assert np.allclose(ground_tilt_asd(p, f), expected, rtol=1e-12)
-    assert rayleigh_speed(p, [1.0])[0] == pytest.approx(2600.0)
-
-
-def test_ground_asd_on_iu_anmo(etiso, obspy_data, tmp_path, env):
+def _anmo_percentile(etiso, obspy_data, tmp_path, env) -> "Path":
     out = tmp_path / "anmo.json"
     cmd = etiso + ["ground-asd", str(obspy_data / "IUANMO.seed"), "--response", str(obspy_data / "IUANMO.xml"),
                    "--percentile", "90", "--out", str(out)]
     res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
     assert res.returncode == 0, res.stderr
+    return out, cmd
+
+
+def test_ground_asd_on_iu_anmo(etiso, obspy_data, tmp_path, env):
+    out, cmd = _anmo_percentile(etiso, obspy_data, tmp_path, env)
     data = json.loads(out.read_text())
     assert data["trace_id"] == "IU.ANMO.00.LHZ"
     f, asd = np.array(data["freq_hz"]), np.array(data["displacement_asd"])
@@ -57,6 +102,55 @@ def test_ground_asd_on_iu_anmo(etiso, obspy_data, tmp_path, env):
     # Refuses to overwrite.
     again = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
     assert again.returncode == 2 and "already exists" in again.stderr
+
+
+ANMO_GROUND = """ground:
+  asd_file: anmo.json
+  smoothing_decades: 0.0
+  rayleigh_f_hz: [0.1, 1.0]
+  rayleigh_speed_m_s: [3500.0, 2600.0]
+  sources:
+    asd_file: "checked: IU.ANMO (obspy's test data), a day's 90th percentile by etiso ground-asd"
+    smoothing_decades: "assumed: none"
+    rayleigh_f_hz: "assumed: a test's phase speeds"
+    rayleigh_speed_m_s: "assumed: a test's phase speeds"
+"""
+
+
+def _with_ground(path, ground_block: str) -> str:
+    """The shipped omnisens configuration with its ground section replaced."""
+    lines = open(path).read().splitlines(keepends=True)
+    start = next(i for i, line in enumerate(lines) if line.startswith("ground:"))
+    end = next(i for i in range(start + 1, len(lines)) if lines[i][:1] not in (" ", "\n"))
+    return "".join(lines[:start]) + ground_block + "".join(lines[end:])
+
+
+def test_a_configuration_designs_on_a_users_percentile_asd(etiso, obspy_data, tmp_path, env):
+    """ground: {asd_file: ...}: the JSON of etiso ground-asd on IU.ANMO is the design's ground (read relative to
+    the configuration file's folder), with the Rayleigh speeds given beside it; a missing file is named."""
+    out, _ = _anmo_percentile(etiso, obspy_data, tmp_path, env)
+    cfg_path = tmp_path / "anmo_cfg.yaml"
+    cfg_path.write_text(_with_ground(load_configuration("omnisens").path, ANMO_GROUND))
+    models = NoiseModels(load_configuration(str(cfg_path)))
+    data = json.loads(out.read_text())
+    f, asd = np.array(data["freq_hz"]), np.array(data["displacement_asd"])
+    inside = (f >= 0.01) & (f <= 0.3) & np.isfinite(asd)
+    assert inside.sum() > 20
+    assert np.allclose(models.ground("x", f[inside]), asd[inside], rtol=1e-9, atol=0)
+    slow = inside & (f <= 0.1)  # where the phase speed is the table's first, 3500 m/s
+    assert slow.sum() > 10
+    assert np.allclose(models.ground("theta", f[slow]), 2 * np.pi * f[slow] / 3500.0 * asd[slow], rtol=1e-9, atol=0)
+    out.unlink()
+    with pytest.raises(ConfigError, match="anmo.json"):
+        load_configuration(str(cfg_path))
+
+
+def test_the_ground_section_takes_exactly_one_source():
+    with pytest.raises(ConfigError, match="exactly one of site, asd_file, parametric"):
+        GroundParams(site="terziet", asd_file="x.json").validate("cfg.yaml", "ground")
+    with pytest.raises(ConfigError, match="rayleigh_f_hz"):
+        GroundParams(asd_file="x.json").validate("cfg.yaml", "ground")
+    assert dataclasses.replace(GroundParams(site="terziet"), sources=Sources()).site == "terziet"
 
 
 @pytest.mark.parametrize("case", ["missing", "not_seed", "bad_percentile"])

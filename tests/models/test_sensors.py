@@ -5,6 +5,7 @@ import pytest
 from offline_opt.models.brs import brs_thermal_torque_asd, brs_tilt_noise_asd
 from offline_opt.models.configuration import load_configuration
 from offline_opt.models.hoqi import hoqi_asd
+from offline_opt.models.noise_models import NoiseModels
 from offline_opt.models.reference_mass import K_BOLTZMANN, ReferenceMass
 from offline_opt.models.t360 import t360_accel_asd, t360_displacement_asd
 
@@ -54,6 +55,47 @@ def test_reference_mass_noise_asymptotes(rm):
     assert rm.theta_noise_asd([f], [0.0])[0] == pytest.approx(thermal / rm.kappa, rel=0.01)
 
 
+# pygwinc 0.6.2, gwinc/noise/seismic.py, seismic_BSC_ISI_6D: the 6D interferometric isolator's self-noise
+# (after Mow-Lowry and Martynov, arXiv 1801.01468), typed in from the package's tables.
+PYGWINC_ROTATION = {0.01: 2e-11, 0.1: 1e-12, 0.2: 6e-13, 0.5: 3e-13}  # rad/rtHz
+PYGWINC_TRANSLATION = {0.01: 1e-7, 0.1: 3e-11, 0.2: 6e-12, 0.5: 3e-13}  # m/rtHz (tilt-limited below 0.5 Hz)
+
+
+def test_omnisens_tilt_noise_is_pygwincs_6d_rotation_noise():
+    """The shipped HoQI table is pygwinc's rotation self-noise referred through our p_r; the whole tilt noise
+    (readout and the fibre's thermal torque) follows the public figure within 10 % at 0.01-0.5 Hz."""
+    models = NoiseModels(load_configuration("omnisens"))
+    f = np.array(list(PYGWINC_ROTATION))
+    assert np.allclose(models.inertial_noise("theta", f), list(PYGWINC_ROTATION.values()), rtol=0.10, atol=0)
+
+
+def test_omnisens_translation_with_its_tilt_term_is_within_3_db_of_pygwincs_6d_translation_noise():
+    """pygwinc's translation self-noise is tilt-limited below 0.5 Hz (g/w^2 times its rotation floor); ours is the
+    reference mass's readout through the pendulum, with the same g/w^2 tilt term added in power.  Two models
+    of the same instrument family: within 3 dB at 0.01, 0.1, 0.2 and 0.5 Hz."""
+    models = NoiseModels(load_configuration("omnisens"))
+    f = np.array(list(PYGWINC_TRANSLATION))
+    ours = np.hypot(models.inertial_noise("x", f), 9.81 / (2 * np.pi * f) ** 2 * models.inertial_noise("theta", f))
+    db = 20 * np.log10(ours / np.array(list(PYGWINC_TRANSLATION.values())))
+    assert np.all(np.abs(db) < 3.0), db
+
+
+def test_the_brs_is_the_crs_mechanics_with_the_hoqi_readout():
+    """The BRS carries the CRS's public parameters (mpross/CRS-Analysis, CRSSpec_RSI.m): I = 0.0941 kg m^2,
+    f0 = 17.8 mHz, Q = 294, R = 0.1524 m, T = 293 K; its thermal tilt noise is the structural-damping form
+    tau/(I w^2), tau^2 = 4 k_B T I w0^2/(Q w), evaluated here independently at 0.1 and 1 Hz.  A readout plus
+    thermal model lies below what an interferometric rotation sensor has demonstrated, about 2e-10 rad/rtHz
+    over 0.2-30 Hz (Ross et al. 2021, arXiv 2101.01243)."""
+    p = load_configuration("brs_t360").sensors.brs
+    assert (p.I_beam, round(1 / p.period_s, 4), p.q_flexure, p.arm_m, p.temperature) == (0.0941, 0.0178, 294.0, 0.1524, 293.0)
+    for f in (0.1, 1.0):
+        w, w0 = 2 * np.pi * f, 2 * np.pi * 0.0178
+        thermal = np.sqrt(4 * 1.380649e-23 * 293.0 * 0.0941 * w0**2 / (294.0 * w)) / (0.0941 * w**2)
+        assert brs_tilt_noise_asd(p, [f], [0.0])[0] == pytest.approx(thermal, rel=0.01)
+    models = NoiseModels(load_configuration("brs_t360"))
+    assert np.all(models.inertial_noise("theta", [0.2, 1.0, 10.0, 30.0]) < 2e-10)
+
+
 def test_brs_noise_form():
     p = load_configuration("brs_t360").sensors.brs
     kappa = p.I_beam * (2 * np.pi / p.period_s) ** 2
@@ -71,16 +113,20 @@ def test_brs_noise_form():
     assert low == pytest.approx(np.hypot(readout * 1e4, thermal_low), rel=2e-3)
 
 
-def test_t360_table_and_units():
+def test_the_t360_stand_in_is_the_t240_specification():
+    """The T240 specification (B. Lantz, SEI_sensor_noise.m T240spec; pygwinc): 1.4e-7, 1.1e-11 and 1.0e-12 m/rtHz
+    at 0.01, 1 and 10 Hz, and 3.12e-10 m/s^2/rtHz flat from 0.08 to 0.23 Hz."""
     p = load_configuration("brs_t360").sensors.t360
-    for f, a in zip(p.freq_hz, p.accel_asd_nm_s2):
-        assert t360_accel_asd(p, [f])[0] == pytest.approx(a * 1e-9, rel=1e-12)
-    # Lantz's T240 spec (noise_anchors.md): 7.9e-10 m/rtHz at 0.1 Hz, 1.1e-11 at 1 Hz.
-    assert t360_displacement_asd(p, [0.1])[0] == pytest.approx(7.9e-10, rel=1e-3)
-    assert t360_displacement_asd(p, [1.0])[0] == pytest.approx(1.1e-11, rel=1e-3)
+    for f, x in ((0.01, 1.4e-7), (1.0, 1.1e-11), (10.0, 1.0e-12)):
+        assert t360_displacement_asd(p, [f])[0] == pytest.approx(x, rel=1e-3)
+    for f in (0.08, 0.1, 0.15, 0.23):
+        assert t360_accel_asd(p, [f])[0] == pytest.approx(3.12e-10, rel=1e-3)
 
 
-def test_hoqi_anchors():
+def test_hoqi_interpolates_its_table_log_log_and_continues_its_end_slopes():
     p = load_configuration("omnisens").hoqi
-    assert hoqi_asd(p, [100.0])[0] == pytest.approx(2e-14, rel=0.01)
-    assert hoqi_asd(p, [0.01])[0] == pytest.approx(7e-11, rel=0.01)
+    f, a = np.array(p.freq_hz), np.array(p.asd_m)
+    mid = np.sqrt(f[1] * f[2])
+    assert hoqi_asd(p, [mid])[0] == pytest.approx(np.sqrt(a[1] * a[2]), rel=1e-12)
+    slope = np.log(a[1] / a[0]) / np.log(f[1] / f[0])
+    assert hoqi_asd(p, [f[0] / 10])[0] == pytest.approx(a[0] * 10 ** (-slope), rel=1e-12)
