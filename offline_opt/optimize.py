@@ -114,6 +114,7 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         "evaluations": int(sum(r.nfev for r in res.starts)),
         **_riccati(gp_design, gp, filters_scaled, sp.delay_samples / fs),
         "discrete": dcheck,
+        **design_prediction(gp_design, filters_scaled),
         "fs_hz": fs,
     }
     write_design(out_dir, gp, doc, summary, overwrite=force)
@@ -123,6 +124,33 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
                          title=f"{cfg.name}: blends and open-loop gains (h2_cost {best.cost:.4g})")
     summary["written"] = [str(t) for t in targets if t != figure] + [str(figure)]
     return summary
+
+
+def design_prediction(gp_design, filters_scaled) -> dict:
+    """What the design promises on its design plant (offline_opt.plant.prediction), per band and against xi.
+
+    ``predicted_band_rms``: the platform's RMS (m, rad) over the reporting bands; ``xi_log_ratio``: exp of the
+    mean over ln f of ln(closed loop / xi), 10 mHz to 100 Hz (1: on xi; the physical xi, without lambda_x).
+    """
+    from offline_opt.models.noise_models import NoiseModels
+    from offline_opt.models.spectra import PLATFORM_BANDS
+    from offline_opt.plant.prediction import platform_prediction
+
+    f = np.logspace(-2, 2, 801)
+    pred = platform_prediction(gp_design, filters_scaled, f)
+    models = NoiseModels(gp_design.config)
+    bands, ratio = {}, {}
+    for loop in ("x", "theta"):
+        asd = pred.total(loop)
+        bands[loop] = {name: float(np.sqrt(np.trapezoid(asd[(f >= lo) & (f <= hi)] ** 2, f[(f >= lo) & (f <= hi)])))
+                       for name, (lo, hi) in PLATFORM_BANDS.items()}
+        ratio[loop] = float(np.exp(np.trapezoid(np.log(asd / models.xi(loop, f, weighted=False)), np.log(f))
+                                   / np.log(f[-1] / f[0])))
+    return {"predicted_band_rms": bands, "predicted_band_rms_units": {"x": "m", "theta": "rad"},
+            "xi_log_ratio": ratio,
+            "prediction_note": "on the design plant, each noise input at its physical source's ASD, lambda_x left "
+                               "out (offline_opt.plant.prediction); xi_log_ratio = exp(mean over ln f of "
+                               "ln(closed loop / xi)), 10 mHz-100 Hz"}
 
 
 def _riccati(gp_design, gp, filters_scaled, delay_s: float) -> dict:

@@ -132,6 +132,33 @@ class StateSpace:
         return float(np.sqrt(trace))
 
 
+def structurally_reached(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """States structurally reachable from B through A's zero pattern (state j drives i if A[i, j] != 0).
+
+    An interconnection of blocks has exact zeros where no block drives another: a graph search finds what
+    the inputs cannot reach, or an output cannot see, with no rank decision.
+    """
+    reached = np.any(B != 0, axis=1)
+    frontier = reached.copy()
+    drives = A != 0
+    while frontier.any():
+        new = np.any(drives[:, frontier], axis=1) & ~reached
+        reached |= new
+        frontier = new
+    return reached
+
+
+def structural_subsystem(sys: StateSpace, outputs) -> StateSpace:
+    """The part of ``sys`` its inputs reach and the ``outputs`` rows see (zero pattern; same transfer function).
+
+    A norm of one output of a large interconnection then sees none of the modes that cannot reach it: a
+    lightly damped colouring pole of another loop is no spurious peak, and no source of round-off.
+    """
+    rows = list(outputs)
+    keep = structurally_reached(sys.A, sys.B) & structurally_reached(sys.A.T, sys.C[rows].T)
+    return StateSpace(sys.A[np.ix_(keep, keep)], sys.B[keep], sys.C[rows][:, keep], sys.D[rows])
+
+
 def block_diag(*systems: StateSpace) -> StateSpace:
     """Systems side by side: inputs and outputs concatenated."""
     return StateSpace(

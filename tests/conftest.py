@@ -9,17 +9,43 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-@functools.lru_cache(maxsize=None)
-def plant_for(name: str):
+def config_for(name: str, **synthesis):
+    """A shipped configuration, its synthesis section changed by ``synthesis`` (e.g. design_plant="diagonal")."""
+    import dataclasses
+
     from offline_opt.models.configuration import load_configuration
+
+    cfg = load_configuration(name)
+    return dataclasses.replace(cfg, synthesis=dataclasses.replace(cfg.synthesis, **synthesis)) if synthesis else cfg
+
+
+PAPER = {"design_plant": "diagonal", "tilt_subtraction": False, "actuator_decoupling": False}
+"""The paper's structure (Appendix C): the ISI's diagonal, no tilt subtraction, no actuator decoupling."""
+
+
+@functools.lru_cache(maxsize=None)
+def plant_for(name: str, design_plant: str | None = None, **synthesis):
+    """The generalized plant of a shipped configuration (its own design plant, or ``design_plant``; with
+    ``design_plant="paper"`` the paper's whole structure, PAPER), its synthesis section changed by ``synthesis``."""
     from offline_opt.plant.genplant import build_generalized_plant
 
-    return build_generalized_plant(load_configuration(name))
+    if design_plant == "paper":
+        synthesis = {**PAPER, **synthesis}
+    elif design_plant:
+        synthesis = {"design_plant": design_plant, **synthesis}
+    return build_generalized_plant(config_for(name, **synthesis))
 
 
 @pytest.fixture(scope="session", params=["omnisens", "brs_t360"])
 def plant(request):
+    """The shipped configurations' plants: the coupled ISI."""
     return plant_for(request.param)
+
+
+@pytest.fixture(scope="session", params=["omnisens", "brs_t360"])
+def paper_plant(request):
+    """The paper's P (Appendix C): the ISI's diagonal, the displacement sensors' error a source of its own."""
+    return plant_for(request.param, "paper")
 
 
 @pytest.fixture(scope="session")

@@ -94,7 +94,7 @@ synthesis:
     K_theta: 4
     H_x: 2
     H_theta: 2
-  gamma_theta: 150.0
+  gamma_theta: 30.0
   stability_margin: 3.0e-4
   max_iter: 100
   delay_samples: 1.5
@@ -102,11 +102,14 @@ synthesis:
   max_sensitivity: 3.0
   coupled_min_damping: 0.3
   design_plant: coupled
-  tilt_subtraction: false
-  actuator_decoupling: false
+  tilt_subtraction: true
+  actuator_decoupling: true
   sources:
+    design_plant: "assumed: the coupled ISI the node graph runs (Appendix B's K with its cross terms), with its own xi; the paper's diagonal P stays an option (docs/coupled.md compares them on the graph)"
+    tilt_subtraction: "assumed: the x inertial sensor corrected as x_in - T theta_in before the blend (BRS tilt-subtraction practice): without it the loop through the flexure offset, T and H_x left slow unstable poles on the graph (docs/coupled.md)"
+    actuator_decoupling: "assumed: actuation in the ISI's static Cartesian basis (LIGO ISI practice): without it the coupled design kept x on the ground (cost 1e5 against 168, docs/coupled.md)"
     orders: "assumed: etiso sweep (2 starts a trial, max_sensitivity 3: best cost 36.8); the paper's Table 2 orders 8/6/7/3 gave no feasible design in 2 starts with our optimiser"
-    gamma_theta: "assumed: relaxed, as the paper allows (Sec. 3): theta residual within 150x xi_theta; 30 was not reached (best stable 101.8 over 4 starts)"
+    gamma_theta: "assumed: theta residual within 30x the coupled xi_theta at every frequency (the paper sets gamma_1 'in a relaxed way', no value); met on the coupled design plant (docs/coupled.md)"
     stability_margin: "assumed: below the slowest tilt-regularisation pole (6.3e-4 rad/s)"
     max_iter: "assumed: SLSQP iterations per local round"
     delay_samples: "assumed: one sample of compute plus half a sample of zero-order hold at the node rate"

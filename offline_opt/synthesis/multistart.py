@@ -122,7 +122,7 @@ def initial_filters(gp: GeneralizedPlant, orders: Orders, rng, start_index: int)
     jitter = 0.0 if nominal else 0.5
     p_theta = lambda f: gp.blocks["p_theta"].freqresp([f])[0, 0, 0]
     p_x = lambda f: gp.blocks["p_x"].freqresp([f])[0, 0, 0]
-    f_ut = 2.0 if nominal else float(np.exp(rng.uniform(np.log(0.5), np.log(6.0))))
+    f_ut = 2.0 if nominal else float(np.exp(rng.uniform(np.log(2.0), np.log(30.0))))
     # The x loop's random starts reach up to 30 Hz and put the boost anywhere below 0.3 Hz: the best
     # designs cross over at 20-36 Hz and need their gain in the microseism (0.1-0.5 Hz), which starts
     # from 0.5-6 Hz and a boost below 0.05 Hz rarely reached (OmniSens, 8 starts: 244 against 1 164

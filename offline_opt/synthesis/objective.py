@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg
 
 from offline_opt.plant.genplant import GeneralizedPlant, lft_matrices
-from offline_opt.statespace import balanced_gramians
+from offline_opt.statespace import balanced_gramians, structural_subsystem
 from .tunable import TunableFilter
 
 FILTER_NAMES = ("H_theta", "K_theta", "H_x", "K_x")
@@ -336,8 +336,12 @@ class DesignProblem:
         abscissa = self.abscissa(theta)
         if abscissa >= 0:
             return Scores(float("inf"), float("inf"), abscissa)
-        h2_sq, _method = h2_squared(cl, output=self.objective_output)
-        peak, f_peak = hinf_norm(cl.A, cl.B, cl.C[0:1], cl.D[0:1], with_frequency=True)
+        # Each norm on the part of the closed loop its output sees (structurally): another loop's slow,
+        # lightly damped colouring poles are then no spurious peak of AB13DD and no round-off in the Gramians.
+        objective = structural_subsystem(cl, [self.objective_output])
+        h2_sq, _method = h2_squared(objective, output=0)
+        z1 = structural_subsystem(cl, [0])
+        peak, f_peak = hinf_norm(z1.A, z1.B, z1.C, z1.D, with_frequency=True)
         return Scores(h2_sq, peak, abscissa, f_peak)
 
     def exact_h2_gradient(self, theta, h: float = 1e-30):

@@ -49,7 +49,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from offline_opt.plant.genplant import GeneralizedPlant, lft_matrices
-from offline_opt.statespace import StateSpace
+from offline_opt.statespace import StateSpace, structurally_reached
 
 U_THETA, U_X = 7, 9  #: columns of u2 and u4 in P's inputs
 N_W = 6
@@ -64,20 +64,7 @@ def _flint():
     return flint
 
 
-def _reached(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """States structurally reachable from B through A's zero pattern (state j drives i if A[i, j] != 0).
-
-    P is an interconnection of blocks, so what the noise cannot reach, or the outputs cannot see, is
-    an exact zero pattern: a graph search finds it with no rank decision.
-    """
-    reached = np.any(B != 0, axis=1)
-    frontier = reached.copy()
-    drives = A != 0
-    while frontier.any():
-        new = np.any(drives[:, frontier], axis=1) & ~reached
-        reached |= new
-        frontier = new
-    return reached
+_reached = structurally_reached  # the zero-pattern search (offline_opt.statespace)
 
 
 def _arb(M):

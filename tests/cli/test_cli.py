@@ -24,9 +24,13 @@ def test_models_json_and_plots(etiso, env, tmp_path, name):
                                     "w_x_disp", "u1", "u2", "u3", "u4"]
     assert s["plant"]["outputs"] == ["z1", "z2", "y1", "y2", "y3", "y4"]
     assert s["plant"]["states"] > 20 and s["plant"]["stable"]
-    assert set(s["fits"]) >= {"g_x", "g_theta", "eta_theta_disp", "eta_theta_sens", "eta_x_disp", "eta_x_sens",
-                              "W_theta", "W_x"}
-    assert all(0 <= v <= 1.0 for v in s["fits"].values())
+    assert set(s["fits"]) >= {"g_x", "g_theta", "eta_theta_sens", "eta_x_sens", "hoqi", "W_theta", "W_x"}
+    assert all(0 <= v <= 1.0 for v in s["fits"].values()) and s["fits_units"].startswith("worst error in dB")
+    # xi over the three bands, and the ground the fits follow, as the issue asks them in the JSON
+    assert set(s["xi_band_rms"]) == {"x", "theta"} and set(s["xi_band_rms"]["x"]) == {"0.01-0.1", "0.1-0.5", "0.5-5"}
+    assert s["xi_kind"] == "coupled ISI"
+    g = s["ground_asd"]
+    assert len(g["freq_hz"]) == len(g["x_m"]) == len(g["theta_rad"]) > 50 and g["freq_hz"][0] == pytest.approx(0.01)
     for png in ("xi_decomposition.png", "fits.png", "ground.png"):
         data = (out / png).read_bytes()
         assert data.startswith(PNG_MAGIC) and len(data) > 10_000
@@ -66,7 +70,9 @@ BAD = [
     ("brs_t360", "sensors.t360.accel_asd_nm_s2.2", 0.0, ["sensors.t360.accel_asd_nm_s2[2]", "> 0"]),
     ("brs_t360", "sensors.t360.accel_asd_nm_s2.0", -0.5, ["sensors.t360.accel_asd_nm_s2[0]", "> 0"]),
     ("brs_t360", "sensors.brs", _DELETE, ["sensors.brs", "missing"]),
-    ("omnisens", "ground.rayleigh_speed_m_s.0", 0.0, ["ground.rayleigh_speed_m_s", "> 0"]),
+    ("omnisens", "ground.site", "moon", ["ground.site", "sos_enattos"]),
+    ("omnisens", "ground.sources.site", "from memory", ["ground.sources.site", "checked:"]),
+    ("omnisens", "isi.sources.m_u", _DELETE, ["isi.sources.m_u", "missing"]),
     ("omnisens", "fit.band_hz", [10.0, 1.0], ["fit.band_hz"]),
 ]
 

@@ -168,3 +168,19 @@ def test_ground_asd_bad_input(etiso, obspy_data, tmp_path, env, case):
     assert res.returncode == 2
     assert "Traceback" not in res.stderr
     assert (str(seed) in res.stderr) or ("--percentile" in res.stderr)
+
+
+def test_xi_band_rms_is_the_integral_of_xi_squared_over_each_band():
+    """etiso models' xi_band_rms against scipy's adaptive quadrature of xi^2 over each band."""
+    import scipy.integrate
+
+    from offline_opt.models.spectra import XI_BANDS, band_rms_of
+
+    models = NoiseModels(load_configuration("brs_t360"))
+    for loop in ("x", "theta"):
+        got = band_rms_of(lambda f: models.xi(loop, f, weighted=False), XI_BANDS)
+        for name, (lo, hi) in XI_BANDS.items():
+            # in ln f, where xi^2 f is smooth enough for quad
+            value, _err = scipy.integrate.quad(lambda u: models.xi(loop, [np.exp(u)], weighted=False)[0] ** 2 * np.exp(u),
+                                               np.log(lo), np.log(hi), limit=400, epsrel=1e-8)
+            assert got[name] == pytest.approx(np.sqrt(value), rel=1e-3), (loop, name)

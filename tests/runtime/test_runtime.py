@@ -172,6 +172,9 @@ def test_filter_file_errors_name_the_key(tmp_path, mutate, message):
 def test_filter_file_rejects_non_finite_and_oversized(tmp_path):
     path = tmp_path / "filters.json"
     path.write_text(json.dumps(_doc()).replace("-0.5", "NaN"))
+    with pytest.raises(ConfigError, match="NaN is not JSON"):
+        load_filters(path, FS)
+    path.write_text(json.dumps(_doc()).replace("-0.5", "1e999"))  # valid JSON, an infinite number
     with pytest.raises(ConfigError, match="non-finite"):
         load_filters(path, FS)
     path.write_text(" " * (5 * 1024 * 1024))

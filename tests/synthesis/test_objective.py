@@ -21,9 +21,10 @@ def _constraints(gp, **given):
 
 
 @functools.lru_cache(maxsize=None)
-def _problem(name, wide=False):
-    """A seeded initial design whose closed loop is stable (drawn as the synthesis draws its starts)."""
-    gp = plant_for(name)
+def _problem(name, wide=False, kind="paper"):
+    """A seeded initial design whose closed loop is stable (drawn as the synthesis draws its starts), on the
+    paper's P (conftest.PAPER) unless ``kind`` is "coupled" (these tests were written for the paper's cascade)."""
+    gp = plant_for(name, kind)
     orders = Orders(K_x=4, K_theta=3, H_x=3, H_theta=1)
     rng = np.random.default_rng(0)
     f = np.logspace(-6, 5, 3001) if wide else None
@@ -125,6 +126,21 @@ def test_loop_poles_are_poles_of_the_whole_closed_loop(name):
             assert np.min(np.abs(full - ev)) <= 1e-6 * abs(ev)
 
 
+@pytest.mark.parametrize("name", ["omnisens", "brs_t360"])
+def test_on_the_coupled_plant_the_coupled_loops_poles_are_poles_of_the_whole_closed_loop(name):
+    """On the coupled design plant the loop the cross terms close is P's own: its poles (above the tilt
+    regularisation's floor) are poles of the whole closed loop."""
+    prob = _problem(name, kind="coupled")
+    th = prob.pack()
+    full = np.linalg.eigvals(np.real(prob._scaled_closed_loop(th).A))
+    ev = np.linalg.eigvals(np.real(prob.coupled_matrix(th)))
+    checked = 0
+    for lam in ev[np.abs(ev) >= prob.coupled_floor]:
+        assert np.min(np.abs(full - lam)) <= 1e-5 * abs(lam), lam
+        checked += 1
+    assert checked >= 8
+
+
 def test_coupled_loop_without_cross_terms_is_the_cascade():
     """With p_coupled made diagonal the coupled loop falls apart: its poles are those of the two SISO
     loops, of T and of H_x (nothing else is in it)."""
@@ -149,8 +165,10 @@ def test_coupled_loop_without_cross_terms_is_the_cascade():
 def test_coupled_loop_poles_match_the_sampled_graph(name):
     """The continuous coupled loop against the node graph's sampled loop (sim_model, an independent
     build from the ZOH of the full ISI and the filters' sections), at a rate where one sample of delay
-    is small: every pole above the floor and below 20 Hz is found within 1 % (plus 1e-3 rad/s: the sampled
-    loop's slow poles crowd within 1e-6 of z = 1, where a clustered pair is good to ~1e-3 rad/s)."""
+    is small (the poles move by O(1/fs): 1.0 % at 16 kHz, 0.25 % at 64 kHz for this draw): every pole
+    between ten times the floor (below it the design plant's tilt regularisation, which the graph does
+    not have, moves them) and 20 Hz is found within 1 % (plus 1e-3 rad/s: the sampled loop's slow poles
+    crowd within 1e-6 of z = 1, where a clustered pair is good to ~1e-3 rad/s)."""
     from offline_opt.synthesis.objective import si_sos
     from offline_opt.plant.genplant import build_generalized_plant
     from offline_opt.plant.sampled_graph import sampled_graph_poles
@@ -161,16 +179,16 @@ def test_coupled_loop_poles_match_the_sampled_graph(name):
         flt.params = t
     gp = prob.gp
     assert "p_coupled" in gp.blocks and build_generalized_plant  # the plant without design delay
-    fs = 16384.0
+    fs = 65536.0
     sos = si_sos(gp, prob.filters, fs)
     z = sampled_graph_poles(gp.config, sos, fs)
     s = np.log(z[np.abs(z) > 0].astype(complex)) * fs
     ev = np.linalg.eigvals(np.real(prob.coupled_matrix(th)))
     checked = 0
-    for lam in ev[(np.abs(ev) >= prob.coupled_floor) & (np.abs(ev) < 2 * np.pi * 20)]:
+    for lam in ev[(np.abs(ev) >= 10 * prob.coupled_floor) & (np.abs(ev) < 2 * np.pi * 20)]:
         assert np.min(np.abs(s - lam)) <= 0.01 * abs(lam) + 1e-3, lam
         checked += 1
-    assert checked >= 6
+    assert checked >= 5
 
 
 def test_the_theta_objective_and_held_filters():
