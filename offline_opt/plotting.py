@@ -36,7 +36,10 @@ def _save(plt, fig, path: Path, overwrite: bool, dpi: int = 110) -> Path:
 
 
 def plot_xi_decomposition(gp, models, path: Path, overwrite: bool = False) -> Path:
-    """The paper's Figs. 3-4: eta_dist, eta_disp, eta_sens and xi of both loops, model and fits."""
+    """The paper's Figs. 3-4: eta_dist, eta_disp, eta_sens and xi of both loops, model and fits.
+
+    Dashed: the fit of P's block of the same name where P has one (the coupled plant colours the ground and
+    the displacement sensors' readout as sources of their own, not as eta_dist and eta_disp)."""
     plt = _pyplot()
     lo, hi = gp.config.fit.band_hz
     f = np.logspace(np.log10(lo) - 0.5, np.log10(hi) + 0.3, 500)
@@ -46,8 +49,9 @@ def plot_xi_decomposition(gp, models, path: Path, overwrite: bool = False) -> Pa
     for ax, loop in zip(axes, ("theta", "x")):
         for src, (color, label) in styles.items():
             ax.loglog(f, models.asd(loop, src, f), color=color, label=label)
-            block = gp.blocks[f"eta_{loop}_{src}"]
-            ax.loglog(f, np.abs(block.freqresp(f)[0, 0]) / NM, color=color, ls="--", lw=0.8)
+            block = gp.blocks.get(f"eta_{loop}_{src}")
+            if block is not None:
+                ax.loglog(f, np.abs(block.freqresp(f)[0, 0]) / NM, color=color, ls="--", lw=0.8)
         ax.loglog(f, models.xi(loop, f), color="k", lw=2, label=r"$\xi$")
         # W acts on acceleration (1/(omega^2 xi)); shown back in displacement units.
         w_acc = np.abs(gp.fits[f"W_{loop}"].response(f))

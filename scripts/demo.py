@@ -7,7 +7,8 @@ Steps, each through the ``etiso`` command a user would type:
    recording a bag under ``bags/demo-<UTC time>/`` (a new folder: no bag is ever overwritten);
 3. ``etiso analyze`` both bags;
 4. a table: h2_cost, orders, RMS x and theta, the BRS-T360/OmniSens ratio of platform x over the
-   microseism (0.1-0.5 Hz, measured and predicted) and the measured-against-predicted agreement.
+   microseism (0.1-0.5 Hz, measured and predicted), the measured-against-predicted agreement, and per
+   band the RMS measured, predicted (graph and design plant), over xi and over the open loop.
 
 Every run writes new folders, ``out/demo-<UTC time>/`` (designs, analyses, ``demo.md``) and
 ``bags/demo-<UTC time>/``: nothing from an earlier run is touched.
@@ -130,10 +131,32 @@ def table(out: Path) -> str:
     lines.append("")
     lines.append(f"BRS-T360 / OmniSens platform x, RMS over {MICROSEISM_HZ[0]}-{MICROSEISM_HZ[1]} Hz: "
                  f"measured {ratio['measured']:.3g}, predicted {ratio['predicted']:.3g}")
+    lines += band_table(rows)
     lines.append("Plots:")
     for cfg in CONFIGS:
         lines += [f"  {p}" for p in rows[cfg]["asd"]["figures"]]
     return "\n".join(lines)
+
+
+def band_table(rows: dict) -> list[str]:
+    """Per band and loop: the bag's RMS, the graph's and the design plant's predictions, and the two ratios an
+    isolation engineer reads, closed loop over xi and over the open loop (etiso analyze's band_rms)."""
+    lines = ["", "Platform RMS per band (m, rad): measured in the bag; predicted by the sampled graph and by the design "
+             "plant (summary.json); the ratios measured / xi and measured / open loop.", "",
+             "| config | loop | band (Hz) | measured | graph | design plant | xi | / xi | / open loop |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for cfg in CONFIGS:
+        b = rows[cfg]["asd"]["band_rms"]
+        design = rows[cfg]["summary"].get("predicted_band_rms", {})
+        for loop in ("x", "theta"):
+            for name, v in b[loop].items():
+                d = design.get(loop, {}).get(name)
+                if v["from_hz"] > float(name.split("-")[0]):  # the Welch grid starts inside the band
+                    name, d = f"{v['from_hz']:.3g}-{name.split('-')[1]}", None
+                lines.append(f"| {cfg} | {loop} | {name} | {v['measured']:.3e} | {v['predicted']:.3e} | "
+                             + (f"{d:.3e}" if d is not None else "-")
+                             + f" | {v['xi']:.3e} | {v['measured_over_xi']:.3g} | {v['measured_over_open']:.3g} |")
+    return lines
 
 
 def main(argv=None) -> int:

@@ -129,7 +129,7 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     ``discard_s``: the start-up left out; by default :func:`startup_transient_s` of the design.
     """
     from offline_opt.models.configuration import load_configuration
-    from offline_opt.runtime.filter_file import load_filters
+    from offline_opt.runtime.filter_file import read_filter_file
     from offline_opt.models.noise_models import NoiseModels
     from offline_opt.plant.sampled_graph import SampledGraph
     bag, out = Path(bag), Path(out)
@@ -147,7 +147,10 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     fs_run = float(run.get("fs_hz", 0.0) or 0.0)
     auto_discard = discard_s is None
     if auto_discard:
-        discard_s = startup_transient_s(cfg, load_filters(filters, fs_run), fs_run) if fs_run > 0 else MIN_DISCARD_S
+        discard_s = MIN_DISCARD_S
+        if fs_run > 0:
+            design = read_filter_file(filters, fs_run)
+            discard_s = startup_transient_s(cfg, design.sos, fs_run, structure=design.structure)
     welch, fs, counts, _custom = stream_bag(bag, nperseg, discard_s)
     plat = welch.get(PLATFORM)
     if plat is None:
@@ -164,7 +167,8 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     if not chosen:
         raise ConfigError(f"{bag}: {counts[PLATFORM]} samples give {n_avg} Welch averages of {seg} samples: "
                           f"no 1/6-decade band holds {MIN_AVERAGES} effective averages (record longer)")
-    graph = SampledGraph(cfg, load_filters(filters, fs), fs)
+    design = read_filter_file(filters, fs)  # the structure (tilt subtraction, actuation) the controller ran
+    graph = SampledGraph(cfg, design.sos, fs, design.structure)
     models = NoiseModels(cfg)
     fpos = f[1:]
     pred = graph.platform_psd(fpos)  # the model on the Welch grid (plots, asd.json)
@@ -181,7 +185,7 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
         result[f"{loop}_measured"] = np.sqrt(meas).tolist()
         result[f"{loop}_predicted"] = np.sqrt(pred[i]).tolist()
         result[f"{loop}_open"] = np.sqrt(open_loop[i]).tolist()
-        result[f"{loop}_xi"] = models.xi(loop, fpos).tolist()
+        result[f"{loop}_xi"] = models.xi(loop, fpos, weighted=False).tolist()  # the physical optimum
         rows = []
         for lo, hi, sel, eff in bands(f, n_avg):
             s = sel[1:]
@@ -193,6 +197,7 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
                            "band_hz": [rows[0]["band_hz"][0], rows[-1]["band_hz"][1]], "bands": rows,
                            "spread_1sigma_db": float(DB_PER_SIGMA / np.sqrt(min(r["effective_averages"] for r in rows)))}
     result["agreement"] = agreement
+    result["band_rms"] = platform_band_rms(result)
     result["channels"] = {topic: {ch: {"rms": float(np.sqrt(np.sum(w.result()[1][1:]) * fs / w.nperseg))}
                                   for ch, w in per.items()} for topic, per in welch.items()}
     result["samples"] = counts
@@ -208,7 +213,37 @@ MIN_DISCARD_S = 8.0
 TRANSIENT_FLOOR_HZ = 0.1  #: modes below this are slow drifts that the second difference and detrend remove
 
 
-def startup_transient_s(cfg, sos: dict, fs: float, decay_times: float = 10.0, floor_hz: float = TRANSIENT_FLOOR_HZ) -> float:
+def platform_band_rms(result: dict) -> dict:
+    """The platform's RMS over the reporting bands (PLATFORM_BANDS) on the Welch grid: measured, the graph's
+    prediction, the open loop and xi (the physical one), and the isolation engineer's two ratios, closed loop
+    over xi and over open loop.  A band the Welch grid starts inside (its first bin above 0 above the band's
+    lower edge: 32 s segments start at 0.031 Hz) is integrated from that bin, recorded as ``from_hz``; a band
+    the grid starts above is left out, named in ``not_covered``.
+    """
+    from offline_opt.models.spectra import PLATFORM_BANDS, band_rms
+
+    f = np.asarray(result["freq_hz"])
+    out = {"units": {"x": "m", "theta": "rad"}, "grid": "Welch bins (trapezoid)", "not_covered": []}
+    for loop in ("x", "theta"):
+        rows = {}
+        for name, (lo, hi) in PLATFORM_BANDS.items():
+            if f[0] >= hi or f[-1] < hi:
+                if name not in out["not_covered"]:
+                    out["not_covered"].append(name)
+                continue
+            start = max(lo, float(f[0]))
+            r = {kind: band_rms(f, np.asarray(result[f"{loop}_{kind}"]), start, hi)
+                 for kind in ("measured", "predicted", "open", "xi")}
+            r["from_hz"] = start
+            r["measured_over_xi"] = r["measured"] / r["xi"]
+            r["measured_over_open"] = r["measured"] / r["open"]
+            rows[name] = r
+        out[loop] = rows
+    return out
+
+
+def startup_transient_s(cfg, sos: dict, fs: float, decay_times: float = 10.0, floor_hz: float = TRANSIENT_FLOOR_HZ,
+                        structure=None) -> float:
     """How long the run's start-up rings: ``decay_times`` decay times of the slowest closed-loop mode above
     ``floor_hz`` (the graph's sampled loop, :func:`sim_model.sampled_graph_poles`), at least MIN_DISCARD_S.
 
@@ -219,7 +254,7 @@ def startup_transient_s(cfg, sos: dict, fs: float, decay_times: float = 10.0, fl
     """
     from offline_opt.plant.sampled_graph import sampled_graph_poles
 
-    z = sampled_graph_poles(cfg, sos, fs)
+    z = sampled_graph_poles(cfg, sos, fs, structure=structure)
     z = z[np.abs(z) > 0]
     s = np.log(z.astype(complex)) * fs
     fast = s[(np.abs(s) >= 2 * np.pi * floor_hz) & (s.real < 0)]
@@ -245,6 +280,8 @@ def _band_expected(graph, i: int, fs: float, seg: int, f_bins) -> float:
 
 
 def report_text(r: dict) -> str:
+    from offline_opt.models.spectra import PLATFORM_BANDS
+
     w = r["welch"]
     lines = [f"# Analysis of {r['bag']}", "",
              f"Configuration `{r['config']}`, filters `{r['filters']}`, fs {r['fs_hz']:g} Hz.", "",
@@ -259,6 +296,19 @@ def report_text(r: dict) -> str:
     for loop, a in r["agreement"].items():
         lines.append(f"| {loop} | {len(a['bands'])} | {a['band_hz'][0]:.3g}-{a['band_hz'][1]:.3g} | "
                      f"{a['median_db']:+.2f} | {a['worst_db']:+.2f} | {a['spread_1sigma_db']:.2f} |")
+    b = r.get("band_rms")
+    if b:
+        lines += ["", "The platform's RMS per band (Welch grid; m, rad), the graph's prediction, the open loop, the "
+                  "physical acausal optimum xi, and the closed loop over xi and over the open loop"
+                  + (f" (bands {', '.join(b['not_covered'])} Hz: below the Welch grid)" if b["not_covered"] else "")
+                  + ":", "",
+                  "| loop | band (Hz) | measured | predicted (graph) | open loop | xi | measured / xi | measured / open |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for loop in ("x", "theta"):
+            for name, v in b[loop].items():
+                band = name if v["from_hz"] <= PLATFORM_BANDS[name][0] else f"{v['from_hz']:.3g}-{name.split('-')[1]}"
+                lines.append(f"| {loop} | {band} | {v['measured']:.3e} | {v['predicted']:.3e} | {v['open']:.3e} | "
+                             f"{v['xi']:.3e} | {v['measured_over_xi']:.3g} | {v['measured_over_open']:.3g} |")
     lines += ["", "| topic | channel | RMS |", "|---|---|---|"]
     for topic, per in r["channels"].items():
         for ch, v in per.items():

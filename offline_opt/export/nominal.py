@@ -3,8 +3,9 @@
 It is not optimised.  It is what the node graph runs when no optimised
 design is at hand (tests, short bring-up runs), and it is checked like one:
 stable in continuous time, loop by loop, and sampled at fs.  On the coupled
-ISI of the node graph it is not stable (a slow growth at 0.18 Hz, e-fold
-about 19 s): ``coupled_spectral_radius`` says so, and only short runs use it.
+ISI of the node graph it need not be (the paper's structure, designed on the
+diagonal, grows slowly at 0.18 Hz, e-fold about 19 s): ``coupled_spectral_radius``
+says how it fares, and only short runs use it.
 
 Examples
 --------
@@ -20,7 +21,8 @@ import numpy as np
 
 
 def nominal_filters_document(config, fs: float = 1024.0) -> dict:
-    from offline_opt.models.configuration import load_configuration
+    """filters.json of the nominal design of ``config`` (a shipped name, a YAML path or a Configuration)."""
+    from offline_opt.models.configuration import Configuration, load_configuration
     from offline_opt.synthesis.discrete import discrete_check
     from offline_opt.synthesis.objective import si_filters
 
@@ -28,7 +30,7 @@ def nominal_filters_document(config, fs: float = 1024.0) -> dict:
     from offline_opt.plant.genplant import build_generalized_plant
     from offline_opt.synthesis.multistart import Orders, initial_filters
 
-    cfg = load_configuration(config)
+    cfg = config if isinstance(config, Configuration) else load_configuration(config)
     gp = build_generalized_plant(cfg)
     filters = initial_filters(gp, Orders(**dataclasses.asdict(cfg.synthesis.orders)), np.random.default_rng([0, 0]), 0)
     check = discrete_check(gp, [f.ss().real() for f in filters], fs, margins=False)
@@ -40,7 +42,7 @@ def nominal_filters_document(config, fs: float = 1024.0) -> dict:
     doc = filters_document(gp, si_filters(gp, filters), fs)
     doc["design"] = "nominal (optimiser start 0, not optimised)"
     doc["discrete"] = check
-    # Reported, not enforced: the nominal design is stable on the diagonal ISI the design uses; on the
-    # coupled ISI of the node graph it can grow slowly (a 0.18 Hz mode, e-fold ~19 s for OmniSens).
+    # Reported, not enforced: the nominal design is stable on the plant it is drawn for; on the coupled ISI
+    # of the node graph it can grow slowly (the paper's structure: a 0.18 Hz mode, e-fold ~19 s, OmniSens).
     doc["coupled_spectral_radius"] = coupled_radius(gp, filters, fs)
     return doc

@@ -180,8 +180,30 @@ def vector_fit(s: np.ndarray, H: np.ndarray, order: int, iterations: int = 20, w
     return sys
 
 
-def _roots_to_params(zeros, poles):
-    """Stable/min-phase roots -> (layout, parameter vector)."""
+#: The least damping of a fitted root pair in the band (the ISI's modes have Q = 100, zeta = 0.005, and the
+#: paper's diagonal xi follows them) and outside it.  Outside the band no data constrain a root, and without
+#: a floor the fits put pairs of damping 1e-4 there to bend the slope at the band's edge (a 70 dB peak at
+#: 3 mHz in the T240 fit), a peak the design pays for and that brought P's slowest pole to -2e-6 rad/s.
+IN_BAND_MIN_DAMPING = 1.0e-3
+OUT_OF_BAND_MIN_DAMPING = 0.05
+_EDGE_WIDTH = 0.15  #: the floor's transition at the band's edges, in ln(omega) (about +-35 %)
+
+
+def _sigmoid(x):
+    return 1.0 / (1.0 + np.exp(-x))
+
+
+def min_pair_damping(wn, band_w) -> np.ndarray:
+    """The damping floor of a root pair of natural frequency ``wn`` (rad/s) for a fit over ``band_w`` (rad/s):
+    IN_BAND_MIN_DAMPING inside, OUT_OF_BAND_MIN_DAMPING outside, a smooth step at the edges."""
+    u = np.log(np.asarray(wn, float))
+    inside = _sigmoid((u - np.log(band_w[0])) / _EDGE_WIDTH) * _sigmoid((np.log(band_w[1]) - u) / _EDGE_WIDTH)
+    return OUT_OF_BAND_MIN_DAMPING - (OUT_OF_BAND_MIN_DAMPING - IN_BAND_MIN_DAMPING) * inside
+
+
+def _roots_to_params(zeros, poles, band_w):
+    """Stable/min-phase roots -> (layout, parameter vector); a pair as log wn and the logit of its damping's
+    place between the floor (:func:`min_pair_damping`) and 1."""
     layout, params = [], []
     for kind, roots in (("z", zeros), ("p", poles)):
         for r in _canonical(np.asarray(roots, complex)):
@@ -190,9 +212,10 @@ def _roots_to_params(zeros, poles):
                 params.append(np.log(max(abs(r.real), 1e-9)))
             else:
                 wn = abs(r)
-                zeta = min(max(-r.real / wn, 1e-4), 0.999)
+                floor = float(min_pair_damping(wn, band_w))
+                frac = min(max((-r.real / wn - floor) / (1 - floor), 1e-4), 0.999)
                 layout.append((kind, 2))
-                params += [np.log(wn), np.log(zeta / (1 - zeta))]
+                params += [np.log(wn), np.log(frac / (1 - frac))]
     return layout, np.array(params)
 
 
@@ -203,8 +226,9 @@ class _Layout:
     with the layout as arrays these are a few vectorised operations, not a Python loop over the roots.
     """
 
-    def __init__(self, layout):
+    def __init__(self, layout, band_w):
         self.layout = layout
+        self.band_w = band_w
         starts = np.cumsum([0] + [n for _, n in layout])[:-1]
         real = [(k, s) for k, ((kind, n), s) in enumerate(zip(layout, starts)) if n == 1]
         pair = [(k, s) for k, ((kind, n), s) in enumerate(zip(layout, starts)) if n == 2]
@@ -220,10 +244,22 @@ class _Layout:
             target = self._zeros if kind == "z" else self._poles
             target.extend([(which, i, False)] if n == 1 else [(which, i, False), (which, i, True)])
 
+    def _damping(self, params):
+        """(wn, zeta, dzeta/dlog wn, dzeta/dp) of the pairs."""
+        u, p = params[self.pair_at], params[self.pair_at + 1]
+        wn = np.exp(u)
+        lo, hi = np.log(self.band_w[0]), np.log(self.band_w[1])
+        sa, sb = _sigmoid((u - lo) / _EDGE_WIDTH), _sigmoid((hi - u) / _EDGE_WIDTH)
+        floor = OUT_OF_BAND_MIN_DAMPING - (OUT_OF_BAND_MIN_DAMPING - IN_BAND_MIN_DAMPING) * sa * sb
+        dfloor_du = -(OUT_OF_BAND_MIN_DAMPING - IN_BAND_MIN_DAMPING) * sa * sb * (sb - sa) / _EDGE_WIDTH
+        sp = _sigmoid(p)
+        zeta = floor + (1 - floor) * sp
+        return wn, zeta, dfloor_du * (1 - sp), (1 - floor) * sp * (1 - sp)
+
     def roots(self, params):
         """(real roots, pair roots with Im > 0) of a parameter vector."""
         real = -np.exp(params[self.real_at])
-        wn, zeta = np.exp(params[self.pair_at]), 1.0 / (1.0 + np.exp(-params[self.pair_at + 1]))
+        wn, zeta, _, _ = self._damping(params)
         pair = -zeta * wn + 1j * wn * np.sqrt(np.maximum(1 - zeta**2, 0.0))
         return real, pair, wn, zeta
 
@@ -244,20 +280,22 @@ class _Layout:
         return out + both @ self.pair_sign
 
     def derivatives(self, s, params):
-        """Columns d log|H(s_k)| / d params (dr/dlog p = r for a real root; log wn and logit zeta for a pair)."""
-        real, pair, wn, zeta = self.roots(params)
+        """Columns d log|H(s_k)| / d params (dr/dlog p = r for a real root; log wn and the damping's logit for
+        a pair, the floor's dependence on wn included)."""
+        real = -np.exp(params[self.real_at])
+        wn, zeta, dzeta_du, dzeta_dp = self._damping(params)
         J = np.zeros((s.size, params.size))
         J[:, self.real_at] = self.real_sign * np.real(-real / (s[:, None] - real))
         root = -zeta * wn + 1j * wn * np.sqrt(np.maximum(1 - zeta**2, 1e-300))
         dr_dzeta = -wn - 1j * wn * zeta / np.sqrt(np.maximum(1 - zeta**2, 1e-300))
-        for offset, dr in ((0, root), (1, dr_dzeta * zeta * (1 - zeta))):
+        for offset, dr in ((0, root + dr_dzeta * dzeta_du), (1, dr_dzeta * dzeta_dp)):
             col = (np.real(-dr / (s[:, None] - root)) + np.real(-np.conj(dr) / (s[:, None] - np.conj(root))))
             J[:, self.pair_at + offset] = self.pair_sign * col
         return J
 
 
-def _params_to_roots(layout, params):
-    return _Layout(layout).zeros_poles(params)
+def _params_to_roots(layout, params, band_w):
+    return _Layout(layout, band_w).zeros_poles(params)
 
 
 def _log_mag(s, zeros, poles):
@@ -269,20 +307,22 @@ def _log_mag(s, zeros, poles):
 
 def _refine(s, log_target, zeros, poles, rounds: int = 3):
     """Least squares on the log-magnitude error, then Lawson re-weighting towards minimax."""
-    layout, x0 = _roots_to_params(zeros, poles)
+    w = np.abs(s)
+    band_w = (float(w.min()), float(w.max()))
+    layout, x0 = _roots_to_params(zeros, poles, band_w)
     weights = np.ones(s.size)
     w = np.abs(s)
     lo_b, hi_b = [], []
     for _kind, n in layout:
         lo_b.append(np.log(w.min() / 30.0))
         hi_b.append(np.log(w.max() * 10.0))
-        if n == 2:
+        if n == 2:  # the damping's place between its floor and 1, as a logit
             lo_b.append(-9.0)
             hi_b.append(7.0)
     lo_b, hi_b = np.array(lo_b), np.array(hi_b)
     x0 = np.clip(x0, lo_b + 1e-9, hi_b - 1e-9)
 
-    lay = _Layout(layout)
+    lay = _Layout(layout, band_w)
 
     def resid(x, wt):
         e = log_target - lay.log_mag(s, x)

@@ -37,7 +37,17 @@ def test_analysis_files_and_keys(run60):
         a = r["agreement"][loop]
         assert {"median_db", "worst_db", "band_hz"} <= set(a)
     assert (out / "report.md").exists() and (out / "budget_x.png").stat().st_size > 10_000
-    assert r["welch"]["nperseg"] == 2048 and r["welch"]["averages"] >= 50  # 60 s: 2 s segments give >= 16
+    w = r["welch"]
+    # 2 s segments, half overlapping, over what the automatic start-up discard leaves of the 60 s
+    assert w["nperseg"] == 2048 and 8.0 <= w["discarded_s"] < 30.0
+    assert abs(w["averages"] - ((60.0 - w["discarded_s"]) * 1024 - 2048) // 1024 - 1) <= 1
+    b = r["band_rms"]  # 2 s segments: the Welch grid starts at 0.5 Hz, so only the bands above it are there
+    assert b["not_covered"] == ["0.01-0.1", "0.1-0.5"] and set(b["x"]) == set(b["theta"]) == {"0.5-5", "5-100"}
+    for loop in ("x", "theta"):
+        for v in b[loop].values():
+            assert v["measured_over_xi"] == pytest.approx(v["measured"] / v["xi"])
+            assert v["measured_over_open"] == pytest.approx(v["measured"] / v["open"])
+            assert 0.5 < v["measured"] / v["predicted"] < 2.0  # the agreement test holds it to dB; here, sanity
 
 
 def test_measured_agrees_with_predicted(run60):

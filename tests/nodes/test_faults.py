@@ -143,11 +143,14 @@ def test_the_controller_survives_the_faults(controller, nominal_filters):
     # The same inputs through the controller's maths offline: the node's commands, to float64; and with no
     # limit at all, the same commands once the clipping is over (no wind-up: the filters never saw the clip).
     from offline_opt.runtime.controller_core import ControllerCore
-    from offline_opt.runtime.filter_file import load_filters
+    from offline_opt.runtime.filter_file import read_filter_file
+
+    design = read_filter_file(filters_path, FS)
+    assert design.structure.tilt_sos is not None  # the shipped design subtracts the tilt: the node must too
 
     def offline(limit):
-        core = ControllerCore(load_filters(filters_path, FS), FS, force_limit_n=limit, torque_limit_nm=1000.0,
-                              ramp_s=0.05)
+        core = ControllerCore(design.sos, FS, force_limit_n=limit, torque_limit_nm=1000.0, ramp_s=0.05,
+                              structure=design.structure)
         core.activate()
         return np.array([core.update(v) for v in sent[:N - 2]])
 

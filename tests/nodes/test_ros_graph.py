@@ -180,10 +180,12 @@ def test_a_signal_closes_the_bag_whole(tmp_path, nominal_filters, etiso, ros_env
     cmd = etiso + ["sim", "omnisens", "--filters", str(nominal_filters["omnisens"]), "--duration", "600",
                    "--bag", str(bag)] + (["--processes"] if processes else [])
     proc = subprocess.Popen(cmd, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not any(bag.glob("*.mcap")):
+    # Stop it once every topic is being recorded: the bag file has grown past its first chunks (in separate
+    # processes the nodes start one by one, some seconds after the recorder has opened the bag).
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and sum(p.stat().st_size for p in bag.glob("*.mcap")) < 2_000_000:
         time.sleep(0.2)
-    time.sleep(3.0)
+    assert proc.poll() is None, proc.communicate()[1][-2000:]
     proc.send_signal(sig)
     _out, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + sig, err[-2000:]

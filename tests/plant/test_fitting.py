@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from offline_opt.plant.fitting import fit_asd, minimum_phase
+from offline_opt.plant.fitting import IN_BAND_MIN_DAMPING, fit_asd, minimum_phase
 from offline_opt.plant.oustaloup import OustaloupWeight
 from offline_opt.models.acausal import acausal_optimum
 
@@ -38,6 +38,15 @@ def test_configured_fits_are_within_1_db_stable_and_minimum_phase(plant):
         assert np.all(fit.poles.real < 0), name
         assert np.all(fit.zeros.real <= 0), name
         assert len(fit.zeros) <= len(fit.poles), name
+        # No root pair sharper than Q = 500 in the band, nor than Q = 12 a factor two outside it (there no data
+        # constrain it: without the floor the T240 fit had a 70 dB peak at 3 mHz).
+        lo, hi = (2 * np.pi * f for f in fit.band_hz)
+        for roots in (fit.poles, fit.zeros):
+            pairs = roots[np.abs(roots.imag) > 0]
+            wn, zeta = np.abs(pairs), -pairs.real / np.abs(pairs)
+            assert np.all(zeta >= IN_BAND_MIN_DAMPING * (1 - 1e-9)), name
+            outside = (wn < lo / 2) | (wn > 2 * hi)
+            assert np.all(zeta[outside] >= 0.04), (name, pairs[outside])
         # The state-space realisation has the same magnitude as the zpk form.
         f = np.logspace(-2, 2, 50)
         ss = np.abs(fit.ss().freqresp(f)[0, 0])

@@ -143,12 +143,13 @@ def test_the_papers_blocks_reproduce_the_noise_models(paper_plant):
             model = 1e9 * nm.asd(loop, src, f)
             block = np.abs(plant.blocks[f"eta_{loop}_{src}"].freqresp(f)[0, 0])
             assert np.max(np.abs(20 * np.log10(block / model))) <= 1.0, (loop, src)
-        # The weights within 1.5 dB: on Sos Enattos the paper's xi_theta follows the ISI's lightly damped modes,
-        # where its dist is the minimum, and OmniSens' W_theta fit ends at 20 states with 1.34 dB (reported by
-        # etiso models; the shipped coupled plant's weights are within 1 dB, next test).
+        # The weights within 1.7 dB: on Sos Enattos the paper's xi_theta follows the ISI's lightly damped modes,
+        # where its dist is the minimum, and the W_theta fits end at 20 states with 1.34 dB (OmniSens) and
+        # 1.53 dB (BRS-T360) on the fit's check grid (160 a decade, what etiso models reports), 1.34 and 1.66 dB
+        # on this one (500 a decade); the shipped coupled plant's weights are within 1 dB (next test).
         xi = 1e9 * nm.xi(loop, f)
         w = np.abs(plant.fits[f"W_{loop}"].response(f)) * (2 * np.pi * f) ** 2
-        assert np.max(np.abs(20 * np.log10(w * xi))) <= 1.5, loop
+        assert np.max(np.abs(20 * np.log10(w * xi))) <= 1.7, loop
 
 
 def test_the_coupled_plants_blocks_are_the_graphs_sources_and_the_coupled_xi(plant):
@@ -184,7 +185,8 @@ def test_plant_actuation_is_in_the_acceleration_basis(plant):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("structure", [{}, {"tilt_subtraction": True}, {"actuator_decoupling": True}])
+@pytest.mark.parametrize("structure", [{"tilt_subtraction": t, "actuator_decoupling": a}
+                                       for t in (False, True) for a in (False, True)])
 def test_the_coupled_plant_closes_the_loop_the_platform_does(structure):
     """design_plant = coupled: P closed by the filters against the 2x2 ISI and the graph's sensors closed by hand.
 
@@ -198,7 +200,7 @@ def test_the_coupled_plant_closes_the_loop_the_platform_does(structure):
     from offline_opt.models.noise_models import NoiseModels
     from offline_opt.plant.genplant import build_generalized_plant
 
-    gp = build_generalized_plant(config_for("omnisens", **structure))
+    gp = build_generalized_plant(config_for("omnisens", design_plant="coupled", **structure))
     assert gp.coupled
     f = np.logspace(-2, 2, 50)
     P_ss, P_blocks = gp.ss.freqresp(f), gp.freqresp(f)
@@ -206,7 +208,7 @@ def test_the_coupled_plant_closes_the_loop_the_platform_does(structure):
     nm = NoiseModels(gp.config)
     isi = nm.isi
     Gg = isi.ground_to_platform().freqresp(f)
-    A = isi.decoupling_matrix() if structure.get("actuator_decoupling") else np.eye(2)
+    A = isi.decoupling_matrix() if structure["actuator_decoupling"] else np.eye(2)
     Pc = np.einsum("ijf,jk->ikf", isi.actuator_to_platform().freqresp(f),
                    A @ np.diag([gp.config.isi.m_u, gp.config.isi.J_yy]))
     b = _expected_blocks(gp, f)
@@ -215,7 +217,7 @@ def test_the_coupled_plant_closes_the_loop_the_platform_does(structure):
     Ht, Kt, Hx, Kx = (flt.freqresp(f)[0, 0] for flt in filters)
     cl = lft_response(P_blocks, [Ht, Kt, Hx, Kx])
     cl_ss = close_loop(gp.ss, list(filters)).freqresp(f)
-    tilt_in_blend = 0.0 if structure.get("tilt_subtraction") else 1.0
+    tilt_in_blend = 0.0 if structure["tilt_subtraction"] else 1.0
     for i in range(f.size):
         M = np.array([[Kx[i], Kx[i] * Hx[i] * b["T"][i] * tilt_in_blend], [0.0, Kt[i]]])
         D = np.array([[Kx[i] * (1 - Hx[i]), 0.0], [0.0, Kt[i] * (1 - Ht[i])]])

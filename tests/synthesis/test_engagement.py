@@ -3,7 +3,6 @@ against the node maths run in the time domain at that gain."""
 import numpy as np
 import pytest
 
-from offline_opt.models.configuration import load_configuration
 from offline_opt.runtime.controller_core import ControllerCore
 from offline_opt.synthesis.engagement import growth_rates, ramp_for_rates
 from offline_opt.runtime.sos import SosFilter
@@ -47,11 +46,14 @@ def _node_maths_growth(cfg, sos, gain, seconds=80.0):
 @pytest.mark.slow
 @pytest.mark.parametrize("gain_index", [1, 9])
 def test_growth_rate_matches_the_node_maths(gain_index):
-    """The nominal OmniSens design is unstable on the coupled ISI (0.18 Hz) at every gain: a clean case."""
+    """The nominal OmniSens design in the paper's structure (drawn on the diagonal ISI, no tilt subtraction,
+    no actuator decoupling) is unstable on the coupled ISI (0.18 Hz) at every gain: a clean case."""
+    from conftest import PAPER, config_for
     from offline_opt.synthesis.engagement import RAMP_GAINS
 
-    cfg = load_configuration("omnisens")
-    doc = nominal_filters_document("omnisens", FS)
+    cfg = config_for("omnisens", **PAPER)
+    doc = nominal_filters_document(cfg, FS)
+    assert doc["structure"]["tilt_subtraction_sos"] is None  # the node maths below run the paper's structure
     sos = {k: np.array(v["sos"]) for k, v in doc["filters"].items()}
     gain = RAMP_GAINS[gain_index]
     predicted = growth_rates(cfg, sos, FS, gains=[gain])[0]

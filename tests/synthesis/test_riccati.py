@@ -119,12 +119,11 @@ def test_a_plant_whose_actuation_has_a_right_half_plane_zero_is_refused():
 def test_on_the_coupled_plant_the_x_loop_bound_checks_the_path_its_theta_loop_leaves():
     import dataclasses
 
-    from test_genplant import _coupled
-
     from offline_opt.statespace import StateSpace
     from offline_opt.synthesis.multistart import Orders, initial_filters
 
-    gp = _coupled("brs_t360")
+    gp = plant_for("brs_t360")  # the shipped design plant: coupled, tilt subtraction, actuator decoupling
+    assert gp.coupled
     f = np.logspace(-2, 2, 30)
     # with K_theta = 0 the path is the ISI's own x <- u4 entry, sign of P
     zero = StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.zeros((1, 1)))
