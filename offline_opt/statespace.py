@@ -48,7 +48,15 @@ class StateSpace:
         return self.D.shape
 
     def poles(self) -> np.ndarray:
-        return np.linalg.eigvals(self.A) if self.nstates else np.zeros(0, complex)
+        """Eigenvalues of A, block by block over the strongly connected parts of its graph.
+
+        An interconnection of blocks (the generalized plant, a loop closed on part of it) is
+        block triangular up to a permutation; its eigenvalues are those of the diagonal blocks.
+        Taken whole, a slow lightly damped block beside entries of 3e4 comes out with
+        perturbations of 1e-3 rad/s (a stable pole at -9e-4 read as +2e-3); taken block by
+        block each keeps its own accuracy.
+        """
+        return structured_eigvals(self.A)
 
     def is_stable(self, margin: float = 0.0) -> bool:
         """True if every pole has real part below ``-margin`` (rad/s)."""
@@ -298,6 +306,29 @@ def equilibrating_scale(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarr
     big[n:n + ny, :n] = C / max(np.abs(C).max(), 1e-300)
     _, (scale, _perm) = scipy.linalg.matrix_balance(big, permute=False, separate=True)
     return scale[:n] / scale[n:].mean()
+
+
+def structured_eigvals(A: np.ndarray) -> np.ndarray:
+    """Eigenvalues of A from its strongly connected components (see ``StateSpace.poles``).
+
+    >>> A = np.array([[-1.0, 5.0], [0.0, -2.0]])
+    >>> sorted(structured_eigvals(A).real)
+    [-2.0, -1.0]
+    """
+    A = np.asarray(A)
+    if A.size == 0:
+        return np.zeros(0, complex)
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    count, label = connected_components(csr_matrix(A != 0), directed=True, connection="strong")
+    if count == 1:
+        return np.linalg.eigvals(A).astype(complex)
+    parts = []
+    for k in range(count):
+        idx = np.flatnonzero(label == k)
+        parts.append(np.linalg.eigvals(A[np.ix_(idx, idx)]).astype(complex))
+    return np.concatenate(parts)
 
 
 def balanced_gramians(A: np.ndarray, B: np.ndarray, C: np.ndarray):

@@ -197,7 +197,7 @@ def _check_cheap_control_applies(P: StateSpace, gp: GeneralizedPlant, delay_s: f
     may reach z2 (the coupled design plant): no controller beats the estimation bound whatever it
     does with u2, and u4 alone approaches it.
     """
-    poles = gp.poles() if P is gp.ss else np.linalg.eigvals(P.A)  # P's own poles block by block (accurate)
+    poles = gp.poles() if P is gp.ss else P.poles()  # block by block (accurate)
     if not np.max(poles.real) < 0:
         raise ValueError("the infimum is the estimation bound only for a stable plant")
     others = [c for c in range(N_W, P.B.shape[1]) if c not in (U_X, U_THETA)]
@@ -299,7 +299,7 @@ def x_loop_h2(gp: GeneralizedPlant, filters: list[StateSpace], delay_s: float = 
     Pp = StateSpace(P.A, P.B[:, cols], P.C[rows], P.D[np.ix_(rows, cols)])
     K = block_diag(filters[0], filters[1])
     Pt = StateSpace(*lft_matrices(Pp, K.A, K.B, K.C, K.D, 2))  # inputs w, u3, u4; outputs z1, z2, y3, y4
-    if not np.max(np.linalg.eigvals(Pt.A).real) < 0:
+    if not np.max(Pt.poles().real) < 0:
         raise ValueError("the design's theta loop is not stable")
     r = _z2_infimum(Pt.A, Pt.B[:, :N_W], Pt.C[1:2], Pt.C[2:], Pt.D[2:, :N_W], delay_s, prec_bits)
     return {"h2_cost": r["cost"], "estimator_states": r["states"], "residual": r["residual"],
@@ -340,7 +340,7 @@ def h2syn_baseline(gp: GeneralizedPlant, rho: float = 1e-6) -> dict:
     K = control.h2syn(control.ss(P.A, P.B, C, D), 4, n_u)
     P_z2 = StateSpace(P.A, P.B, P.C[1:], P.D[1:])
     cl = StateSpace(*lft_matrices(P_z2, *(np.asarray(m) for m in (K.A, K.B, K.C, K.D)), n_u)).prescaled()
-    stable = bool(np.max(np.linalg.eigvals(cl.A).real) < 0)
+    stable = bool(np.max(cl.poles().real) < 0)
     h2_sq, method = h2_squared(cl, output=0) if stable else (float("inf"), "unstable")
     return {"h2_cost": float(np.sqrt(h2_sq)), "controller_states": int(K.nstates), "rho": rho, "stable": stable,
             "method": method}

@@ -42,3 +42,21 @@ def test_tilt_coupling_sign_and_regularisation():
     assert np.max(np.abs(20 * np.log10(np.abs(reg / exact)))) < 3e-3
     assert np.max(np.abs(np.angle(reg / exact, deg=True))) < 1.8
     assert tilt_coupling_ss(9.81, 1e-4).is_stable()
+
+
+def test_poles_of_a_block_triangular_system_are_its_blocks_poles():
+    # x' of a block-triangular A: the eigenvalues are those of the diagonal blocks, whatever couples them
+    slow = np.array([[-1e-3, 0.02], [-0.02, -1e-3]])
+    fast = np.array([[-3e4, 1.0], [0.0, -2e4]])
+    A = np.block([[slow, np.zeros((2, 2))], [np.full((2, 2), 3e4), fast]])
+    poles = StateSpace(A, np.ones((4, 1)), np.ones((1, 4)), np.zeros((1, 1))).poles()
+    assert np.allclose(np.sort_complex(poles), np.sort_complex([-1e-3 + 0.02j, -1e-3 - 0.02j, -3e4, -2e4]),
+                       rtol=1e-12, atol=0)
+
+
+def test_the_generalized_plants_poles_whole_are_its_blocks_poles(plant):
+    # taken whole with numpy, the coupled BRS-T360 plant's T360 noise pole at -9e-4 rad/s read +2e-3
+    whole, blocks = plant.ss.poles(), plant.poles()
+    assert whole.size == blocks.size
+    assert np.max(whole.real) == pytest.approx(np.max(blocks.real), rel=1e-6)
+    assert np.max(whole.real) < 0

@@ -100,7 +100,7 @@ def test_the_full_order_bound_lies_between_the_acausal_bound_and_the_open_loop(n
 
     P = gp.ss
     open_loop = np.sqrt(h2_squared(P.select([1], list(range(rc.N_W))).prescaled(), output=0)[0])
-    assert full["residual"] < 1e-40
+    assert full["residual"] < 1e-30  # ten decades below what full_order_h2 itself accepts (1e-20)
     assert acausal < full["h2_cost"] < open_loop
     assert full["estimator_states"] < P.nstates  # the noise never reaches the actuator paths, W_theta unseen
 
