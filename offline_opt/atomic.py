@@ -25,12 +25,24 @@ def _check(path: Path, overwrite: bool) -> None:
         raise FileExistsError(f"{path} already exists (pass --force to overwrite)")
 
 
+def _umask() -> int:
+    mask = os.umask(0)  # the only way to read it is to set it; put back at once
+    os.umask(mask)
+    return mask
+
+
 def write_bytes_atomic(path, data: bytes, overwrite: bool = False) -> None:
+    """Write ``data`` to ``path`` through a temporary file, with the mode a plain ``open`` gives.
+
+    ``mkstemp`` makes its file 0600 whatever the umask; the result is set to 0666 less the
+    umask (0644 under 0022), so that a colleague can read a design.
+    """
     path = Path(path)
     _check(path, overwrite)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()

@@ -91,13 +91,17 @@ def _cmd_ground_asd(args) -> int:
     return 0
 
 
+JOBS_HELP = "worker processes for the starts (at most the cores; results do not depend on it)"
+SEED_HELP = "start k is drawn from numpy.random.default_rng([seed, k]): same seed, same design"
+
+
 def _design_study(sub, name: str, help_text: str, starts: int, starts_help: str, out_help: str, func):
     """A design study's parser: the arguments `etiso sweep` and `etiso siso-mimo` share."""
     p = sub.add_parser(name, help=help_text)
     p.add_argument("config", help="omnisens, brs_t360 or a YAML path")
     p.add_argument("--starts", type=int, default=starts, help=starts_help)
-    p.add_argument("--jobs", type=int, default=1)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--jobs", type=int, default=1, help=JOBS_HELP)
+    p.add_argument("--seed", type=int, default=0, help=SEED_HELP)
     p.add_argument("--fs", type=float, default=1024.0, help="node rate of the sampled check")
     p.add_argument("--out", required=True, help=out_help)
     p.add_argument("--force", action="store_true", help="overwrite --out")
@@ -186,8 +190,28 @@ def _cmd_analyze(args) -> int:
     return 0
 
 
+class _DefaultsShown(argparse.HelpFormatter):
+    """Each option's default after its help line, unless it has none (None, a flag's False)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        default = action.default
+        if action.option_strings and not (default is None or default is False or default in ("", argparse.SUPPRESS)) \
+                and "%(default)" not in text:
+            text += " (default: %(default)s)"
+        return text
+
+
+class _Parser(argparse.ArgumentParser):
+    """The parser of every (sub-)command, plugins' included: sub-parsers take their parent's class."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _DefaultsShown)
+        super().__init__(*args, **kwargs)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="etiso", description="Einstein Telescope active seismic isolation tools")
+    parser = _Parser(prog="etiso", description="Einstein Telescope active seismic isolation tools")
     sub = parser.add_subparsers(dest="command", required=True)
 
     m = sub.add_parser("models", help="physics and noise models, fits and the generalized plant")
@@ -199,9 +223,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     o = sub.add_parser("optimize", help="joint fixed-order synthesis of K_x, K_theta, H_x, H_theta; export")
     o.add_argument("config", help="omnisens, brs_t360 or a YAML path")
-    o.add_argument("--starts", type=int, default=30)
-    o.add_argument("--jobs", type=int, default=1)
-    o.add_argument("--seed", type=int, default=0)
+    o.add_argument("--starts", type=int, default=30, help="seeded starts of the multi-start; the best feasible one is exported")
+    o.add_argument("--jobs", type=int, default=1, help=JOBS_HELP)
+    o.add_argument("--seed", type=int, default=0, help=SEED_HELP)
     o.add_argument("--out", required=True, help="output folder")
     o.add_argument("--fs", type=float, default=1024.0, help="node rate for the discrete check and the SOS export")
     o.add_argument("--gamma", type=float, help="override the config's gamma_theta")
@@ -209,31 +233,31 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--quiet", action="store_true", help="no progress bar")
     o.set_defaults(func=_cmd_optimize)
 
-    w = _design_study(sub, "sweep", "order sweep: raise the filters' orders until the cost improves by < 2 %",
+    w = _design_study(sub, "sweep", "order sweep: raise the filters' orders until the cost improves by less than 2 percent",
                       2, "seeded starts per trial", "the sweep's JSON (every trial, the chosen orders)", _cmd_sweep)
     w.add_argument("--tol", type=float, default=0.02, help="stop when no raise improves the cost by this fraction")
     _design_study(sub, "siso-mimo", "the theta loop designed alone (SISO) against the joint design (MIMO)",
                   4, "seeded starts of each design", "folder for siso_mimo.json and siso_mimo.png", _cmd_siso_mimo)
 
     g = sub.add_parser("ground-asd", help="percentile ground ASD from MiniSEED + response (obspy PPSD)")
-    g.add_argument("mseed")
+    g.add_argument("mseed", help="MiniSEED file of a horizontal channel (e.g. obspy's IUANMO.seed)")
     g.add_argument("--response", required=True, help="StationXML, dataless SEED or RESP file")
-    g.add_argument("--percentile", type=float, default=90.0)
+    g.add_argument("--percentile", type=float, default=90.0, help="percentile of the PPSD's hourly segments")
     g.add_argument("--channel", help="trace id (NET.STA.LOC.CHA) when the file has several")
     g.add_argument("--out", help="write the ASD as JSON here")
-    g.add_argument("--force", action="store_true")
+    g.add_argument("--force", action="store_true", help="overwrite --out")
     g.set_defaults(func=_cmd_ground_asd)
 
     b = sub.add_parser("bag", help="bag tools").add_subparsers(dest="bag_command", required=True)
     br = b.add_parser("repair", help="rebuild a crashed recorder's bag: MCAP index and metadata.yaml")
-    br.add_argument("bag")
+    br.add_argument("bag", help="the bag folder (holding the .mcap)")
     br.add_argument("--config", help="the run's configuration, for the analysis (lost with the crash)")
     br.add_argument("--filters", help="the run's filters.json, likewise")
     br.add_argument("--force", action="store_true", help="rebuild a bag that has its metadata.yaml")
     br.set_defaults(func=_cmd_bag_repair)
 
     a = sub.add_parser("analyze", help="ASDs of a recorded bag beside the model's prediction, the open loop and xi")
-    a.add_argument("bag")
+    a.add_argument("bag", help="the bag folder that etiso sim wrote")
     a.add_argument("--out", required=True, help="folder for asd.json, report.md and the PNGs")
     a.add_argument("--filters", help="filters.json (default: the one the run used, from the bag's metadata)")
     a.add_argument("--config", help="configuration (default: from the bag's metadata)")

@@ -312,7 +312,7 @@ def structured_eigvals(A: np.ndarray) -> np.ndarray:
     """Eigenvalues of A from its strongly connected components (see ``StateSpace.poles``).
 
     >>> A = np.array([[-1.0, 5.0], [0.0, -2.0]])
-    >>> sorted(structured_eigvals(A).real)
+    >>> [float(v) for v in sorted(structured_eigvals(A).real)]
     [-2.0, -1.0]
     """
     A = np.asarray(A)

@@ -8,7 +8,8 @@ Steps, each through the ``etiso`` command a user would type:
 3. ``etiso analyze`` both bags;
 4. a table: h2_cost, orders, RMS x and theta, the BRS-T360/OmniSens ratio of platform x over the
    microseism (0.1-0.5 Hz, measured and predicted), the measured-against-predicted agreement, and per
-   band the RMS measured, predicted (graph and design plant), over xi and over the open loop.
+   band the RMS measured, predicted (graph and design plant), over xi and over the open loop; and the
+   design-quality targets (``targets_table``).
 
 Every run writes new folders, ``out/demo-<UTC time>/`` (designs, analyses, ``demo.md``) and
 ``bags/demo-<UTC time>/``: nothing from an earlier run is touched.
@@ -132,7 +133,8 @@ def table(out: Path) -> str:
     lines.append(f"BRS-T360 / OmniSens platform x, RMS over {MICROSEISM_HZ[0]}-{MICROSEISM_HZ[1]} Hz: "
                  f"measured {ratio['measured']:.3g}, predicted {ratio['predicted']:.3g}")
     lines += band_table(rows)
-    lines.append("Plots:")
+    lines += targets_table(rows)
+    lines += ["", "Plots:"]
     for cfg in CONFIGS:
         lines += [f"  {p}" for p in rows[cfg]["asd"]["figures"]]
     return "\n".join(lines)
@@ -156,6 +158,61 @@ def band_table(rows: dict) -> list[str]:
                 lines.append(f"| {cfg} | {loop} | {name} | {v['measured']:.3e} | {v['predicted']:.3e} | "
                              + (f"{d:.3e}" if d is not None else "-")
                              + f" | {v['xi']:.3e} | {v['measured_over_xi']:.3g} | {v['measured_over_open']:.3g} |")
+    return lines
+
+
+HIGH_BANDS_HZ = ((10.0, 20.0), (20.0, 50.0), (50.0, 100.0), (100.0, 200.0), (200.0, 450.0))
+
+
+def _band_ratio(asd: dict, num: str, den: str, lo: float, hi: float) -> float:
+    from offline_opt.models.spectra import band_rms
+
+    return band_rms(asd["freq_hz"], asd[num], lo, hi) / band_rms(asd["freq_hz"], asd[den], lo, hi)
+
+
+def targets_table(rows: dict) -> list[str]:
+    """The design-quality figures an isolation engineer checks first, per configuration, measured in the bags.
+
+    Prediction = platform: the bag's and the sampled graph's band RMS against the design plant's prediction
+    (summary.json's predicted_band_rms), the worst band below 1 Hz, as a factor >= 1 either way; the
+    microseism residual over xi; xi_log_ratio (summary.json); the closed loop over the open loop above 10 Hz,
+    worst band (the paper's finite-UGF rule: sensing noise must not be fed above the ground motion); the
+    theta bound.
+    """
+    lines = ["", "Targets (measured in the bags; prediction ratios as a factor >= 1 either way, worst band below 1 Hz):",
+             "", "| figure | " + " | ".join(CONFIGS) + " |", "|---|" + "---|" * len(CONFIGS)]
+    cells: dict[str, list[str]] = {}
+
+    def add(label, value):
+        cells.setdefault(label, []).append(value)
+
+    for cfg in CONFIGS:
+        s, a = rows[cfg]["summary"], rows[cfg]["asd"]
+        design, bands = s.get("predicted_band_rms", {}), a["band_rms"]
+        worst = {"measured": (1.0, ""), "predicted": (1.0, "")}
+        for loop in ("x", "theta"):
+            for name in ("0.01-0.1", "0.1-0.5"):
+                v, d = bands[loop].get(name), design.get(loop, {}).get(name)
+                if v is None or d is None or v["from_hz"] > float(name.split("-")[0]):
+                    continue  # the bag's Welch grid does not cover the band
+                for kind in worst:
+                    r = max(v[kind] / d, d / v[kind])
+                    if r > worst[kind][0]:
+                        worst[kind] = (r, f"{loop} {name} Hz")
+        add("bag / design prediction", "{:.3g} ({})".format(*worst["measured"]))
+        add("graph / design prediction", "{:.3g} ({})".format(*worst["predicted"]))
+        add("x 0.1-0.5 Hz / xi_x (bag)", f"{bands['x']['0.1-0.5']['measured_over_xi']:.3g}")
+        add("x 0.1-0.5 Hz / open loop (bag)", f"{bands['x']['0.1-0.5']['measured_over_open']:.3g}")
+        ratio = s.get("xi_log_ratio", {})
+        add("xi_log_ratio x, theta (design plant)", ", ".join(f"{ratio[k]:.3g}" for k in ("x", "theta"))
+            if ratio else "-")
+        nyquist = 0.45 * float(a["fs_hz"])
+        high = [(max(_band_ratio(a, f"{loop}_measured", f"{loop}_open", lo, min(hi, nyquist)) for loop in ("x", "theta")),
+                 f"{lo:g}-{min(hi, nyquist):g} Hz") for lo, hi in HIGH_BANDS_HZ if lo < nyquist]
+        add("closed / open loop above 10 Hz, worst band (bag)", "{:.3g} ({})".format(*max(high)))
+        add("hinf_theta / gamma_theta", f"{s['hinf_theta']:.3g} / {s['gamma_theta']:g}"
+            + (" (met)" if s["hinf_theta"] <= s["gamma_theta"] else " (NOT met)"))
+    lines += [f"| {label} | " + " | ".join(values) + " |" for label, values in cells.items()]
     return lines
 
 

@@ -20,10 +20,11 @@ def register(sub) -> None:
     r.add_argument("config", help="omnisens, brs_t360 or a YAML path")
     r.add_argument("--filters", required=True, help="filters.json from etiso optimize")
     r.add_argument("--duration", type=float, required=True, help="sim time, s")
-    r.add_argument("--fs", type=float, default=1024.0)
-    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--fs", type=float, default=1024.0, help="node rate, Hz (the rate filters.json was exported for)")
+    r.add_argument("--seed", type=int, default=0, help="seed of the ground and sensor noise: same seed, same bag")
     r.add_argument("--bag", required=True, help="bag folder to create (must not exist)")
-    r.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    r.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                   help="lockstep: every sample granted and acknowledged (reproducible); realtime: wall-clock timers")
     r.add_argument("--processes", action="store_true", help="one process per node (default: composed)")
     r.add_argument("--window", type=int, default=64,
                    help="lockstep: samples granted ahead of the last command (1: one at a time; same results)")
@@ -33,21 +34,25 @@ def register(sub) -> None:
     r.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a random one)")
     r.add_argument("--allow-network", action="store_true",
                    help="let DDS discovery leave this machine (default: localhost only)")
-    r.add_argument("--json", action="store_true")
+    r.add_argument("--json", action="store_true", help="print the run's summary as one JSON object")
     r.add_argument("--progress", action="store_true", help="a progress bar on stderr, in sim-seconds")
     r.add_argument("--progress-position", type=int, default=0, help=argparse.SUPPRESS)
     r.set_defaults(func=_cmd_sim)
 
     p = sub.add_parser("replay", help="feed a bag's sensor topics to a fresh controller; compare its commands")
-    p.add_argument("bag")
-    p.add_argument("--filters", required=True)
+    p.add_argument("bag", help="a bag that etiso sim recorded")
+    p.add_argument("--filters", required=True, help="filters.json for the fresh controller")
     p.add_argument("--sensors", choices=("omnisens", "brs_t360"), help="default: from the bag's metadata")
     p.add_argument("--fs", type=float, help="default: from the bag's metadata")
     p.set_defaults(func=_cmd_replay)
 
-    n = sub.add_parser("node", help="run one node of the graph: etiso node NAME [--ros-args ...]", add_help=False)
-    n.add_argument("name")
-    n.add_argument("ros_args", nargs=argparse.REMAINDER)
+    from .registry import NODES  # names only: the registry imports no rclpy
+
+    n = sub.add_parser("node", help="run one node of the graph: etiso node NAME [--ros-args ...]",
+                       epilog="everything after NAME goes to the node untouched (--ros-args -p k:=v, "
+                              "--params-file F)")
+    n.add_argument("name", choices=sorted(NODES), metavar="NAME", help=", ".join(sorted(NODES)))
+    n.add_argument("ros_args", nargs=argparse.REMAINDER, help="the node's own arguments: --ros-args -p name:=value ...")
     n.set_defaults(func=_cmd_node)
 
 

@@ -31,9 +31,29 @@ def node_main(name: str):
     return importlib.import_module(NODES[name]).main
 
 
+_UNIT_OF_SUFFIX = {"_s": "s", "_n": "N", "_nm": "N m", "_hz": "Hz"}
+
+
+def parameter_help(name: str) -> str:
+    """The node's parameters, each with its type, default and unit (SI), for ``etiso node NAME --help``."""
+    import importlib
+
+    cls, doc = node_class(name), (importlib.import_module(NODES[name]).__doc__ or "").strip()
+    lines = [f"usage: etiso node {name} [--ros-args (-p name:=value | --params-file FILE) ...]", "",
+             doc.split("\n\n")[0], "", "parameters (type, default, unit):"]
+    for key, default in cls.DEFAULTS.items():
+        unit = "Hz" if key == "fs" else next((u for sfx, u in _UNIT_OF_SUFFIX.items() if key.endswith(sfx)), "")
+        lines.append(f"  {key:<16} {type(default).__name__:<6} default {default!r}" + (f", {unit}" if unit else ""))
+    return "\n".join(lines)
+
+
 def node_entry(argv: list[str]) -> int:
-    """``etiso node NAME [--ros-args ...]``."""
+    """``etiso node NAME [--ros-args ...]``; ``etiso node NAME --help`` lists the parameters, starts nothing."""
     if not argv or argv[0] not in NODES:
         print(f"etiso node: expected one of {', '.join(NODES)}", file=sys.stderr)
         return 2
+    ros_args_at = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    if {"-h", "--help"} & set(argv[1:ros_args_at]):
+        print(parameter_help(argv[0]))
+        return 0
     return node_main(argv[0])(args=[sys.argv[0]] + argv[1:])

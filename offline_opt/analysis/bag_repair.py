@@ -49,7 +49,8 @@ def salvage(mcap_path: Path):
                 elif isinstance(record, Message):
                     messages.append((record.channel_id, record.log_time, bytes(record.data)))
         except Exception as exc:  # a truncated chunk or record: everything before it is kept
-            error = f"{type(exc).__name__}: {exc}"
+            error = f"{type(exc).__name__}: {exc}" if str(exc) else \
+                f"{type(exc).__name__}: the file ends inside a record (a write cut short)"
     return schemas, channels, messages, error
 
 
@@ -77,7 +78,9 @@ def repair(bag, config: str | None = None, filters: str | None = None, force: bo
         raise ConfigError(f"{mcap_path}: no channel could be read ({error or 'empty file'})")
     store = typestore_with_schema()
     with tempfile.TemporaryDirectory(prefix=".repair-", dir=bag.parent) as tmp:
-        staged = Path(tmp) / bag.name
+        # rosbags names the MCAP after its folder, and metadata.yaml names that file: stage the new bag
+        # in a folder named for the MCAP that is there, whatever the bag's own folder is called
+        staged = Path(tmp) / mcap_path.stem
         with Writer(staged, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
             if config or filters:
                 writer.set_custom_data("et_isolation.run", json.dumps(
@@ -96,7 +99,7 @@ def repair(bag, config: str | None = None, filters: str | None = None, force: bo
                     counts[channels[cid].topic] = counts.get(channels[cid].topic, 0) + 1
         new_mcap = next(staged.glob("*.mcap"))
         mcap_path.rename(damaged)
-        shutil.move(str(new_mcap), str(mcap_path))  # same name, so metadata.yaml's relative path holds
+        shutil.move(str(new_mcap), str(mcap_path))
         shutil.move(str(staged / "metadata.yaml"), str(bag / "metadata.yaml"))
     last = max((t for _c, t, _d in messages), default=0)
     return {"bag": str(bag), "messages": len(messages), "per_topic": counts, "last_log_time_s": last / 1e9,

@@ -106,8 +106,8 @@ synthesis:
   actuator_decoupling: true
   sources:
     design_plant: "assumed: the coupled ISI the node graph runs (Appendix B's K with its cross terms), with its own xi; the paper's diagonal P stays an option (docs/coupled.md compares them on the graph)"
-    tilt_subtraction: "assumed: the x inertial sensor corrected as x_in - T theta_in before the blend (BRS tilt-subtraction practice): without it the loop through the flexure offset, T and H_x left slow unstable poles on the graph (docs/coupled.md)"
-    actuator_decoupling: "assumed: actuation in the ISI's static Cartesian basis (LIGO ISI practice): without it the coupled design kept x on the ground (cost 1e5 against 168, docs/coupled.md)"
+    tilt_subtraction: "assumed: the x inertial sensor corrected as x_in - T theta_in before the blend (BRS tilt-subtraction practice): on the graph, 4 starts, x 0.1-0.5 Hz / xi 1.29 with both options, 309 with neither (2 of 4 starts stable), every start unstable with actuator decoupling alone (docs/coupled.md)"
+    actuator_decoupling: "assumed: actuation in the ISI's static Cartesian basis (LIGO ISI practice), together with tilt subtraction: on the graph, 4 starts, theta 0.1-0.5 Hz / xi 3.8 and 4 of 4 starts stable with it, 7.9 and 3 of 4 with tilt subtraction alone (x 1.29 against 1.07); alone it leaves every start unstable on the graph (docs/coupled.md)"
     orders: "assumed: etiso sweep (2 starts a trial, max_sensitivity 3: best cost 36.8); the paper's Table 2 orders 8/6/7/3 gave no feasible design in 2 starts with our optimiser"
     gamma_theta: "assumed: theta residual within 30x the coupled xi_theta at every frequency (the paper sets gamma_1 'in a relaxed way', no value); met on the coupled design plant (docs/coupled.md)"
     stability_margin: "assumed: below the slowest tilt-regularisation pole (6.3e-4 rad/s)"

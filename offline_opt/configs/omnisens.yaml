@@ -110,8 +110,8 @@ synthesis:
   actuator_decoupling: true
   sources:
     design_plant: "assumed: the coupled ISI the node graph runs (Appendix B's K with its cross terms), with its own xi; the paper's diagonal P stays an option (docs/coupled.md compares them on the graph)"
-    tilt_subtraction: "assumed: the x inertial sensor corrected as x_in - T theta_in before the blend (BRS tilt-subtraction practice): without it the loop through the flexure offset, T and H_x left slow unstable poles on the graph (docs/coupled.md)"
-    actuator_decoupling: "assumed: actuation in the ISI's static Cartesian basis (LIGO ISI practice): without it the coupled design kept x on the ground (cost 1e5 against 168, docs/coupled.md)"
+    tilt_subtraction: "assumed: the x inertial sensor corrected as x_in - T theta_in before the blend (BRS tilt-subtraction practice): on the graph, 4 starts, x 0.1-0.5 Hz / xi 1.14 with both options, 4.6 with neither (3 of 4 starts stable), every start unstable with actuator decoupling alone (docs/coupled.md)"
+    actuator_decoupling: "assumed: actuation in the ISI's static Cartesian basis (LIGO ISI practice), together with tilt subtraction: on the graph, 4 starts, x 0.1-0.5 Hz / xi 1.14 and theta 1.0 with it, 1.74 and 7.4 with tilt subtraction alone; alone it leaves every start unstable on the graph (docs/coupled.md)"
     orders: "assumed: etiso sweep (2 starts a trial, max_sensitivity 3: best cost 5768); the paper's Table 2 orders 6/4/6/1 gave 56 620 with our optimiser"
     gamma_theta: "assumed: theta residual within 30x the coupled xi_theta at every frequency (the paper sets gamma_1 'in a relaxed way', no value); met on the coupled design plant (docs/coupled.md)"
     stability_margin: "assumed: below the slowest tilt-regularisation pole (6.3e-4 rad/s)"

@@ -12,14 +12,15 @@ Only these two terms, as in the paper (it leaves out the limits of fielded
 BRSs to compare like with like).  ``c`` damps the mode to ``mode_q`` in the
 referral only, as for the OmniSens reference mass.
 
-Figures (all in the config, each with its source): resonance period 120 s
-(beam balances of 120-300 s, M. P. Ross's public page on the BRS, checked);
-I = 0.59 kg m^2, Q = 3000 and the 0.45 m half-beam arm are from memory of
-Venkateswara et al. 2014 (RSI 85 015005) and are flagged so in the config.
+Figures (all in the config, each with its source line): the shipped values are
+the CRS's (M. P. Ross's compact rotation sensor with the interferometric
+readout the paper's upgraded BRS follows; mpross/CRS-Analysis, CRSSpec_RSI.m):
+I = 0.0941 kg m^2, f0 = 17.8 mHz, Q = 294, arm 0.1524 m, T = 293 K.  No public
+figure of the upgraded BRS itself was found.
 
 Examples
 --------
->>> p = BrsParams(I_beam=0.59, period_s=120.0, q_flexure=3000.0, arm_m=0.45,
+>>> p = BrsParams(I_beam=0.0941, period_s=56.18, q_flexure=294.0, arm_m=0.1524,
 ...               temperature=293.0, mode_q=10.0)
 >>> tilt = brs_tilt_noise_asd(p, [0.1], readout_asd=[2.0e-14])
 >>> 1e-14 < float(tilt[0]) < 1e-11

@@ -5,8 +5,8 @@ datasheet.  No public table of it could be checked here (the Nanometrics
 datasheet states a self-noise below Peterson's NLNM over its band).  The
 config therefore carries a table of acceleration ASD in nm/s^2/sqrt(Hz) with
 its source; the shipped values are the Trillium 240 specification self-noise
-from B. Lantz's public ``SEI_sensor_noise.m`` (checked, see
-``shared/reference/noise_anchors.md``), the T360's predecessor in the same
+from B. Lantz's public ``SEI_sensor_noise.m`` (``T240spec``; checked, and
+the 0.08-0.23 Hz floor also in pygwinc), the T360's predecessor in the same
 role, converted with a = omega^2 x.  Between table points the ASD is
 interpolated linearly in log-log; outside, the end slopes continue.
 

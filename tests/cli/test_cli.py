@@ -104,3 +104,51 @@ def test_missing_config_file(etiso, env, tmp_path):
     res = subprocess.run(etiso + ["models", str(tmp_path / "none.yaml")], capture_output=True, text=True, env=env,
                          timeout=60)
     assert res.returncode == 2 and "none.yaml" in res.stderr and "cannot read" in res.stderr
+
+
+def test_every_command_prints_its_help(etiso, env):
+    # argparse %-formats each help line: a bare '%' in one breaks `etiso --help` as a whole
+    top = subprocess.run(etiso + ["--help"], capture_output=True, text=True, env=env, timeout=60)
+    assert top.returncode == 0, top.stderr
+    commands = top.stdout.split("{", 1)[1].split("}", 1)[0].split(",")
+    assert {"models", "optimize", "sweep", "analyze", "sim", "replay"} <= set(commands)
+    for command in commands:
+        res = subprocess.run(etiso + [command, "--help"], capture_output=True, text=True, env=env, timeout=60)
+        assert res.returncode == 0 and "usage: etiso " + command in res.stdout, (command, res.stderr)
+
+
+def test_every_option_has_a_help_line_and_shows_its_default():
+    import argparse
+
+    from offline_opt.cli import build_parser
+
+    def parsers(parser, name):
+        yield name, parser
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub_name, sub in action.choices.items():
+                    yield from parsers(sub, f"{name} {sub_name}")
+
+    seen = 0
+    for name, parser in parsers(build_parser(), "etiso"):
+        for action in parser._actions:
+            if action.help == argparse.SUPPRESS or isinstance(action, argparse._SubParsersAction):
+                continue
+            assert action.help, f"{name} {action.dest}: no help line"
+            seen += 1
+        text = parser.format_help()
+        for action in parser._actions:
+            if action.option_strings and isinstance(action.default, (int, float)) and action.default is not False:
+                assert f"(default: {action.default})" in " ".join(text.split()), f"{name} {action.dest}"
+    assert seen > 40
+
+
+@pytest.mark.parametrize("node", ["controller", "omnisens_sensor", "recorder"])
+def test_a_nodes_help_lists_its_parameters_and_starts_nothing(etiso, env, node):
+    from et_isolation_nodes.registry import node_class
+
+    res = subprocess.run(etiso + ["node", node, "--help"], capture_output=True, text=True, env=env, timeout=60)
+    assert res.returncode == 0, res.stderr
+    for key, default in node_class(node).DEFAULTS.items():
+        assert f"{key} " in res.stdout and repr(default) in res.stdout, key
+    assert "fs" not in node_class(node).DEFAULTS or "default 1024.0, Hz" in res.stdout

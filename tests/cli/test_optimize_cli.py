@@ -39,7 +39,31 @@ def test_one_start_is_exported_or_rejected_with_a_reason(etiso, env, tmp_path):
         assert s["riccati_h2_cost"] <= s["riccati_x_loop_h2_cost"] * (1 + 1e-9) and s["riccati_x_loop_h2_cost"] < s["h2_cost"]
         doc = json.loads((out / "filters.json").read_text())
         assert set(doc["filters"]) == {"H_theta", "K_theta", "H_x", "K_x"}
+        _prediction_is_the_platform(out, s)
         assert (out / "bode.png").stat().st_size > 0
         eng = doc["engagement"]
         assert eng["max_ramp_s"] is None or eng["max_ramp_s"] > 0
         assert len(eng["growth_rate_per_s"]) == len(eng["gains"])
+
+
+def _prediction_is_the_platform(out, s):
+    """The design plant (coupled) and the node graph's sampled model hold the same physics: the design's
+    promised band RMS (summary.json) and the graph's prediction from the exported sections agree within
+    1 dB below 1 Hz; closed loop / xi is never below 1 on a log average."""
+    import numpy as np
+
+    from offline_opt.models.configuration import load_configuration
+    from offline_opt.models.spectra import PLATFORM_BANDS, band_rms_of
+    from offline_opt.plant.sampled_graph import SampledGraph
+    from offline_opt.runtime.filter_file import read_filter_file
+
+    assert set(s["predicted_band_rms"]) == {"x", "theta"} and s["predicted_band_rms_units"] == {"x": "m", "theta": "rad"}
+    design = read_filter_file(out / "filters.json", 1024.0)
+    graph = SampledGraph(load_configuration("brs_t360"), design.sos, 1024.0, design.structure)
+    for i, loop in enumerate(("x", "theta")):
+        assert set(s["predicted_band_rms"][loop]) == set(PLATFORM_BANDS)
+        rms = band_rms_of(lambda f, i=i: np.sqrt(graph.platform_psd(f)[i]), PLATFORM_BANDS)
+        for band in ("0.01-0.1", "0.1-0.5"):
+            db = 20 * np.log10(rms[band] / s["predicted_band_rms"][loop][band])
+            assert abs(db) < 1.0, (loop, band, db)
+        assert 0.99 < s["xi_log_ratio"][loop] < 1e3

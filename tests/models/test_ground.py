@@ -14,7 +14,7 @@ from offline_opt.models.ground import (GroundParams, ParametricGround, ground_mo
                                        peterson_displacement_asd)
 from offline_opt.models.noise_models import NoiseModels
 
-# noise_anchors.md, "Peterson NLNM and NHNM, converted to displacement ASD" (checked).
+# Peterson NLNM and NHNM (obspy.signal.spectral_estimation.get_nlnm/get_nhnm), converted to displacement ASD.
 ANCHORS = {0.1: (1.65e-8, 4.1e-6), 0.2: (5.5e-8, 8.3e-6), 1.0: (1.2e-10, 3.6e-8), 10.0: (1.0e-12, 6.7e-9)}
 
 # The public files read (lpesenti/Archimedes_repo, ET-NoiseBudget-master/acoustic_spectra/rwave_spectrum_*.txt):

@@ -12,7 +12,7 @@ def isi():
 
 
 def test_geometry_and_tilt_stiffness(isi):
-    # noise_anchors.md, "Computed from the paper's own tables": h, h_s, k_theta (g = 9.81).
+    # computed from the paper's Appendix B table: h = z_CoG - z_LZMP, h_s, k_theta (g = 9.81).
     assert isi.h == pytest.approx(0.0821, abs=1e-9)
     assert isi.h_s == pytest.approx(0.2051, abs=1e-9)
     assert isi.k_theta == pytest.approx(4029.7, abs=0.05)

@@ -16,7 +16,7 @@ def rm():
 
 
 def test_reference_mass_modes_and_thermal_anchor(rm):
-    # noise_anchors.md: kappa_el + p_d m g = 0.0123 N m/rad, tilt mode 18.1 mHz,
+    # computed from the paper's Appendix A table: kappa_el + p_d m g = 0.0123 N m/rad, tilt mode 18.1 mHz,
     # thermal torque about 2.2e-14 N m/rtHz at 0.1 Hz (293 K).
     assert rm.kappa == pytest.approx(0.0123, abs=5e-5)
     assert rm.tilt_hz == pytest.approx(0.0181, abs=5e-5)

@@ -34,7 +34,7 @@ def test_prescaling_keeps_the_transfer_function():
 
 
 def test_tilt_coupling_sign_and_regularisation():
-    # x_meas = x + T theta, T = -g/s^2 = +g/omega^2 on the j omega axis (noise_anchors.md convention).
+    # x_meas = x + T theta, T = -g/s^2 = +g/omega^2 on the j omega axis (right-handed R_y(theta): the measured acceleration is x'' - g theta).
     f = np.logspace(-2, 2, 50)
     exact = tilt_coupling(f, 9.81)
     assert np.allclose(exact.imag, 0) and np.all(exact.real > 0)
