@@ -3,6 +3,7 @@ case, Peterson's curves, and the percentile path on real data."""
 import dataclasses
 import json
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -76,7 +77,7 @@ def test_the_parametric_stress_case_lies_between_nlnm_and_nhnm():
     assert np.all(x > nlnm) and np.all(x < nhnm)
 
 
-def _anmo_percentile(etiso, obspy_data, tmp_path, env) -> "Path":
+def _anmo_percentile(etiso, obspy_data, tmp_path, env) -> Path:
     out = tmp_path / "anmo.json"
     cmd = etiso + ["ground-asd", str(obspy_data / "IUANMO.seed"), "--response", str(obspy_data / "IUANMO.xml"),
                    "--percentile", "90", "--out", str(out)]
