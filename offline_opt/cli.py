@@ -14,6 +14,7 @@ from pathlib import Path
 from .errors import ConfigError
 
 EXIT_BAD_INPUT = 2
+EXIT_FAILED = 1  #: an unexpected error (one line; --debug shows the traceback)
 
 
 def _cmd_models(args) -> int:
@@ -177,7 +178,7 @@ def _cmd_analyze(args) -> int:
     from offline_opt.analysis.analyze import analyze
 
     r = analyze(args.bag, args.out, filters=args.filters, config=args.config, force=args.force,
-                discard_s=args.discard_s)
+                discard_s=args.discard_s, basis=args.basis)
     w = r["welch"]
     print(f"etiso analyze: {r['bag']} ({r['config']}, fs {r['fs_hz']:g} Hz): Welch {w['nperseg']} samples "
           f"({w['segment_s']:g} s), {w['averages']} averages, first {w['discarded_s']:.1f} s left out ({w['discard']})")
@@ -212,6 +213,7 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="etiso", description="Einstein Telescope active seismic isolation tools")
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an unexpected error")
     sub = parser.add_subparsers(dest="command", required=True)
 
     m = sub.add_parser("models", help="physics and noise models, fits and the generalized plant")
@@ -261,9 +263,12 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--out", required=True, help="folder for asd.json, report.md and the PNGs")
     a.add_argument("--filters", help="filters.json (default: the one the run used, from the bag's metadata)")
     a.add_argument("--config", help="configuration (default: from the bag's metadata)")
+    a.add_argument("--basis", choices=("displacement", "velocity", "acceleration"), default="displacement",
+                   help="the noise budgets' units: m (rad), m/s or m/s^2 per sqrt(Hz)")
     a.add_argument("--discard-s", type=float, default=None,
                    help="start-up left out, s (default: ten decay times of the slowest closed-loop mode above 0.1 Hz, at least 8 s)")
-    a.add_argument("--force", action="store_true", help="overwrite an existing analysis in --out")
+    a.add_argument("--force", action="store_true",
+                   help="overwrite an existing analysis in --out; analyse with a --config or --filters other than the run's")
     a.set_defaults(func=_cmd_analyze)
     for plugin in _command_plugins():
         plugin(sub)
@@ -288,6 +293,15 @@ def main(argv=None) -> int:
     except (ConfigError, FileExistsError) as exc:
         print(f"etiso {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"etiso {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # one line for the user; the traceback with --debug
+        if args.debug:
+            raise
+        print(f"etiso {args.command}: failed: {type(exc).__name__}: {exc} (--debug for the traceback)",
+              file=sys.stderr)
+        return EXIT_FAILED
 
 
 if __name__ == "__main__":

@@ -102,7 +102,7 @@ def comparison_figure(out: Path) -> Path:
 
 
 def table(out: Path) -> str:
-    from offline_opt.models.spectra import band_rms
+    from offline_opt.models.spectra import band_rms_binned
 
     rows = {}
     for cfg in CONFIGS:
@@ -112,7 +112,7 @@ def table(out: Path) -> str:
         rows[cfg] = {"summary": s, "asd": a, "rms_x": rms["x"]["rms"], "rms_theta": rms["theta"]["rms"]}
     ratio = {}
     for kind in ("measured", "predicted"):
-        r = [band_rms(rows[c]["asd"]["freq_hz"], rows[c]["asd"][f"x_{kind}"], *MICROSEISM_HZ) for c in CONFIGS]
+        r = [band_rms_binned(rows[c]["asd"]["freq_hz"], rows[c]["asd"][f"x_{kind}"], *MICROSEISM_HZ) for c in CONFIGS]
         ratio[kind] = r[1] / r[0]
     lines = ["", "| | OmniSens | BRS-T360 |", "|---|---|---|"]
 
@@ -165,22 +165,37 @@ HIGH_BANDS_HZ = ((10.0, 20.0), (20.0, 50.0), (50.0, 100.0), (100.0, 200.0), (200
 
 
 def _band_ratio(asd: dict, num: str, den: str, lo: float, hi: float) -> float:
-    from offline_opt.models.spectra import band_rms
+    from offline_opt.models.spectra import band_rms_binned
 
-    return band_rms(asd["freq_hz"], asd[num], lo, hi) / band_rms(asd["freq_hz"], asd[den], lo, hi)
+    return band_rms_binned(asd["freq_hz"], asd[num], lo, hi) / band_rms_binned(asd["freq_hz"], asd[den], lo, hi)
+
+
+def graph_band_rms(asd: dict) -> dict:
+    """The sampled graph's platform RMS per band (PLATFORM_BANDS), integrated on a fine log grid as the design
+    plant's prediction is: the two models compared over the same bands, free of the Welch grid's limits."""
+    from offline_opt.models.configuration import load_configuration
+    from offline_opt.models.spectra import PLATFORM_BANDS, band_rms_of
+    from offline_opt.plant.sampled_graph import SampledGraph
+    from offline_opt.runtime.filter_file import read_filter_file
+
+    design = read_filter_file(asd["filters"], float(asd["fs_hz"]))
+    graph = SampledGraph(load_configuration(asd["config"]), design.sos, float(asd["fs_hz"]), design.structure)
+    return {loop: band_rms_of(lambda f, i=i: np.sqrt(graph.platform_psd(f)[i]), PLATFORM_BANDS)
+            for i, loop in enumerate(("x", "theta"))}
 
 
 def targets_table(rows: dict) -> list[str]:
-    """The design-quality figures an isolation engineer checks first, per configuration, measured in the bags.
+    """The design-quality figures an isolation engineer checks first, per configuration.
 
-    Prediction = platform: the bag's and the sampled graph's band RMS against the design plant's prediction
-    (summary.json's predicted_band_rms), the worst band below 1 Hz, as a factor >= 1 either way; the
-    microseism residual over xi; xi_log_ratio (summary.json); the closed loop over the open loop above 10 Hz,
-    worst band (the paper's finite-UGF rule: sensing noise must not be fed above the ground motion); the
-    theta bound.
+    Prediction = platform: the sampled graph's band RMS against the design plant's (summary.json's
+    predicted_band_rms), both integrated over the same bands, worst band below 1 Hz, as a factor >= 1 either
+    way; the bag against the graph (etiso analyze's agreement, 1/6-decade bands from 0.2 Hz); the bag's
+    microseism residual over xi and over the open loop; xi_log_ratio (summary.json); the bag's closed loop over
+    the open loop above 10 Hz, worst band (the paper's finite-UGF rule: sensing noise must not be fed above the
+    ground motion); the theta bound.
     """
-    lines = ["", "Targets (measured in the bags; prediction ratios as a factor >= 1 either way, worst band below 1 Hz):",
-             "", "| figure | " + " | ".join(CONFIGS) + " |", "|---|" + "---|" * len(CONFIGS)]
+    lines = ["", "Targets (prediction ratios as a factor >= 1 either way):", "",
+             "| figure | " + " | ".join(CONFIGS) + " |", "|---|" + "---|" * len(CONFIGS)]
     cells: dict[str, list[str]] = {}
 
     def add(label, value):
@@ -188,21 +203,22 @@ def targets_table(rows: dict) -> list[str]:
 
     for cfg in CONFIGS:
         s, a = rows[cfg]["summary"], rows[cfg]["asd"]
-        design, bands = s.get("predicted_band_rms", {}), a["band_rms"]
-        worst = {"measured": (1.0, ""), "predicted": (1.0, "")}
+        design, bands, graph = s.get("predicted_band_rms", {}), a["band_rms"], graph_band_rms(a)
+        worst = (1.0, "")
         for loop in ("x", "theta"):
             for name in ("0.01-0.1", "0.1-0.5"):
-                v, d = bands[loop].get(name), design.get(loop, {}).get(name)
-                if v is None or d is None or v["from_hz"] > float(name.split("-")[0]):
-                    continue  # the bag's Welch grid does not cover the band
-                for kind in worst:
-                    r = max(v[kind] / d, d / v[kind])
-                    if r > worst[kind][0]:
-                        worst[kind] = (r, f"{loop} {name} Hz")
-        add("bag / design prediction", "{:.3g} ({})".format(*worst["measured"]))
-        add("graph / design prediction", "{:.3g} ({})".format(*worst["predicted"]))
-        add("x 0.1-0.5 Hz / xi_x (bag)", f"{bands['x']['0.1-0.5']['measured_over_xi']:.3g}")
-        add("x 0.1-0.5 Hz / open loop (bag)", f"{bands['x']['0.1-0.5']['measured_over_open']:.3g}")
+                d = design.get(loop, {}).get(name)
+                if d:
+                    r = max(graph[loop][name] / d, d / graph[loop][name])
+                    worst = max(worst, (r, f"{loop} {name} Hz"))
+        add("graph / design prediction, bands below 1 Hz", "{:.4f} ({})".format(*worst) if worst[1] else "-")
+        agree = max((abs(a["agreement"][loop]["worst_db"]), loop) for loop in ("x", "theta"))
+        lo_hz = a["agreement"]["x"]["band_hz"][0]
+        add(f"bag / graph, worst 1/6-decade band from {lo_hz:.2g} Hz", f"{10 ** (agree[0] / 20):.3g} ({agree[0]:.2f} dB, {agree[1]})")
+        micro = bands["x"].get("0.1-0.5")
+        add("x 0.1-0.5 Hz: bag / design prediction", f"{micro['measured'] / design['x']['0.1-0.5']:.3g}" if micro and design else "-")
+        add("x 0.1-0.5 Hz / xi_x (bag)", f"{micro['measured_over_xi']:.3g}" if micro else "-")
+        add("x 0.1-0.5 Hz / open loop (bag)", f"{micro['measured_over_open']:.3g}" if micro else "-")
         ratio = s.get("xi_log_ratio", {})
         add("xi_log_ratio x, theta (design plant)", ", ".join(f"{ratio[k]:.3g}" for k in ("x", "theta"))
             if ratio else "-")

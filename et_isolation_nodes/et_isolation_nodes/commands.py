@@ -36,6 +36,7 @@ def register(sub) -> None:
                    help="let DDS discovery leave this machine (default: localhost only)")
     r.add_argument("--json", action="store_true", help="print the run's summary as one JSON object")
     r.add_argument("--progress", action="store_true", help="a progress bar on stderr, in sim-seconds")
+    r.add_argument("--force", action="store_true", help="run filters designed for another configuration")
     r.add_argument("--progress-position", type=int, default=0, help=argparse.SUPPRESS)
     r.set_defaults(func=_cmd_sim)
 
@@ -44,6 +45,8 @@ def register(sub) -> None:
     p.add_argument("--filters", required=True, help="filters.json for the fresh controller")
     p.add_argument("--sensors", choices=("omnisens", "brs_t360"), help="default: from the bag's metadata")
     p.add_argument("--fs", type=float, help="default: from the bag's metadata")
+    p.add_argument("--force", action="store_true",
+                   help="replay filters designed for another configuration, or sensors other than the run's")
     p.set_defaults(func=_cmd_replay)
 
     from .registry import NODES  # names only: the registry imports no rclpy
@@ -80,7 +83,7 @@ def _cmd_sim(args) -> int:
         report = run_sim(args.config, args.filters, args.duration, args.fs, args.seed, args.bag, mode=args.mode,
                          processes=args.processes, window=args.window, allow_network=args.allow_network,
                          ground=args.ground, ground_path=args.ground_path, domain_id=args.domain_id,
-                         progress=progress)
+                         progress=progress, force=args.force)
     finally:
         if bar is not None:
             bar.close()
@@ -109,21 +112,39 @@ def _cmd_replay(args) -> int:
     except ImportError as exc:
         raise ConfigError(f"the ROS 2 stack is not installed ({exc}); run make setup") from None
     from offline_opt.analysis.analyze import run_metadata
-    from offline_opt.analysis.bag_io import read_channels
+    from offline_opt.analysis.bag_io import bag_info, read_channels
+    from offline_opt.run_identity import configuration_name, require_match
+    from offline_opt.runtime.filter_file import read_filter_file
+
+    from .common_topics import COMMAND, HOQI, sensor_topics
 
     run = json.loads(run_metadata(args.bag).get("et_isolation.run", "{}") or "{}")
     sensors = args.sensors or run.get("sensors")
     fs = args.fs or run.get("fs_hz")
     if not sensors or not fs:
         raise ConfigError(f"{args.bag}: no run information in metadata.yaml; pass --sensors and --fs")
+    design = read_filter_file(args.filters, float(fs))
+    if run.get("config"):
+        require_match(str(args.filters), design.config, f"the bag {args.bag}'s run", configuration_name(run["config"]),
+                      args.force)
+    require_match("--sensors", sensors, f"the bag {args.bag}'s run", run.get("sensors", ""), args.force)
+    present = set(bag_info(args.bag)["topics"])
+    missing = sorted({HOQI, COMMAND, *sensor_topics(sensors).values()} - present)
+    if missing:  # the controller would wait for them for ever
+        raise ConfigError(f"{args.bag}: no {', '.join(missing)} in the bag, which --sensors {sensors} needs "
+                          f"(the bag has {', '.join(sorted(present))})")
     recorded = read_channels(args.bag, "/controller/command")
     got = replay_into_controller(args.bag, args.filters, sensors, float(fs))
     ref = np.column_stack([recorded["force_x"], recorded["torque_y"]])
     n = min(len(got), len(ref))
     same = n == len(ref) and np.array_equal(got[:n], ref[:n])
-    diff = float(np.max(np.abs(got[:n] - ref[:n]))) if n else float("nan")
-    print(f"etiso replay: {len(got)} commands from the bag's sensors, {len(ref)} recorded; "
-          f"{'identical (float64)' if same else f'max difference {diff:.3g}'}")
+    if same:
+        verdict = "identical (float64)"
+    else:  # per channel: a force and a torque are not one quantity
+        verdict = "max difference " + ", ".join(
+            f"{name} {float(np.max(np.abs(got[:n, k] - ref[:n, k]))):.3g} {unit}" if n else f"{name} -"
+            for k, (name, unit) in enumerate((("force_x", "N"), ("torque_y", "N m"))))
+    print(f"etiso replay: {len(got)} commands from the bag's sensors, {len(ref)} recorded; {verdict}")
     return 0 if same else 1
 
 

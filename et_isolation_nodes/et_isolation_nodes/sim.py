@@ -19,29 +19,34 @@ from .domain import reserve_domain_id
 from .graph import build_graph, expected_counts
 
 
-def preflight(config: str, filters: str, bag: str, fs: float, duration: float) -> None:
-    """Everything that can be checked before a node starts: the run does not start on bad input."""
-    from offline_opt.models.configuration import load_configuration
-    from offline_opt.runtime.filter_file import load_filters
+def preflight(config: str, filters: str, bag: str, fs: float, duration: float, force: bool = False) -> None:
+    """Everything that can be checked before a node starts: the run does not start on bad input.
 
-    load_configuration(config)
-    load_filters(filters, fs)
-    if Path(bag).exists():
-        raise FileExistsError(f"{bag}: the bag already exists (choose another name; nothing is overwritten)")
-    if not Path(bag).parent.is_dir():
-        raise ConfigError(f"{bag}: the folder {Path(bag).parent} does not exist")
+    The bag's parent folder is made if missing (nothing else is written before the run).  ``force``: run
+    filters designed for another configuration.
+    """
+    from offline_opt.models.configuration import load_configuration
+    from offline_opt.run_identity import require_match
+    from offline_opt.runtime.filter_file import read_filter_file
+
     if not (duration > 0 and fs > 0):
         raise ConfigError(f"--duration and --fs must be > 0 (got {duration}, {fs})")
+    cfg = load_configuration(config)
+    design = read_filter_file(filters, fs)
+    require_match(str(filters), design.config, "this run", cfg.name, force)
+    if Path(bag).exists():
+        raise FileExistsError(f"{bag}: the bag already exists (choose another name; nothing is overwritten)")
+    Path(bag).parent.mkdir(parents=True, exist_ok=True)
 
 
 def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, bag: str, mode: str = "lockstep",
             processes: bool = False, window: int = 64, domain_id: int | None = None, allow_network: bool = False,
-            log=None, ground: str = "model", ground_path: str = "", progress=None) -> dict:
+            log=None, ground: str = "model", ground_path: str = "", progress=None, force: bool = False) -> dict:
     """Run the graph for ``duration`` s of sim time and record the bag; the runner's report.
 
     ``progress(commands_in, n_samples)`` is called about 20 times a second.
     """
-    preflight(config, filters, bag, fs, duration)
+    preflight(config, filters, bag, fs, duration, force)
     if ground != "model" and not Path(ground_path).exists():
         raise ConfigError(f"--ground-path: {ground_path!r} does not exist (ground source {ground})")
     nodes = build_graph(config, str(Path(filters).resolve()), str(Path(bag).resolve()), fs, seed, mode=mode,

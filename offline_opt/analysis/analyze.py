@@ -123,20 +123,23 @@ def bands(f, n_avg: int, f_lo: float = 0.0):
 
 
 def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float | None = None, force: bool = False,
-            plot: bool = True) -> dict:
+            plot: bool = True, basis: str = "displacement") -> dict:
     """Stream the bag, write asd.json, report.md and the budget plots into ``out``; the result.
 
     ``discard_s``: the start-up left out; by default :func:`startup_transient_s` of the design.
     """
     from offline_opt.models.configuration import load_configuration
     from offline_opt.runtime.filter_file import read_filter_file
+    from offline_opt.run_identity import configuration_name, require_match
     from offline_opt.models.noise_models import NoiseModels
+    from offline_opt.models.sources import SOURCES
     from offline_opt.plant.sampled_graph import SampledGraph
     bag, out = Path(bag), Path(out)
     targets = [out / "asd.json", out / "report.md"]
     if any(t.exists() for t in targets) and not force:
         raise FileExistsError(f"{out}: an analysis is already there (pass --force to overwrite)")
     run = json.loads(run_metadata(bag).get("et_isolation.run", "{}") or "{}")
+    given_config = config
     config = config or run.get("config")
     filters = filters or run.get("filters")
     if not config:
@@ -144,6 +147,12 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     if not filters or not Path(filters).exists():
         raise ConfigError(f"{bag}: the filters file {filters!r} is not there; pass --filters")
     cfg = load_configuration(config)
+    # a model other than the run's gives a "disagreement" that is no finding: refuse it unless forced
+    if given_config and run.get("config"):
+        require_match("--config", cfg.name, f"the bag {bag}'s run", configuration_name(run["config"]), force)
+    fs_named = float(run.get("fs_hz", 0.0) or 0.0)
+    if fs_named > 0:
+        require_match(str(filters), read_filter_file(filters, fs_named).config, f"--config ({config})", cfg.name, force)
     fs_run = float(run.get("fs_hz", 0.0) or 0.0)
     auto_discard = discard_s is None
     if auto_discard:
@@ -155,7 +164,8 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     plat = welch.get(PLATFORM)
     if plat is None:
         raise ConfigError(f"{bag}: {PLATFORM}: too short for the analysis ({counts.get(PLATFORM, 0)} samples, "
-                          f"all within the first {discard_s:g} s left out as start-up)")
+                          f"all within the first {discard_s:g} s left out as start-up; record at least "
+                          f"{discard_s + 60:g} s, or pass a smaller --discard-s)")
     try:
         f, px = plat["x"].result()
         _, pt = plat["theta"].result()
@@ -171,7 +181,8 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     graph = SampledGraph(cfg, design.sos, fs, design.structure)
     models = NoiseModels(cfg)
     fpos = f[1:]
-    pred = graph.platform_psd(fpos)  # the model on the Welch grid (plots, asd.json)
+    shares = graph.source_psd(fpos)  # each source's share of the model on the Welch grid (plots, asd.json)
+    pred = shares.sum(axis=1)
     open_loop = graph.open_loop_psd(fpos)
     result = {"bag": str(bag), "config": cfg.name, "filters": str(filters), "fs_hz": fs,
               "welch": {"window": "hann", "overlap": 0.5, "detrend": "linear", "nperseg": seg,
@@ -197,12 +208,17 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
                            "band_hz": [rows[0]["band_hz"][0], rows[-1]["band_hz"][1]], "bands": rows,
                            "spread_1sigma_db": float(DB_PER_SIGMA / np.sqrt(min(r["effective_averages"] for r in rows)))}
     result["agreement"] = agreement
+    # the noise budget: each independent source's share of x_predicted and theta_predicted (same units), whose
+    # power sum is the predicted total
+    result["sources"] = {loop: {src.name: np.sqrt(shares[i, j]).tolist() for j, src in enumerate(SOURCES)}
+                         for i, loop in enumerate(("x", "theta"))}
+    result["source_labels"] = {src.name: src.label for src in SOURCES}
     result["band_rms"] = platform_band_rms(result)
     result["channels"] = {topic: {ch: {"rms": float(np.sqrt(np.sum(w.result()[1][1:]) * fs / w.nperseg))}
                                   for ch, w in per.items()} for topic, per in welch.items()}
     result["samples"] = counts
     out.mkdir(parents=True, exist_ok=True)
-    figures = plot_budget(result, out, force) if plot else []
+    figures = plot_budget(result, out, force, basis) if plot else []
     result["figures"] = [str(p) for p in figures]
     write_text_atomic(out / "asd.json", json.dumps(result), overwrite=force)
     write_text_atomic(out / "report.md", report_text(result), overwrite=force)
@@ -216,25 +232,28 @@ TRANSIENT_FLOOR_HZ = 0.1  #: modes below this are slow drifts that the second di
 def platform_band_rms(result: dict) -> dict:
     """The platform's RMS over the reporting bands (PLATFORM_BANDS) on the Welch grid: measured, the graph's
     prediction, the open loop and xi (the physical one), and the isolation engineer's two ratios, closed loop
-    over xi and over open loop.  A band the Welch grid starts inside (its first bin above 0 above the band's
-    lower edge: 32 s segments start at 0.031 Hz) is integrated from that bin, recorded as ``from_hz``; a band
-    the grid starts above is left out, named in ``not_covered``.
+    over xi and over open loop.  Each bin counts with the part of its width inside the band
+    (``band_rms_binned``).  A band whose lower edge lies below the grid's first bin (32 s segments: bins from
+    0.031 Hz, the first covering 0.016-0.047 Hz) is integrated from that bin's lower edge, recorded as
+    ``from_hz``; a band the grid starts above is left out, named in ``not_covered``.
     """
-    from offline_opt.models.spectra import PLATFORM_BANDS, band_rms
+    from offline_opt.models.spectra import PLATFORM_BANDS, band_rms_binned
 
     f = np.asarray(result["freq_hz"])
-    out = {"units": {"x": "m", "theta": "rad"}, "grid": "Welch bins (trapezoid)", "not_covered": []}
+    df = float(f[1] - f[0])
+    first, last = float(f[0]) - df / 2, float(f[-1]) + df / 2
+    out = {"units": {"x": "m", "theta": "rad"}, "grid": "Welch bins (each bin's PSD times its width in the band)",
+           "not_covered": []}
     for loop in ("x", "theta"):
         rows = {}
         for name, (lo, hi) in PLATFORM_BANDS.items():
-            if f[0] >= hi or f[-1] < hi:
+            if first >= hi or last < hi:
                 if name not in out["not_covered"]:
                     out["not_covered"].append(name)
                 continue
-            start = max(lo, float(f[0]))
-            r = {kind: band_rms(f, np.asarray(result[f"{loop}_{kind}"]), start, hi)
+            r = {kind: band_rms_binned(f, np.asarray(result[f"{loop}_{kind}"]), lo, hi)
                  for kind in ("measured", "predicted", "open", "xi")}
-            r["from_hz"] = start
+            r["from_hz"] = max(lo, first)
             r["measured_over_xi"] = r["measured"] / r["xi"]
             r["measured_over_open"] = r["measured"] / r["open"]
             rows[name] = r
@@ -317,29 +336,41 @@ def report_text(r: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plot_budget(r: dict, out: Path, overwrite: bool) -> list[Path]:
+#: The bases a noise budget can be drawn in: the power of 2 pi f that multiplies the displacement ASD.
+BUDGET_BASES = {"displacement": (0, ""), "velocity": (1, "/s"), "acceleration": (2, "/s^2")}
+
+
+def plot_budget(r: dict, out: Path, overwrite: bool, basis: str = "displacement") -> list[Path]:
+    """budget_x.png and budget_theta.png: each source's share of the platform motion on the graph model, the
+    total predicted, the measured (bag), the open loop and xi, in ``basis`` (displacement by default)."""
     from offline_opt.plotting import _pyplot, _save
 
+    if basis not in BUDGET_BASES:
+        raise ConfigError(f"--basis: {basis!r} is not one of {', '.join(BUDGET_BASES)}")
+    power, per = BUDGET_BASES[basis]
     plt = _pyplot()
     f = np.array(r["freq_hz"])
+    conv = (2 * np.pi * f) ** power
     paths = []
     for loop, unit in (("x", "m"), ("theta", "rad")):
-        fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-        for ax, (basis, power, u) in zip(axes, (("acceleration", 2, f"{unit}/s^2"), ("velocity", 1, f"{unit}/s"))):
-            conv = (2 * np.pi * f) ** power
-            for key, style, label in ((f"{loop}_open", dict(color="0.6"), "open loop"),
-                                      (f"{loop}_measured", dict(color="C0"), "measured (bag)"),
-                                      (f"{loop}_predicted", dict(color="C1", ls="--"), "predicted (sampled graph)"),
-                                      (f"{loop}_xi", dict(color="k", ls=":"), "xi (acausal optimum)")):
-                ax.loglog(f, np.array(r[key]) * conv, label=label, **style)
-            ax.set_xlim(f[0], f[-1])
-            ax.set_xlabel("frequency [Hz]")
-            ax.set_ylabel(f"{loop} {basis} ASD [{u}/sqrt(Hz)]")
-            ax.grid(True, which="both", alpha=0.3)
-            ax.legend(fontsize=8)
+        fig, ax = plt.subplots(figsize=(9.5, 5.5))
+        for k, (name, asd) in enumerate(r["sources"][loop].items()):
+            ax.loglog(f, np.array(asd) * conv, lw=0.9, color=f"C{k + 2}", label=r["source_labels"][name])
+        for key, style, label in ((f"{loop}_open", dict(color="0.6", lw=1.2), "open loop"),
+                                  (f"{loop}_measured", dict(color="C0", lw=1.4), "measured (bag)"),
+                                  (f"{loop}_predicted", dict(color="C1", ls="--", lw=1.4), "total predicted (sampled graph)"),
+                                  (f"{loop}_xi", dict(color="k", ls=":", lw=1.4), "xi (acausal optimum)")):
+            ax.loglog(f, np.array(r[key]) * conv, label=label, **style)
+        ax.set_xlim(f[0], f[-1])
+        top = max(np.max(np.array(r[f"{loop}_open"]) * conv), np.max(np.array(r[f"{loop}_measured"]) * conv))
+        ax.set_ylim(top * 1e-9, top * 3)  # sources far below everything else would flatten the plot
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_ylabel(f"platform {loop} {basis} ASD [{unit}{per}/sqrt(Hz)]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8, ncol=2)
         a = r["agreement"][loop]
-        fig.suptitle(f"{r['config']}: platform {loop}; measured/predicted median {a['median_db']:+.2f} dB, "
-                     f"worst {a['worst_db']:+.2f} dB over {a['band_hz'][0]:.2g}-{a['band_hz'][1]:.2g} Hz")
+        ax.set_title(f"{r['config']}: noise budget of platform {loop}; measured/predicted median {a['median_db']:+.2f} dB, "
+                     f"worst {a['worst_db']:+.2f} dB over {a['band_hz'][0]:.2g}-{a['band_hz'][1]:.2g} Hz", fontsize=9)
         fig.tight_layout()
         paths.append(_save(plt, fig, out / f"budget_{loop}.png", overwrite))
     return paths

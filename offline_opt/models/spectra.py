@@ -19,6 +19,25 @@ def band_rms(freq, asd, lo: float, hi: float) -> float:
     return float(np.sqrt(np.trapezoid(a[sel] ** 2, f[sel])))
 
 
+def band_rms_binned(freq, asd, lo: float, hi: float) -> float:
+    """RMS over lo..hi Hz of an ASD on a uniform grid of bins (a Welch estimate): each bin's PSD times the
+    part of its width [f - df/2, f + df/2] inside the band.
+
+    The trapezoid between bin centres leaves out the band's edges, up to a bin on each side: on a red
+    spectrum the lower edge holds most of the power (0.1-0.125 Hz of 0.1-0.5 Hz with 32 s segments).
+
+    >>> f = np.arange(1, 101) * 0.5                    # 0.5 Hz bins
+    >>> round(band_rms_binned(f, np.full(f.size, 2.0), 1.1, 3.6) ** 2, 12)   # white: S (hi - lo)
+    10.0
+    """
+    f, a = np.asarray(freq, float), np.asarray(asd, float)
+    df = f[1] - f[0]
+    if not np.allclose(np.diff(f), df, rtol=1e-9, atol=0):
+        raise ValueError("band_rms_binned needs a uniform frequency grid")
+    overlap = np.clip(np.minimum(f + df / 2, hi) - np.maximum(f - df / 2, lo), 0.0, None)
+    return float(np.sqrt(np.sum(a ** 2 * overlap)))
+
+
 #: The bands xi is reported in (``etiso models``): below, in and above the secondary microseism.
 XI_BANDS = {"0.01-0.1": (0.01, 0.1), "0.1-0.5": (0.1, 0.5), "0.5-5": (0.5, 5.0)}
 #: The bands the platform's motion is reported in (design prediction, ``etiso analyze``, the demo).

@@ -106,11 +106,19 @@ class SampledGraph:
         """ASD of each source (SI/sqrt(Hz)) as the graph's nodes generate it: (len(SOURCES), nf)."""
         return source_asds(self.models, f_hz)
 
-    def platform_psd(self, f_hz) -> np.ndarray:
-        """Predicted one-sided PSD of the platform's [x, theta] (m^2/Hz, rad^2/Hz): (2, nf)."""
+    def source_psd(self, f_hz) -> np.ndarray:
+        """Each source's share of the platform's [x, theta] PSD (m^2/Hz, rad^2/Hz): (2, len(SOURCES), nf).
+
+        The sources are independent, so their shares add in power to :meth:`platform_psd` (a noise
+        budget, as pygwinc draws one).
+        """
         H = self.response(f_hz)
         S = self.source_asd(f_hz) ** 2
-        return np.einsum("osf,sf->of", np.abs(H) ** 2, S)
+        return np.abs(H) ** 2 * S[None, :, :]
+
+    def platform_psd(self, f_hz) -> np.ndarray:
+        """Predicted one-sided PSD of the platform's [x, theta] (m^2/Hz, rad^2/Hz): (2, nf)."""
+        return self.source_psd(f_hz).sum(axis=1)
 
     def open_loop_psd(self, f_hz) -> np.ndarray:
         """The platform without control, same ground: (2, nf)."""

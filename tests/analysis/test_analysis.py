@@ -4,6 +4,7 @@ import os
 import shutil
 import subprocess
 
+import numpy as np
 import pytest
 
 from tests.conftest import ROOT
@@ -41,13 +42,44 @@ def test_analysis_files_and_keys(run60):
     # 2 s segments, half overlapping, over what the automatic start-up discard leaves of the 60 s
     assert w["nperseg"] == 2048 and 8.0 <= w["discarded_s"] < 30.0
     assert abs(w["averages"] - ((60.0 - w["discarded_s"]) * 1024 - 2048) // 1024 - 1) <= 1
-    b = r["band_rms"]  # 2 s segments: the Welch grid starts at 0.5 Hz, so only the bands above it are there
-    assert b["not_covered"] == ["0.01-0.1", "0.1-0.5"] and set(b["x"]) == set(b["theta"]) == {"0.5-5", "5-100"}
+    b = r["band_rms"]  # 2 s segments: 0.5 Hz bins, the first covering 0.25-0.75 Hz
+    assert b["not_covered"] == ["0.01-0.1"] and set(b["x"]) == set(b["theta"]) == {"0.1-0.5", "0.5-5", "5-100"}
+    assert b["x"]["0.1-0.5"]["from_hz"] == 0.25 and b["x"]["0.5-5"]["from_hz"] == 0.5
     for loop in ("x", "theta"):
         for v in b[loop].values():
             assert v["measured_over_xi"] == pytest.approx(v["measured"] / v["xi"])
             assert v["measured_over_open"] == pytest.approx(v["measured"] / v["open"])
             assert 0.5 < v["measured"] / v["predicted"] < 2.0  # the agreement test holds it to dB; here, sanity
+
+
+def test_the_noise_budget_is_each_sources_share_of_the_prediction(run60):
+    """asd.json's sources: one curve per independent source of offline_opt.models.sources, in the units of
+    x_predicted / theta_predicted, adding in power to them; the budget figures drawn from them."""
+    from offline_opt.models.sources import SOURCES
+
+    _bag, out, _env = run60
+    r = json.loads((out / "asd.json").read_text())
+    for loop in ("x", "theta"):
+        shares = r["sources"][loop]
+        assert list(shares) == [src.name for src in SOURCES]
+        total = np.sqrt(np.sum([np.square(v) for v in shares.values()], axis=0))
+        assert np.allclose(total, r[f"{loop}_predicted"], rtol=1e-9, atol=0)
+        # the ground's share of x dominates where the loop has no gain (open loop there, above the UGF
+        # nothing but ground and sensor noise): at the top of the band, within a factor 2 of the open loop
+        assert 0.5 < shares["x_g" if loop == "x" else "theta_g"][-1] / r[f"{loop}_open"][-1] < 2.0
+    assert set(r["source_labels"]) == {src.name for src in SOURCES}
+    assert (out / "budget_theta.png").stat().st_size > 10_000
+
+
+def test_the_budget_in_another_basis(run60, tmp_path, etiso):
+    bag, _out, env = run60
+    res = subprocess.run(etiso + ["analyze", str(bag), "--out", str(tmp_path / "acc"), "--basis", "acceleration"],
+                         env=env, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert (tmp_path / "acc" / "budget_x.png").stat().st_size > 10_000
+    bad = subprocess.run(etiso + ["analyze", str(bag), "--out", str(tmp_path / "bad"), "--basis", "jerk"],
+                         env=env, capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--basis" in bad.stderr and not (tmp_path / "bad").exists()
 
 
 def test_measured_agrees_with_predicted(run60):

@@ -210,6 +210,43 @@ def test_replay_into_a_fresh_controller_reproduces_the_commands(composed_runs, n
     assert np.array_equal(got[:, 0], recorded["force_x"]) and np.array_equal(got[:, 1], recorded["torque_y"])
 
 
+@pytest.mark.parametrize("case", ["replay-other-filters", "replay-other-sensors", "replay-missing-topics",
+                                  "analyze-other-config", "analyze-other-filters"])
+def test_a_bag_is_not_mixed_with_another_runs_design(composed_runs, nominal_filters, etiso, ros_env, tmp_path, case):
+    """An OmniSens bag: BRS-T360 filters, sensors or model are refused in one line naming both, before
+    anything runs (the controller would otherwise wait for topics the bag does not have)."""
+    bag, _ = composed_runs["a"]
+    omni, brs = str(nominal_filters["omnisens"]), str(nominal_filters["brs_t360"])
+    argv, words = {
+        "replay-other-filters": (["replay", str(bag), "--filters", brs], ["'brs_t360'", "'omnisens'", "--force"]),
+        "replay-other-sensors": (["replay", str(bag), "--filters", omni, "--sensors", "brs_t360"],
+                                 ["--sensors", "'brs_t360'", "'omnisens'"]),
+        "replay-missing-topics": (["replay", str(bag), "--filters", omni, "--sensors", "brs_t360", "--force"],
+                                  ["/sensors/brs", "/sensors/t360"]),
+        "analyze-other-config": (["analyze", str(bag), "--out", str(tmp_path / "an"), "--config", "brs_t360"],
+                                 ["--config", "'brs_t360'", "'omnisens'"]),
+        "analyze-other-filters": (["analyze", str(bag), "--out", str(tmp_path / "an"), "--filters", brs],
+                                  ["'brs_t360'", "'omnisens'"]),
+    }[case]
+    res = subprocess.run(etiso + argv, env=ros_env, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2, (res.returncode, res.stdout[-500:], res.stderr[-2000:])
+    assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    for w in words:
+        assert w in res.stderr, (w, res.stderr)
+    assert not (tmp_path / "an").exists()
+
+
+def test_replay_with_other_filters_reports_each_channel_in_its_unit(composed_runs, nominal_filters, etiso, ros_env):
+    doc = json.loads(nominal_filters["omnisens"].read_text())
+    doc["filters"]["K_x"]["sos"][0][0] *= 1.5  # another design for the same platform
+    other = composed_runs["a"][0].parent / "other_filters.json"
+    other.write_text(json.dumps(doc))
+    res = subprocess.run(etiso + ["replay", str(composed_runs["a"][0]), "--filters", str(other)], env=ros_env,
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 1, res.stderr
+    assert "force_x" in res.stdout and " N," in res.stdout and "torque_y" in res.stdout and "N m" in res.stdout
+
+
 def test_ground_from_a_bag_replays_the_recorded_ground(composed_runs):
     from offline_opt.models.configuration import load_configuration
     from et_isolation_nodes.ground_playback import ground_source
