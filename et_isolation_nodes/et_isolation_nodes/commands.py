@@ -97,7 +97,9 @@ def _cmd_sim(args) -> int:
             lat = report["latency_ms"]
             print(f"  missed deadlines {report['missed_deadlines']}; cycle latency median {lat['median']:.3f} ms, "
                   f"p99 {lat['p99']:.3f} ms, max {lat['max']:.3f} ms")
-        print(f"  controller: {report['status']}")
+        status = report["status"]
+        print("  controller: " + (", ".join(f"{k} {v}" for k, v in status.items()) if isinstance(status, dict)
+                                  else str(status)))
         print(f"  bag: {args.bag}")
     if report.get("error"):
         print(f"etiso sim: error: {report['error']}", file=sys.stderr)
@@ -113,7 +115,7 @@ def _cmd_replay(args) -> int:
         raise ConfigError(f"the ROS 2 stack is not installed ({exc}); run make setup") from None
     from offline_opt.analysis.analyze import run_metadata
     from offline_opt.analysis.bag_io import bag_info, read_channels
-    from offline_opt.run_identity import configuration_name, require_match
+    from offline_opt.models.run_identity import configuration_name, require_match
     from offline_opt.runtime.filter_file import read_filter_file
 
     from .common_topics import COMMAND, HOQI, sensor_topics

@@ -26,7 +26,7 @@ def preflight(config: str, filters: str, bag: str, fs: float, duration: float, f
     filters designed for another configuration.
     """
     from offline_opt.models.configuration import load_configuration
-    from offline_opt.run_identity import require_match
+    from offline_opt.models.run_identity import require_match
     from offline_opt.runtime.filter_file import read_filter_file
 
     if not (duration > 0 and fs > 0):

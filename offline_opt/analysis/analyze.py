@@ -130,7 +130,7 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     """
     from offline_opt.models.configuration import load_configuration
     from offline_opt.runtime.filter_file import read_filter_file
-    from offline_opt.run_identity import configuration_name, require_match
+    from offline_opt.models.run_identity import configuration_name, require_match
     from offline_opt.models.noise_models import NoiseModels
     from offline_opt.models.sources import SOURCES
     from offline_opt.plant.sampled_graph import SampledGraph
@@ -336,6 +336,8 @@ def report_text(r: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: One colour a source, none of them the grey of the open loop or the colours of measured and predicted.
+SOURCE_COLOURS = ("C2", "C3", "C4", "C5", "C6", "C8")
 #: The bases a noise budget can be drawn in: the power of 2 pi f that multiplies the displacement ASD.
 BUDGET_BASES = {"displacement": (0, ""), "velocity": (1, "/s"), "acceleration": (2, "/s^2")}
 
@@ -355,7 +357,8 @@ def plot_budget(r: dict, out: Path, overwrite: bool, basis: str = "displacement"
     for loop, unit in (("x", "m"), ("theta", "rad")):
         fig, ax = plt.subplots(figsize=(9.5, 5.5))
         for k, (name, asd) in enumerate(r["sources"][loop].items()):
-            ax.loglog(f, np.array(asd) * conv, lw=0.9, color=f"C{k + 2}", label=r["source_labels"][name])
+            ax.loglog(f, np.array(asd) * conv, lw=0.9, color=SOURCE_COLOURS[k % len(SOURCE_COLOURS)],
+                      label=r["source_labels"][name])
         for key, style, label in ((f"{loop}_open", dict(color="0.6", lw=1.2), "open loop"),
                                   (f"{loop}_measured", dict(color="C0", lw=1.4), "measured (bag)"),
                                   (f"{loop}_predicted", dict(color="C1", ls="--", lw=1.4), "total predicted (sampled graph)"),

@@ -152,3 +152,17 @@ def test_a_nodes_help_lists_its_parameters_and_starts_nothing(etiso, env, node):
     for key, default in node_class(node).DEFAULTS.items():
         assert f"{key} " in res.stdout and repr(default) in res.stdout, key
     assert "fs" not in node_class(node).DEFAULTS or "default 1024.0, Hz" in res.stdout
+
+
+def test_an_unexpected_error_is_one_line_and_exit_1_unless_debug(monkeypatch, capsys):
+    from offline_opt import cli
+
+    def broken(args):
+        raise RuntimeError("the fit diverged")
+
+    monkeypatch.setattr(cli, "_cmd_models", broken)
+    assert cli.main(["models", "omnisens"]) == 1
+    err = capsys.readouterr().err
+    assert err.strip() == "etiso models: failed: RuntimeError: the fit diverged (--debug for the traceback)"
+    with pytest.raises(RuntimeError, match="diverged"):
+        cli.main(["--debug", "models", "omnisens"])
