@@ -12,8 +12,7 @@ def test_the_file_has_the_mode_a_plain_open_gives(tmp_path, umask, mode):
     old = os.umask(umask)
     try:
         write_text_atomic(tmp_path / "filters.json", "{}")
-        with open(tmp_path / "plain", "w"):
-            pass
+        (tmp_path / "plain").touch()  # what open() gives, for comparison
     finally:
         os.umask(old)
     assert stat.S_IMODE((tmp_path / "filters.json").stat().st_mode) == mode
