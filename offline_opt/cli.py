@@ -85,6 +85,8 @@ def _cmd_ground_asd(args) -> int:
     if args.out:
         write_text_atomic(args.out, json.dumps(data, indent=1), overwrite=args.force)
     print(f"{res.trace_id}: percentile {res.percentile:g} of {res.n_segments} segments of {res.segment_s:.0f} s")
+    if res.note:
+        print(f"etiso ground-asd: note: {res.trace_id} is {res.note}", file=sys.stderr)
     print("   f [Hz]    displacement ASD [m/rtHz]")
     for f in (0.01, 0.05, 0.1, 0.2, 0.5, 1.0, 10.0):
         if res.freq_hz[0] <= f <= res.freq_hz[-1]:

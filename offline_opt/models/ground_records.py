@@ -33,9 +33,29 @@ class GroundAsd:
     n_segments: int
     segment_s: float
 
+    @property
+    def component(self) -> str:
+        """"vertical", "horizontal" or "unknown", from the SEED channel code's orientation letter."""
+        orientation = self.trace_id.rsplit(".", 1)[-1][-1:].upper()
+        return {"Z": "vertical", "N": "horizontal", "E": "horizontal", "1": "horizontal",
+                "2": "horizontal"}.get(orientation, "unknown")
+
+    @property
+    def note(self) -> str:
+        """What a design should know of the channel ("" for a horizontal one)."""
+        if self.component == "vertical":
+            return ("a vertical channel: as a configuration's ground (ground: {asd_file: ...}) it stands in for the "
+                    "horizontal translation the designs need (Rayleigh waves move the ground both ways, with "
+                    "amplitudes of the same order in the microseism); a horizontal channel (..N, ..E, ..1, ..2) is better")
+        if self.component == "unknown":
+            return "the channel's orientation is not known from its code: check that it is horizontal"
+        return ""
+
     def to_json_dict(self) -> dict:
         return {
             "trace_id": self.trace_id,
+            "component": self.component,
+            "note": self.note,
             "percentile": self.percentile,
             "units": {"freq_hz": "Hz", "displacement_asd": "m/sqrt(Hz)"},
             "n_segments": self.n_segments,

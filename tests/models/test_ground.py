@@ -83,13 +83,14 @@ def _anmo_percentile(etiso, obspy_data, tmp_path, env) -> Path:
                    "--percentile", "90", "--out", str(out)]
     res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
     assert res.returncode == 0, res.stderr
+    assert "note: IU.ANMO.00.LHZ is a vertical channel" in res.stderr  # the only channel of obspy's test day
     return out, cmd
 
 
 def test_ground_asd_on_iu_anmo(etiso, obspy_data, tmp_path, env):
     out, cmd = _anmo_percentile(etiso, obspy_data, tmp_path, env)
     data = json.loads(out.read_text())
-    assert data["trace_id"] == "IU.ANMO.00.LHZ"
+    assert data["trace_id"] == "IU.ANMO.00.LHZ" and data["component"] == "vertical" and "horizontal" in data["note"]
     f, asd = np.array(data["freq_hz"]), np.array(data["displacement_asd"])
     band = (f >= 0.01) & (f <= 0.4)
     nlnm, nhnm = peterson_displacement_asd(f[band])
