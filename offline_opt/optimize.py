@@ -133,7 +133,7 @@ def design_prediction(gp_design, filters_scaled) -> dict:
     mean over ln f of ln(closed loop / xi), 10 mHz to 100 Hz (1: on xi; the physical xi, without lambda_x).
     """
     from offline_opt.models.noise_models import NoiseModels
-    from offline_opt.models.spectra import PLATFORM_BANDS
+    from offline_opt.models.spectra import PLATFORM_BANDS, band_rms
     from offline_opt.plant.prediction import platform_prediction
 
     f = np.logspace(-2, 2, 801)
@@ -142,8 +142,7 @@ def design_prediction(gp_design, filters_scaled) -> dict:
     bands, ratio = {}, {}
     for loop in ("x", "theta"):
         asd = pred.total(loop)
-        bands[loop] = {name: float(np.sqrt(np.trapezoid(asd[(f >= lo) & (f <= hi)] ** 2, f[(f >= lo) & (f <= hi)])))
-                       for name, (lo, hi) in PLATFORM_BANDS.items()}
+        bands[loop] = {name: band_rms(f, asd, lo, hi) for name, (lo, hi) in PLATFORM_BANDS.items()}
         ratio[loop] = float(np.exp(np.trapezoid(np.log(asd / models.xi(loop, f, weighted=False)), np.log(f))
                                    / np.log(f[-1] / f[0])))
     return {"predicted_band_rms": bands, "predicted_band_rms_units": {"x": "m", "theta": "rad"},

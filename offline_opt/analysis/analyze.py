@@ -150,15 +150,14 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     # a model other than the run's gives a "disagreement" that is no finding: refuse it unless forced
     if given_config and run.get("config"):
         require_match("--config", cfg.name, f"the bag {bag}'s run", configuration_name(run["config"]), force)
-    fs_named = float(run.get("fs_hz", 0.0) or 0.0)
-    if fs_named > 0:
-        require_match(str(filters), read_filter_file(filters, fs_named).config, f"--config ({config})", cfg.name, force)
     fs_run = float(run.get("fs_hz", 0.0) or 0.0)
+    design = read_filter_file(filters, fs_run) if fs_run > 0 else None  # the file read once, at the run's rate
+    if design is not None:
+        require_match(str(filters), design.config, f"--config ({config})", cfg.name, force)
     auto_discard = discard_s is None
     if auto_discard:
         discard_s = MIN_DISCARD_S
-        if fs_run > 0:
-            design = read_filter_file(filters, fs_run)
+        if design is not None:
             discard_s = startup_transient_s(cfg, design.sos, fs_run, structure=design.structure)
     welch, fs, counts, _custom = stream_bag(bag, nperseg, discard_s)
     plat = welch.get(PLATFORM)
@@ -177,7 +176,8 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     if not chosen:
         raise ConfigError(f"{bag}: {counts[PLATFORM]} samples give {n_avg} Welch averages of {seg} samples: "
                           f"no 1/6-decade band holds {MIN_AVERAGES} effective averages (record longer)")
-    design = read_filter_file(filters, fs)  # the structure (tilt subtraction, actuation) the controller ran
+    if design is None or fs != fs_run:  # the structure (tilt subtraction, actuation) the controller ran
+        design = read_filter_file(filters, fs)
     graph = SampledGraph(cfg, design.sos, fs, design.structure)
     models = NoiseModels(cfg)
     fpos = f[1:]

@@ -193,12 +193,18 @@ def _sigmoid(x):
     return 1.0 / (1.0 + np.exp(-x))
 
 
+def _floor_and_slope(u, band_w):
+    """The damping floor at u = ln(wn) and its derivative d floor / d u."""
+    sa = _sigmoid((u - np.log(band_w[0])) / _EDGE_WIDTH)
+    sb = _sigmoid((np.log(band_w[1]) - u) / _EDGE_WIDTH)
+    step = OUT_OF_BAND_MIN_DAMPING - IN_BAND_MIN_DAMPING
+    return OUT_OF_BAND_MIN_DAMPING - step * sa * sb, -step * sa * sb * (sb - sa) / _EDGE_WIDTH
+
+
 def min_pair_damping(wn, band_w) -> np.ndarray:
     """The damping floor of a root pair of natural frequency ``wn`` (rad/s) for a fit over ``band_w`` (rad/s):
     IN_BAND_MIN_DAMPING inside, OUT_OF_BAND_MIN_DAMPING outside, a smooth step at the edges."""
-    u = np.log(np.asarray(wn, float))
-    inside = _sigmoid((u - np.log(band_w[0])) / _EDGE_WIDTH) * _sigmoid((np.log(band_w[1]) - u) / _EDGE_WIDTH)
-    return OUT_OF_BAND_MIN_DAMPING - (OUT_OF_BAND_MIN_DAMPING - IN_BAND_MIN_DAMPING) * inside
+    return _floor_and_slope(np.log(np.asarray(wn, float)), band_w)[0]
 
 
 def _roots_to_params(zeros, poles, band_w):
@@ -248,10 +254,7 @@ class _Layout:
         """(wn, zeta, dzeta/dlog wn, dzeta/dp) of the pairs."""
         u, p = params[self.pair_at], params[self.pair_at + 1]
         wn = np.exp(u)
-        lo, hi = np.log(self.band_w[0]), np.log(self.band_w[1])
-        sa, sb = _sigmoid((u - lo) / _EDGE_WIDTH), _sigmoid((hi - u) / _EDGE_WIDTH)
-        floor = OUT_OF_BAND_MIN_DAMPING - (OUT_OF_BAND_MIN_DAMPING - IN_BAND_MIN_DAMPING) * sa * sb
-        dfloor_du = -(OUT_OF_BAND_MIN_DAMPING - IN_BAND_MIN_DAMPING) * sa * sb * (sb - sa) / _EDGE_WIDTH
+        floor, dfloor_du = _floor_and_slope(u, self.band_w)
         sp = _sigmoid(p)
         zeta = floor + (1 - floor) * sp
         return wn, zeta, dfloor_du * (1 - sp), (1 - floor) * sp * (1 - sp)
@@ -311,7 +314,6 @@ def _refine(s, log_target, zeros, poles, rounds: int = 3):
     band_w = (float(w.min()), float(w.max()))
     layout, x0 = _roots_to_params(zeros, poles, band_w)
     weights = np.ones(s.size)
-    w = np.abs(s)
     lo_b, hi_b = [], []
     for _kind, n in layout:
         lo_b.append(np.log(w.min() / 30.0))
