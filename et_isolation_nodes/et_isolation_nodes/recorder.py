@@ -12,6 +12,12 @@ or on SIGINT/SIGTERM), so a bag cut short by a crash never looks whole.
 mode) goes into metadata.yaml's custom_data for the analysis.  /sim/recorded
 reports how far every SampleBlock topic is written, so the runner can wait for
 the record.
+
+A SampleBlock whose samples are already written is dropped and counted
+(``duplicates``): with transient-local durability, a reader whose match with a
+writer is re-established (seen with one process per node on a loaded CI
+machine) gets the writer's history again, and a bag must hold each sample
+once.  A gap is written as it comes: the analysis names it.
 """
 from __future__ import annotations
 
@@ -53,6 +59,7 @@ class Recorder(Node):
         self.path = path
         self.connections = {}
         self.counts: dict[str, int] = {}  #: topic -> samples written (SampleBlock topics)
+        self.duplicates: dict[str, int] = {}  #: topic -> re-delivered blocks dropped
         for topic in p["topics"]:
             type_name = TOPIC_TYPES[topic]
             conn = self.writer.add_connection(topic, f"msgs_schema/msg/{type_name}", typestore=store)
@@ -67,11 +74,15 @@ class Recorder(Node):
         self._reported = -1
 
     def on_message(self, topic: str, raw: bytes) -> None:
+        block = common.block_extent(raw) if topic in self.counts else None
+        if block is not None and self.counts[topic] and block[0] < self.counts[topic]:
+            self.duplicates[topic] = self.duplicates.get(topic, 0) + 1
+            return
         sec = int.from_bytes(raw[4:8], "little", signed=True)
         nsec = int.from_bytes(raw[8:12], "little")
         self.writer.write(self.connections[topic], sec * 1_000_000_000 + nsec, raw)
-        if topic in self.counts:
-            first, n = common.block_extent(raw)
+        if block is not None:
+            first, n = block
             self.counts[topic] = first + n  # samples written so far on this topic
             done = min(self.counts.values()) - 1
             if done >= self._reported + 256:
@@ -95,6 +106,9 @@ class Recorder(Node):
 
     def close(self) -> None:
         """Write the summary, the index and metadata.yaml: the bag becomes whole."""
+        if self.duplicates:
+            self.get_logger().warning("re-delivered blocks dropped (each sample is in the bag once): "
+                                      + ", ".join(f"{t} {n}" for t, n in sorted(self.duplicates.items())))
         if self.writer.storage is not None:
             self.writer.close()
 

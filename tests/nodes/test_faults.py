@@ -252,3 +252,27 @@ def test_dds_stays_on_this_machine_unless_told(tmp_path, nominal_filters, monkey
     sim.run_sim("omnisens", str(nominal_filters["omnisens"]), 1.0, 1024.0, 0, str(tmp_path / "bag"),
                 allow_network=allow_network)
     assert seen["range"] == expected
+
+
+def test_a_block_delivered_twice_is_recorded_once(ros_env, tmp_path):
+    """A transient-local history re-sent after a re-match (CI, stop 19: /platform/motion held sample 0
+    twice) must not put a sample in the bag twice; the recorder says how many it dropped."""
+    import sys
+
+    bag = tmp_path / "bag"
+    code = ("import rclpy; rclpy.init(); from rclpy.serialization import serialize_message; "
+            "from msgs_schema.msg import SampleBlock; from et_isolation_nodes import common; "
+            "from et_isolation_nodes.recorder import Recorder; "
+            f"r = Recorder({{'bag': {str(bag)!r}, 'topics': ['/platform/motion']}}); "
+            "raw = lambda k: serialize_message(common.make_block(SampleBlock, k, 1024.0, ('x', 'theta'), "
+            "('m', 'rad'), (float(k), 0.0), 'rig')); "
+            "[r.on_message('/platform/motion', raw(k)) for k in (0, 0, 1, 2, 1, 3)]; "
+            "print(r.duplicates); r.close(); r.destroy_node(); rclpy.shutdown()")
+    res = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "{'/platform/motion': 2}"
+    assert "re-delivered blocks dropped" in res.stderr and "/platform/motion 2" in res.stderr
+    from offline_opt.analysis.bag_io import read_channels
+
+    x = read_channels(bag, "/platform/motion")["x"]
+    assert x.tolist() == [0.0, 1.0, 2.0, 3.0]
