@@ -19,6 +19,10 @@ NAN_AT, INF_AT = 1000, 1001
 DUPLICATE_AT, DISORDER_AT = 1200, 1300
 BIG = (1500, 1520)  # a huge disturbance on the inertial sensor (in band of K_x): the command clips
 N = 2200
+#: The controller's calibration in the fault test (instrument output per SI unit): not 1, so that a node that
+#: ignored it would be seen (x_disp, theta_disp, x_inertial, theta_inertial).
+CALIBRATION = (1.0, 1.0, 2.0, 0.5)
+RAMP_S = 0.05
 
 
 @pytest.fixture()
@@ -27,8 +31,8 @@ def controller(tmp_path, nominal_filters, etiso, ros_env, monkeypatch):
         monkeypatch.setenv(k, ros_env[k])
     proc = subprocess.Popen(etiso + ["node", "controller", "--ros-args", "-p", f"filters:={nominal_filters['omnisens']}",
                                      "-p", "sensors:=omnisens", "-p", "external_inputs:=true", "-p", "fs:=1024.0",
-                                     "-p", "missing_after:=2", "-p", "status_every:=16", "-p", "ramp_s:=0.05",
-                                     "-p", "force_limit_n:=50.0"],
+                                     "-p", "missing_after:=2", "-p", "status_every:=16", "-p", f"ramp_s:={RAMP_S}",
+                                     "-p", "force_limit_n:=50.0", "-p", f"calibration:={list(CALIBRATION)}"],
                             env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     yield proc
     proc.terminate()
@@ -75,14 +79,29 @@ class _Rig:
         self.pubs[topic].publish(self.common.make_block(self.SampleBlock, index, FS, ("x", "theta"), ("m", "rad"),
                                                         values, "rig"))
 
-    def grant(self, k: int) -> None:
-        """Grant sample k and wait (10 s at most) for the command of sample k - 2."""
+    def grant(self, k: int, complete_before=None) -> None:
+        """Grant sample k; the command of sample k - 2 is then in (60 s at most: the deadline turns a hang into a
+        failure, it paces nothing).
+
+        The controller declares a sample missing when the grant two samples later comes and the sample is not
+        complete.  So when ``complete_before(k - 2)`` says sample k - 2 was sent whole, its command (which its
+        data alone brings) is awaited *before* grant k: a late retransmit on a busy machine can then never
+        turn a whole sample into a missing one.  A sample sent incomplete gets its command from grant k.
+        """
+        whole = k >= 2 and complete_before is not None and complete_before(k - 2)
+        if whole:
+            self._await(k - 2)
         s = self.Step()
         s.index = k
         self.step_pub.publish(s)
-        until = time.monotonic() + 10
-        while k >= 2 and k - 2 not in self.commands and time.monotonic() < until:
+        if k >= 2 and not whole:
+            self._await(k - 2)
+
+    def _await(self, j: int) -> None:
+        until = time.monotonic() + 60
+        while j not in self.commands and time.monotonic() < until:
             self.spin(0.005)
+        assert j in self.commands, f"no command for sample {j} within 60 s"
 
     def drain(self, n: int) -> np.ndarray:
         """Wait for the commands of samples 0..n-1; all of them, as an array."""
@@ -124,7 +143,7 @@ def test_the_controller_survives_the_faults(controller, nominal_filters):
                 value = math.nan if k == NAN_AT else math.inf if k == INF_AT else 0.1 if BIG[0] <= k < BIG[1] else x
                 rig.publish(common.OMNISENS, k, (value, 0.0))
             sent.append(None if DROP[0] <= k < DROP[1] else (disp, 0.0, value, 0.0))
-            rig.grant(k)
+            rig.grant(k, complete_before=lambda j: sent[j] is not None)
         cmd = rig.drain(N - 2)
         statuses = rig.statuses
     finally:
@@ -140,17 +159,26 @@ def test_the_controller_survives_the_faults(controller, nominal_filters):
     assert last.nonfinite_inputs == 2 and last.duplicates >= 1 and last.disordered >= 1
     assert last.saturations >= 1 and np.max(np.abs(cmd[BIG[0]:BIG[1], 0])) == pytest.approx(50.0)
     assert last.state == "active"
-    # The same inputs through the controller's maths offline: the node's commands, to float64; and with no
-    # limit at all, the same commands once the clipping is over (no wind-up: the filters never saw the clip).
+    # An independent reference (scipy's sosfilt, tests/scipy_controller.py) where the run is linear: from
+    # the ramp's end to the drop, and from the ramp's end after the safe state (the filters restarted from
+    # rest at the first good sample) to the NaN.  The controller's inputs are the sent values / CALIBRATION.
     from offline_opt.runtime.controller_core import ControllerCore
     from offline_opt.runtime.filter_file import read_filter_file
+    from tests.scipy_controller import reference_commands
 
     design = read_filter_file(filters_path, FS)
     assert design.structure.tilt_sos is not None  # the shipped design subtracts the tilt: the node must too
+    ramp = round(RAMP_S * FS) + 1
+    for lo, hi in ((0, DROP[0]), (DROP[1], NAN_AT)):
+        ref = reference_commands(design.sos, sent[lo:hi], CALIBRATION, design.structure.tilt_sos,
+                                 design.structure.actuation)
+        assert np.allclose(cmd[lo + ramp:hi], ref[ramp:], rtol=1e-9, atol=1e-12 * np.max(np.abs(ref))), (lo, hi)
+    # The node's commands to float64 against the controller's maths offline; and with no limit at all, the
+    # same commands once the clipping is over (no wind-up: the filters never saw the clip).
 
     def offline(limit):
-        core = ControllerCore(design.sos, FS, force_limit_n=limit, torque_limit_nm=1000.0, ramp_s=0.05,
-                              structure=design.structure)
+        core = ControllerCore(design.sos, FS, force_limit_n=limit, torque_limit_nm=1000.0, ramp_s=RAMP_S,
+                              calibration=CALIBRATION, structure=design.structure)
         core.activate()
         return np.array([core.update(v) for v in sent[:N - 2]])
 

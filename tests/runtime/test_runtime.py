@@ -15,11 +15,12 @@ from offline_opt.models.emulation import model_ground
 from offline_opt.models.noise_models import NoiseModels
 from offline_opt.plant.discretise import sampled_platform
 from offline_opt.analysis.welch_expected import expected_welch_psd
+from tests.scipy_controller import reference_commands
 
 FS = 1024.0
 
 
-def band_errors_db(x, fs, model, nperseg=2**15, min_averages=50, expected=False):
+def band_errors_db(x, fs, model, nperseg=2**15, min_averages=50, expected=False, cache=None):
     """Welch ASD against the model in 1/6-decade bands with >= min_averages effective averages.
 
     Effective averages = Welch averages x independent bins in the band, counting
@@ -33,8 +34,14 @@ def band_errors_db(x, fs, model, nperseg=2**15, min_averages=50, expected=False)
     for lo, hi in zip(edges[:-1], edges[1:]):
         sel = (f >= lo) & (f < hi)
         if 0.5 * sel.sum() * n_avg >= min_averages:
-            ref = (expected_welch_psd(lambda g: model(g) ** 2, fs, nperseg, f[sel]) if expected
-                   else model(f[sel]) ** 2)
+            key = (lo, hi)
+            if cache is not None and key in cache:
+                ref = cache[key]
+            else:  # the expected Welch estimate takes seconds a band: one model, several series share it
+                ref = (expected_welch_psd(lambda g: model(g) ** 2, fs, nperseg, f[sel]) if expected
+                       else model(f[sel]) ** 2)
+                if cache is not None:
+                    cache[key] = ref
             out.append((np.sqrt(lo * hi), 10 * np.log10(np.mean(p[sel]) / np.mean(ref)), 0.5 * sel.sum() * n_avg))
     return np.array(out)
 
@@ -44,18 +51,36 @@ def _ground(seed, seconds=600):
     return np.array([src.next() for _ in range(int(seconds * FS))])
 
 
-@pytest.mark.parametrize("loop", ["x", "theta"])
-def test_ground_playback_series_matches_the_model_within_1_db(loop):
-    """Issue 4: Welch ASD within +-1 dB of the model in every 1/6-decade band with >= 50 effective averages.
+#: The expected Welch estimates per loop and band, shared by the tests of one model (seconds a band).
+_EXPECTED: dict = {"x": {}, "theta": {}}
 
-    600 s at the default seed (0), 32 s segments: bands from 0.26 Hz to Nyquist.
-    Other seeds reach 1.2 dB in a band or two near the microseism (see the next test for the bias).
+#: Bands further than this many standard errors from the expected estimate fail.  |Z| > 4.5 has probability
+#: 7e-6 per band: over the ~20 bands of a test that is one false failure in some 7000 runs, for any seed.
+Z_LIMIT = 4.5
+
+
+def band_z_scores(err):
+    """Each band's dB error in standard errors: a band of n effective averages (chi-squared, 2n degrees of
+    freedom) has a dB standard error of 10/ln(10)/sqrt(n) (Bendat & Piersol, Random Data, 4th ed., 8.5.4)."""
+    return err[:, 1] / (10 / np.log(10) / np.sqrt(err[:, 2]))
+
+
+@pytest.mark.parametrize("loop", ["x", "theta"])
+def test_ground_playback_series_matches_the_model(loop):
+    """Issue 4: the Welch PSD of the playback series against the model's expected Welch estimate, in every
+    1/6-decade band with >= 50 effective averages, within Z_LIMIT of its own standard error.
+
+    600 s at seed 0, 32 s segments: bands from 0.26 Hz to Nyquist.  The tolerance is the statistics', not a
+    seed's: the same series 1 dB too high (a scale error of 12 %) fails in the bands with many averages.
     """
     models = NoiseModels(load_configuration("omnisens"))
-    xs = _ground(seed=0)
-    err = band_errors_db(xs[:, 0 if loop == "x" else 1], FS, lambda f: models.ground(loop, f))
+    xs = _ground(seed=0)[:, 0 if loop == "x" else 1]
+    model = lambda f: models.ground(loop, f)  # noqa: E731
+    err = band_errors_db(xs, FS, model, expected=True, cache=_EXPECTED[loop])
     assert err.shape[0] >= 18 and err[0, 0] < 0.3
-    assert np.max(np.abs(err[:, 1])) < 1.0, err
+    assert np.max(np.abs(band_z_scores(err))) < Z_LIMIT, err
+    scaled = err + [0.0, 1.0, 0.0]  # the series times 10^(1/20): every band's PSD 1 dB up
+    assert np.max(np.abs(band_z_scores(scaled))) > Z_LIMIT
 
 
 def test_ground_playback_is_unbiased_over_seeds():
@@ -65,10 +90,10 @@ def test_ground_playback_is_unbiased_over_seeds():
     against the model's expected Welch estimate (offline_opt.analysis.welch_expected).
     """
     models = NoiseModels(load_configuration("omnisens"))
-    errs, n_eff = [], None
+    errs, n_eff, caches = [], None, (_EXPECTED["x"], _EXPECTED["theta"])
     for seed in range(4):
         xs = _ground(seed)
-        bands = [band_errors_db(xs[:, i], FS, lambda f, lp=lp: models.ground(lp, f), expected=True)
+        bands = [band_errors_db(xs[:, i], FS, lambda f, lp=lp: models.ground(lp, f), expected=True, cache=caches[i])
                  for i, lp in enumerate(("x", "theta"))]
         errs.append([b[:, 1] for b in bands])
         n_eff = np.array([b[:, 2] for b in bands])
@@ -139,6 +164,52 @@ def test_controller_bad_samples_hold_then_safe_then_ramp_back():
     assert core.counters.nonfinite_inputs == 2 and core.counters.missing_inputs == 1 and core.counters.safe_entries == 1
     assert core.update((0.0, 0.0, 1.0, 1.0)) == (-0.5, -0.5) and core.state == "ramping"
     assert core.update((0.0, 0.0, 1.0, 1.0)) == (-1.0, -1.0) and core.state == "active"
+
+
+def _stateful_core(**kw):
+    """A core whose four filters hold state (a first-order low-pass each, different poles): y[n] = b x[n] + a y[n-1]."""
+    sos = {n: np.array([[1.0 - a, 0.0, 0.0, 1.0, -a, 0.0]]) for n, a in zip(FILTER_ORDER, (0.9, 0.8, 0.7, 0.6))}
+    core = ControllerCore(sos, fs=FS, **kw)
+    core.activate()
+    return core, sos
+
+
+def test_controller_equals_scipy_sosfilt_with_calibration_tilt_subtraction_and_actuation_matrix():
+    """The same against a core with every option that changes the arithmetic: a calibration other than 1 on
+    each input, the tilt subtraction's own sections and a full actuation matrix."""
+    from offline_opt.runtime.filter_file import Structure
+
+    sos = {n: np.array([[1.0 - a, 0.0, 0.0, 1.0, -a, 0.0]]) for n, a in zip(FILTER_ORDER, (0.9, 0.8, 0.7, 0.6))}
+    tilt = np.array([[0.3, 0.1, 0.0, 1.0, -0.5, 0.0]])
+    actuation, calibration = ((1.0, 0.2), (-0.1, 1.5)), (2.0, 3.0, 0.5, -4.0)
+    core = ControllerCore(sos, fs=FS, ramp_s=0.0, calibration=calibration,
+                          structure=Structure(actuation=actuation, tilt_sos=tilt))
+    core.activate()
+    samples = np.random.default_rng(5).standard_normal((300, 4))
+    got = np.array([core.update(tuple(v)) for v in samples])
+    ref = reference_commands(sos, samples, calibration, tilt, actuation)
+    assert np.allclose(got, ref, rtol=1e-12, atol=1e-15)
+    assert not np.allclose(got, reference_commands(sos, samples, tilt_sos=tilt, actuation=actuation), rtol=1e-3)
+
+
+def test_the_safe_state_forgets_the_filters_state():
+    """After a safe-state entry the filters restart from rest: once the ramp is over, the commands are those
+    of a controller that has only ever seen the samples after the fault (scipy, from rest), not of one that
+    remembers the samples before it.  Unity sections (no state) could not show this."""
+    core, sos = _stateful_core(ramp_s=0.0, stale_limit=2)
+    rng = np.random.default_rng(4)
+    before, after = rng.standard_normal((50, 4)) + 5.0, rng.standard_normal((40, 4))
+    for v in before:
+        core.update(tuple(v))
+    for _ in range(2):
+        core.update(None)
+    assert core.state == "safe" and core.counters.safe_entries == 1
+    got = np.array([core.update(tuple(v)) for v in after])
+    ref = reference_commands(sos, after)
+    assert np.allclose(got, ref, rtol=1e-12, atol=1e-15)
+    # and it is not what a controller that kept its state would give
+    kept = reference_commands(sos, np.vstack([before, after]))[-len(after):]
+    assert not np.allclose(got, kept, rtol=1e-3)
 
 
 def _doc(**override):
