@@ -47,6 +47,26 @@ def test_foton_layout():
     assert np.allclose(H, ref, rtol=1e-10)
 
 
+@pytest.mark.parametrize("config", ["omnisens", "brs_t360"])
+def test_a_whole_filter_file_and_its_foton_file_describe_the_same_filters(config, nominal_filters):
+    """Every filter of a real design (the nominal one): its ss, zpk and sections agree (the sections exactly at
+    the bilinear transform's warped frequency), and the foton file, parsed back, holds the same sections
+    and the same zpk (tests/export/design_contract.py; numpy and scipy only)."""
+    from tests.export.design_contract import check_filters_json, check_foton
+
+    doc = json.loads(nominal_filters[config].read_text())
+    check_filters_json(doc)
+    check_foton(foton_text(doc), doc)
+    # the checks see a wrong coefficient: one section's b1 off by 1e-6 in the foton file
+    broken = foton_text(doc).splitlines()
+    i = next(i for i, ln in enumerate(broken) if ln.startswith("ETISO_K_X 0 21 "))
+    fields = broken[i].split()
+    fields[10] = f"{float(fields[10]) * (1 + 1e-6):.16e}"
+    broken[i] = " ".join(fields)
+    with pytest.raises(AssertionError, match="foton sections"):
+        check_foton("\n".join(broken) + "\n", doc)
+
+
 def test_discrete_loop_with_delay_matches_the_analytic_poles():
     """x' = -a x + u, y = x, u = -k y sampled with ZOH, a one-sample delay: poles from the characteristic equation."""
     a, k, fs = 1.0, 30.0, 100.0
