@@ -76,7 +76,8 @@ def sweep_orders(gp_design, gamma: float, *, sampled, starts: int = 2, jobs: int
         if not np.isfinite(best.cost):  # none feasible yet: raise on, the smallest total order first
             current = min(trials, key=lambda s: s.orders.total)
             continue
-        if best.cost < chosen.cost * (1.0 - tol):
+        # a feasible design always beats none (with tol = 1, inf * 0 would be nan and keep an infeasible start)
+        if not np.isfinite(chosen.cost) or best.cost < chosen.cost * (1.0 - tol):
             chosen, stale = best, 0
         else:
             stale += 1  # a raise that did not pay; look further before stopping (starts are local optima)

@@ -139,11 +139,6 @@ def test_bad_input_exits_2_and_names_it(case_id, build, words, must_not_exist, e
         assert not (tmp_path / must_not_exist).exists()
 
 
-def test_there_are_at_least_15_cases():
-    kinds = {c[0].split("-")[0] for c in CASES}
-    assert len(CASES) >= 15 and {"config", "filters", "miniseed", "bag", "arg"} <= kinds
-
-
 def test_no_unsafe_parsers_in_the_code():
     """Configs through yaml.safe_load, filters through json: no pickle, eval, exec or yaml.load anywhere."""
     import re

@@ -106,6 +106,42 @@ def test_ground_asd_on_iu_anmo(etiso, obspy_data, tmp_path, env):
     assert again.returncode == 2 and "already exists" in again.stderr
 
 
+def test_ground_asd_gives_the_level_of_a_synthetic_record_of_known_psd(tmp_path):
+    """An analytic reference for the whole route (MiniSEED, StationXML response, obspy's PPSD, the conversion to
+    displacement): 12 h of white acceleration of one-sided PSD A^2 (variance A^2 fs/2), written in counts
+    through a flat response of 1e9 counts per m/s^2.  The displacement ASD must be A/(2 pi f)^2.
+
+    PPSD's percentiles are 1 dB bin edges (obspy's get_percentile), so the result sits within 1 dB below the
+    truth; the 23 one-hour segments and the octave smoothing add far less than the 0.5 dB left either side.
+    A one-sided/two-sided mix-up (3 dB) or a wrong 2 pi (16 dB) fails.
+    """
+    import obspy
+    from obspy.core.inventory import Channel, Inventory, Network, Site, Station
+    from obspy.core.inventory.response import Response
+
+    from offline_opt.models.ground_records import percentile_ground_asd
+
+    fs, level, counts_per_si = 1.0, 1.0e-7, 1.0e9
+    acc = np.random.default_rng(0).standard_normal(int(12 * 3600 * fs)) * level * np.sqrt(fs / 2)
+    start = obspy.UTCDateTime(2020, 1, 1)
+    tr = obspy.Trace(acc * counts_per_si, header={"network": "XX", "station": "SYN", "location": "00",
+                                                  "channel": "LHE", "sampling_rate": fs, "starttime": start})
+    tr.write(str(tmp_path / "syn.mseed"), format="MSEED", encoding="FLOAT64")
+    resp = Response.from_paz(zeros=[], poles=[], stage_gain=counts_per_si, stage_gain_frequency=0.1,
+                             input_units="M/S**2", output_units="COUNTS", normalization_frequency=0.1)
+    cha = Channel(code="LHE", location_code="00", latitude=0.0, longitude=0.0, elevation=0.0, depth=0.0,
+                  sample_rate=fs, response=resp, azimuth=90.0, dip=0.0, start_date=start - 86400)
+    sta = Station(code="SYN", latitude=0.0, longitude=0.0, elevation=0.0, channels=[cha], site=Site(name="syn"))
+    Inventory(networks=[Network(code="XX", stations=[sta])], source="test").write(str(tmp_path / "syn.xml"),
+                                                                                   format="STATIONXML")
+    g = percentile_ground_asd(tmp_path / "syn.mseed", tmp_path / "syn.xml", percentile=50)
+    f = g.freq_hz
+    band = (f > 0.01) & (f < 0.3)
+    assert band.sum() > 30
+    db = 20 * np.log10(g.displacement_asd[band] / (level / (2 * np.pi * f[band]) ** 2))
+    assert np.all((db > -1.5) & (db < 0.5)), db
+
+
 ANMO_GROUND = """ground:
   asd_file: anmo.json
   smoothing_decades: 0.0

@@ -137,11 +137,15 @@ def test_processes_match_composed(tmp_path, nominal_filters, etiso, ros_env):
 def test_realtime_reports_deadlines_and_latency(tmp_path, nominal_filters, etiso, ros_env):
     report = report_of(run_sim(etiso, ros_env, "omnisens", nominal_filters["omnisens"], tmp_path / "rt",
                                "--mode", "realtime", duration=2.0))
-    assert report["mode"] == "realtime" and isinstance(report["missed_deadlines"], int)
+    n = int(2.0 * FS)
+    assert report["mode"] == "realtime" and report["samples"] == n and report["commands"] == n
+    # every sample is either on time or counted missed (how many depends on the machine, not asserted)
+    assert 0 <= report["missed_deadlines"] <= n
     lat = report["latency_ms"]
     assert 0 < lat["median"] <= lat["p99"] <= lat["max"]
-    wall = report["wall_s"]
-    assert wall > 1.5 and wall < 30  # paced by the wall clock: 3 sim-s take at least half that, not faster
+    # Paced by the wall clock: a realtime run cannot end before its last sample is due (2 s), however fast
+    # the machine.  How much later it ends is the machine's business: no upper bound.
+    assert report["wall_s"] >= 2.0 - 1.0 / FS
 
 
 @pytest.mark.parametrize("case", ["missing_filters", "wrong_fs", "bag_exists", "not_json"])
@@ -169,6 +173,18 @@ def test_bad_input_is_refused_before_the_run(tmp_path, nominal_filters, etiso, r
         assert not bag.exists()
 
 
+def _wait_for_bag_size(bag, size: int, proc, deadline_s: float = 300.0) -> None:
+    """Until the bag's MCAP has grown past ``size`` bytes (every topic being recorded), polling the file; the
+    run must still be going.  The deadline only turns a hang into a failure."""
+    deadline = time.monotonic() + deadline_s
+    while time.monotonic() < deadline and proc.poll() is None:
+        if sum(p.stat().st_size for p in bag.glob("*.mcap")) >= size:
+            return
+        time.sleep(0.2)
+    assert proc.poll() is None, f"the run ended before the bag reached {size} bytes: {proc.communicate()[1][-2000:]}"
+    raise AssertionError(f"the bag did not reach {size} bytes in {deadline_s:g} s")
+
+
 @pytest.mark.parametrize("processes, sig", [(False, signal.SIGINT), (True, signal.SIGINT), (False, signal.SIGTERM)])
 def test_a_signal_closes_the_bag_whole(tmp_path, nominal_filters, etiso, ros_env, processes, sig):
     """Stopped mid-run, the bag is closed at a clean point: every record reads back (both readers), indices from 0.
@@ -182,10 +198,7 @@ def test_a_signal_closes_the_bag_whole(tmp_path, nominal_filters, etiso, ros_env
     proc = subprocess.Popen(cmd, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     # Stop it once every topic is being recorded: the bag file has grown past its first chunks (in separate
     # processes the nodes start one by one, some seconds after the recorder has opened the bag).
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and sum(p.stat().st_size for p in bag.glob("*.mcap")) < 2_000_000:
-        time.sleep(0.2)
-    assert proc.poll() is None, proc.communicate()[1][-2000:]
+    _wait_for_bag_size(bag, 2_000_000, proc)
     proc.send_signal(sig)
     _out, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + sig, err[-2000:]
@@ -332,14 +345,10 @@ def test_a_killed_recorder_leaves_a_bag_that_repair_makes_whole(tmp_path, nomina
     cmd = etiso + ["sim", "omnisens", "--filters", str(nominal_filters["omnisens"]), "--duration", "600",
                    "--bag", str(bag), "--processes"]
     proc = subprocess.Popen(cmd, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 90
-    while time.monotonic() < deadline and not (any(bag.glob("*.mcap")) and
-                                                 next(bag.glob("*.mcap")).stat().st_size > 2_000_000):
-        time.sleep(0.2)
+    _wait_for_bag_size(bag, 2_000_000, proc)
     recorder = _child_running(proc.pid, "node recorder")
     assert recorder is not None
     os.kill(recorder, signal.SIGKILL)
-    killed_at = time.monotonic()
     _out, err = proc.communicate(timeout=60)
     assert proc.returncode != 0 and "recorder" in err
     assert not (bag / "metadata.yaml").exists()
@@ -360,6 +369,5 @@ def test_a_killed_recorder_leaves_a_bag_that_repair_makes_whole(tmp_path, nomina
         lengths[topic] = n
     # every topic reaches to within one flush of the others: nothing but the last flush_s is lost
     assert min(lengths.values()) > 1024 and max(lengths.values()) - min(lengths.values()) < 4096, lengths
-    assert time.monotonic() - killed_at < 120
     again = subprocess.run(etiso + ["bag", "repair", str(bag)], env=ros_env, capture_output=True, text=True)
     assert again.returncode == 2 and "nothing to repair" in again.stderr

@@ -25,14 +25,20 @@ def test_every_start_carries_the_filters_it_was_scored_with():
     orders = Orders(K_x=4, K_theta=3, H_x=3, H_theta=1)
     res = synthesise(gp, orders, gamma=1e6, starts=3, jobs=1, seed=4, max_iter=3,
                      constraints=_constraints(gp, stability_margin=3e-4))
+    # Seed 4, three iterations: starts 1 and 2 end on stable loops, start 0 on an unstable one (abscissa +1.2),
+    # which must then carry no finite cost and not be feasible.
+    finite = [r for r in res.starts if np.isfinite(r.h2_sq)]
+    assert len(finite) == 2 and res.best is not None and res.best in finite
     for r in res.starts:
         assert r.filters is not None
         prob = DesignProblem(gp, r.filters, gamma=1e6, f_grid=design_grid(), constraints=_constraints(gp, stability_margin=3e-4))
         assert np.array_equal(prob.pack(), r.theta)
-        if np.isfinite(r.h2_sq):
-            assert np.isclose(prob.exact(r.theta).h2_sq, r.h2_sq, rtol=1e-9)
-    if res.best is not None:
-        assert res.filters is res.best.filters
+        exact = prob.exact(r.theta).h2_sq
+        if r in finite:
+            assert np.isclose(exact, r.h2_sq, rtol=1e-9)
+        else:
+            assert not np.isfinite(exact) and not r.feasible and r.abscissa > 0
+    assert res.filters is res.best.filters and res.best.h2_sq == min(r.h2_sq for r in finite)
 
 
 def test_a_start_with_the_sensitivity_bound_survives_peak_refinement():
