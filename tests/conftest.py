@@ -80,7 +80,11 @@ def nominal_filters(tmp_path_factory):
     out = {}
     for name in ("omnisens", "brs_t360"):
         path = d / f"{name}.json"
-        path.write_text(json.dumps(nominal_filters_document(name, 1024.0)))
+        doc = nominal_filters_document(name, 1024.0)
+        # The graph and analysis tests run these filters on the coupled ISI: the sampled loop must be stable
+        # there (a growing mode, as the paper-structure nominal once had at 0.18 Hz, hides in short runs).
+        assert doc["discrete"]["stable"] and doc["coupled_spectral_radius"] < 1.0, (name, doc["coupled_spectral_radius"])
+        path.write_text(json.dumps(doc))
         out[name] = path
     return out
 

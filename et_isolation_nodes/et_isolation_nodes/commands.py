@@ -31,6 +31,9 @@ def register(sub) -> None:
     r.add_argument("--ground", choices=("model", "miniseed", "bag"), default="model",
                    help="ground source: the configuration's model (seeded), a MiniSEED file or a recorded bag")
     r.add_argument("--ground-path", default="", help="the MiniSEED file or bag for --ground")
+    r.add_argument("--ground-response", default="",
+                   help="--ground miniseed: the instrument response (StationXML, dataless SEED or RESP) that "
+                        "takes the record from counts to metres (required)")
     r.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a random one)")
     r.add_argument("--allow-network", action="store_true",
                    help="let DDS discovery leave this machine (default: localhost only)")
@@ -82,7 +85,8 @@ def _cmd_sim(args) -> int:
     try:
         report = run_sim(args.config, args.filters, args.duration, args.fs, args.seed, args.bag, mode=args.mode,
                          processes=args.processes, window=args.window, allow_network=args.allow_network,
-                         ground=args.ground, ground_path=args.ground_path, domain_id=args.domain_id,
+                         ground=args.ground, ground_path=args.ground_path, ground_response=args.ground_response,
+                         domain_id=args.domain_id,
                          progress=progress, force=args.force)
     finally:
         if bar is not None:

@@ -24,7 +24,8 @@ class NodeSpec:
 
 
 def build_graph(config: str, filters: str, bag: str, fs: float, seed: int, ground_source: str = "model",
-                ground_path: str = "", kind: str | None = None, mode: str = "lockstep") -> list[NodeSpec]:
+                ground_path: str = "", kind: str | None = None, mode: str = "lockstep",
+                ground_response: str = "") -> list[NodeSpec]:
     if kind is None:
         from offline_opt.models.configuration import load_configuration
 
@@ -34,7 +35,8 @@ def build_graph(config: str, filters: str, bag: str, fs: float, seed: int, groun
                                                                                ("brs_sensor", t.BRS)]
     base = {"config": config, "fs": float(fs)}
     nodes = [
-        NodeSpec("ground_playback", {**base, "seed": int(seed), "source": ground_source, "path": ground_path},
+        NodeSpec("ground_playback", {**base, "seed": int(seed), "source": ground_source, "path": ground_path,
+                                     "response": ground_response},
                  (t.GROUND,), (t.STEP,)),
         NodeSpec("plant_sim", dict(base), (t.PLATFORM,), (t.GROUND, t.COMMAND)),
         NodeSpec("hoqi_sensor", {**base, "seed": int(seed)}, (t.HOQI,), (t.PLATFORM, t.GROUND)),

@@ -41,7 +41,8 @@ def preflight(config: str, filters: str, bag: str, fs: float, duration: float, f
 
 def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, bag: str, mode: str = "lockstep",
             processes: bool = False, window: int = 64, domain_id: int | None = None, allow_network: bool = False,
-            log=None, ground: str = "model", ground_path: str = "", progress=None, force: bool = False) -> dict:
+            log=None, ground: str = "model", ground_path: str = "", progress=None, force: bool = False,
+            ground_response: str = "") -> dict:
     """Run the graph for ``duration`` s of sim time and record the bag; the runner's report.
 
     ``progress(commands_in, n_samples)`` is called about 20 times a second.
@@ -49,8 +50,15 @@ def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, ba
     preflight(config, filters, bag, fs, duration, force)
     if ground != "model" and not Path(ground_path).exists():
         raise ConfigError(f"--ground-path: {ground_path!r} does not exist (ground source {ground})")
+    if ground == "miniseed" and not ground_response:
+        # without its response the record is in counts: played as metres it would be 1e5 m of ground motion
+        raise ConfigError(f"--ground miniseed: {ground_path}: give its instrument response with --ground-response "
+                          f"(the record is in counts)")
+    if ground_response and not Path(ground_response).is_file():
+        raise ConfigError(f"--ground-response: {ground_response!r} does not exist")
     nodes = build_graph(config, str(Path(filters).resolve()), str(Path(bag).resolve()), fs, seed, mode=mode,
-                        ground_source=ground, ground_path=str(Path(ground_path).resolve()) if ground_path else "")
+                        ground_source=ground, ground_path=str(Path(ground_path).resolve()) if ground_path else "",
+                        ground_response=str(Path(ground_response).resolve()) if ground_response else "")
     n = int(round(duration * fs))
     if domain_id is None:  # the caller's ROS_DOMAIN_ID if set (to meet real sensors), else one of our own
         env_id = os.environ.get("ROS_DOMAIN_ID", "")

@@ -3,9 +3,10 @@
 It is not optimised.  It is what the node graph runs when no optimised
 design is at hand (tests, short bring-up runs), and it is checked like one:
 stable in continuous time, loop by loop, and sampled at fs.  On the coupled
-ISI of the node graph it need not be (the paper's structure, designed on the
-diagonal, grows slowly at 0.18 Hz, e-fold about 19 s): ``coupled_spectral_radius``
-says how it fares, and only short runs use it.
+ISI of the node graph it is not checked here: ``coupled_spectral_radius`` says
+how it fares (the shipped configurations design on the coupled plant, and
+their nominal designs are stable there, radius 0.99999939; the paper's
+diagonal structure once grew at 0.18 Hz, e-fold about 19 s).
 
 Examples
 --------
@@ -43,6 +44,6 @@ def nominal_filters_document(config, fs: float = 1024.0) -> dict:
     doc["design"] = "nominal (optimiser start 0, not optimised)"
     doc["discrete"] = check
     # Reported, not enforced: the nominal design is stable on the plant it is drawn for; on the coupled ISI
-    # of the node graph it can grow slowly (the paper's structure: a 0.18 Hz mode, e-fold ~19 s, OmniSens).
+    # of the node graph a diagonal design plant can grow slowly (the paper's structure: a 0.18 Hz mode).
     doc["coupled_spectral_radius"] = coupled_radius(gp, filters, fs)
     return doc

@@ -69,9 +69,9 @@ def composed_runs(tmp_path_factory, nominal_filters, etiso):
     env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
     env.update(PYTHONPATH=str(ROOT), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     out = {}
-    for name, seed in (("a", 0), ("b", 0), ("c", 1)):
+    for name, seed, extra in (("a", 0, ()), ("b", 0, ()), ("c", 1, ()), ("w1", 0, ("--window", "1"))):
         out[name] = (d / name, report_of(run_sim(etiso, env, "omnisens", nominal_filters["omnisens"], d / name,
-                                                 seed=seed)))
+                                                 *extra, seed=seed)))
     return out
 
 
@@ -86,9 +86,9 @@ def test_composed_bag_is_complete_and_bounded(composed_runs):
             assert values.size == n, (topic, name)
             assert np.all(np.isfinite(values)), (topic, name)
     x, theta = data["/platform/motion"]["x"], data["/platform/motion"]["theta"]
-    # Bounded: the platform moves like the ground does (~1e-7 m), not growing.
+    # Bounded: the platform moves like the ground does (~1e-7 m).  Growth is not judged from 3 s (a mode
+    # growing at 0.06 /s gains 20 % in them): the fixture asserts the sampled coupled loop is stable.
     assert np.max(np.abs(x)) < 1e-5 and np.max(np.abs(theta)) < 1e-5
-    assert np.max(np.abs(x[n // 2:])) < 10 * np.max(np.abs(x[: n // 2])) + 1e-9
     assert report["status"]["nonfinite_inputs"] == 0 and report["status"]["index_gaps"] == 0
 
 
@@ -102,10 +102,13 @@ def test_bag_reads_back_with_mcap_ros2_support(composed_runs):
 
 
 def test_same_seed_same_payloads_other_seed_not(composed_runs):
-    a, b, c = (read_all(composed_runs[k][0], "omnisens") for k in "abc")
+    """Same seed, same payloads, also granted one sample at a time (--window 1, the strict handshake) instead
+    of 64 ahead: the window changes how fast, never what."""
+    a, b, c, w1 = (read_all(composed_runs[k][0], "omnisens") for k in ("a", "b", "c", "w1"))
     for topic in a:
         for ch in a[topic]:
             assert np.array_equal(a[topic][ch], b[topic][ch]), (topic, ch)
+            assert np.array_equal(a[topic][ch], w1[topic][ch]), (topic, ch, "--window 1")
     assert not np.array_equal(a["/ground/motion"]["x"], c["/ground/motion"]["x"])
 
 
@@ -290,11 +293,13 @@ def test_a_topic_with_the_wrong_type_stops_the_run(tmp_path, nominal_filters, et
     assert "/sensors/hoqi has type std_msgs/msg/String" in res.stderr
 
 
-def test_a_node_that_fails_under_processes_stops_the_run_and_is_named(tmp_path, nominal_filters, etiso, ros_env):
+def test_a_node_that_fails_under_processes_stops_the_run_and_is_named(tmp_path, nominal_filters, etiso, ros_env,
+                                                                      obspy_data):
     bad = tmp_path / "bad.mseed"
     bad.write_bytes(b"this is not MiniSEED at all" * 10)
     res = run_sim(etiso, ros_env, "omnisens", nominal_filters["omnisens"], tmp_path / "bag", "--processes",
-                  "--ground", "miniseed", "--ground-path", str(bad), duration=1.0)
+                  "--ground", "miniseed", "--ground-path", str(bad), "--ground-response",
+                  str(obspy_data / "IUANMO.xml"), duration=1.0)
     assert res.returncode != 0
     assert "node ground_playback exited with code" in res.stderr
     assert "[ground_playback]" in res.stderr and "not a readable MiniSEED file" in res.stderr
@@ -371,3 +376,22 @@ def test_a_killed_recorder_leaves_a_bag_that_repair_makes_whole(tmp_path, nomina
     assert min(lengths.values()) > 1024 and max(lengths.values()) - min(lengths.values()) < 4096, lengths
     again = subprocess.run(etiso + ["bag", "repair", str(bag)], env=ros_env, capture_output=True, text=True)
     assert again.returncode == 2 and "nothing to repair" in again.stderr
+
+
+def test_a_miniseed_ground_plays_the_record_in_metres(tmp_path, nominal_filters, etiso, ros_env, obspy_data):
+    """--ground miniseed for real: IU.ANMO with its response; the bag's x_g is the record in metres
+    (obspy's remove_response, resampled to fs), and without --ground-response the run is refused, since
+    counts played as metres would be 1e5 m of ground motion."""
+    from offline_opt.models.ground_records import miniseed_displacement
+
+    seed, xml = str(obspy_data / "IUANMO.seed"), str(obspy_data / "IUANMO.xml")
+    refused = run_sim(etiso, ros_env, "omnisens", nominal_filters["omnisens"], tmp_path / "nobag", "--ground",
+                      "miniseed", "--ground-path", seed, duration=1.0)
+    assert refused.returncode == 2 and "--ground-response" in refused.stderr and "counts" in refused.stderr
+    assert not (tmp_path / "nobag").exists()
+    report_of(run_sim(etiso, ros_env, "omnisens", nominal_filters["omnisens"], tmp_path / "bag", "--ground",
+                      "miniseed", "--ground-path", seed, "--ground-response", xml, duration=2.0))
+    x = read_all(tmp_path / "bag", "omnisens")["/ground/motion"]["x"]
+    expected = miniseed_displacement(seed, xml, FS)[:x.size]
+    assert x.size == 2048 and np.array_equal(x, expected)
+    assert 1e-9 < np.max(np.abs(x)) < 1e-3  # metres of a quiet GSN station, not counts

@@ -4,7 +4,6 @@ nothing is feasible."""
 import dataclasses
 import subprocess
 
-import numpy as np
 import pytest
 
 from offline_opt.synthesis import order_sweep
