@@ -246,10 +246,10 @@ def build_parser() -> argparse.ArgumentParser:
     _design_study(sub, "siso-mimo", "the theta loop designed alone (SISO) against the joint design (MIMO)",
                   4, "seeded starts of each design", "folder for siso_mimo.json and siso_mimo.png", _cmd_siso_mimo)
 
-    g = sub.add_parser("ground-asd", help="percentile ground ASD from MiniSEED + response (obspy PPSD)")
+    g = sub.add_parser("ground-asd", help="percentile ground ASD from MiniSEED + response (hourly window PSDs, octave power means)")
     g.add_argument("mseed", help="MiniSEED file of a horizontal channel (e.g. obspy's IUANMO.seed)")
     g.add_argument("--response", required=True, help="StationXML, dataless SEED or RESP file")
-    g.add_argument("--percentile", type=float, default=90.0, help="percentile of the PPSD's hourly segments")
+    g.add_argument("--percentile", type=float, default=90.0, help="percentile over the hourly windows")
     g.add_argument("--channel", help="trace id (NET.STA.LOC.CHA) when the file has several")
     g.add_argument("--out", help="write the ASD as JSON here")
     g.add_argument("--force", action="store_true", help="overwrite --out")

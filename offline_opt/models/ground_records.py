@@ -1,10 +1,17 @@
-"""Real seismometer records (MiniSEED + response): a percentile ground ASD via obspy's PPSD, and a
-displacement series for playback (:func:`miniseed_displacement`).
+"""Real seismometer records (MiniSEED + response): a percentile ground ASD, and a displacement series for
+playback (:func:`miniseed_displacement`).
 
-This is the path the paper took with the GIGS seismometer at LNGS: a
-probabilistic PSD (McNamara & Buland 2004) over many windows of the record,
-then a percentile of it.  obspy's PPSD returns acceleration PSD in dB re
-1 (m/s^2)^2/Hz; we convert to displacement ASD in m/sqrt(Hz).
+This is the path the paper took with the GIGS seismometer at LNGS: a PSD of
+each of many windows of the record (McNamara & Buland 2004: one-hour windows,
+half overlapping, each a Welch average of 13 quarter-length segments, the
+response divided out, one-octave smoothing in 1/8-octave steps), then a
+percentile over the windows, converted to displacement ASD in m/sqrt(Hz).
+
+It follows obspy's PPSD in everything but two points, both of which matter to
+a noise budget: the octave smoothing averages *power* (PPSD averages dB,
+which on IU.ANMO's microseism flanks, where the PSD changes by 20 dB within
+an octave, reads up to 10 dB low), and the percentile is exact (PPSD's is a
+1 dB histogram bin edge).
 
 Examples
 --------
@@ -74,7 +81,6 @@ def percentile_ground_asd(mseed, response, percentile: float = 90.0, channel: st
     (3600 s), shortened to a quarter of the record when the record is shorter.
     """
     from obspy import read, read_inventory
-    from obspy.signal import PPSD
 
     mseed, response = Path(mseed), Path(response)
     if not 0 < percentile < 100:
@@ -102,20 +108,55 @@ def percentile_ground_asd(mseed, response, percentile: float = 90.0, channel: st
     duration = tr.stats.npts * tr.stats.delta
     length = segment_s or min(3600.0, duration / 4)
     if duration < 2 * length or tr.stats.npts < 64:
-        raise ConfigError(f"{mseed}: record of {duration:.0f} s is too short for a PPSD")
-    try:
-        ppsd = PPSD(tr.stats, metadata=inv, ppsd_length=length, overlap=0.5)
-        ppsd.add(st)
-    except Exception as exc:
-        raise ConfigError(f"{response}: does not give a response for {tr.id} ({exc})") from None
-    if not ppsd.times_processed:
-        raise ConfigError(f"{mseed}: no segment of {tr.id} could be processed")
-    periods, psd_db = ppsd.get_percentile(percentile=percentile)
-    f = 1.0 / np.asarray(periods)
-    order = np.argsort(f)
-    f, psd_db = f[order], np.asarray(psd_db)[order]
-    disp = 10 ** (psd_db / 20.0) / (2 * np.pi * f) ** 2
-    return GroundAsd(tr.id, float(percentile), f, disp, len(ppsd.times_processed), float(length))
+        raise ConfigError(f"{mseed}: record of {duration:.0f} s is too short for two windows of {length:.0f} s")
+    f, windows = _window_psds(st, inv, length, response)
+    if not windows:
+        raise ConfigError(f"{mseed}: no gap-free window of {length:.0f} s in {tr.id}")
+    centres, smoothed = _octave_smoothed(f, np.array(windows), tr.stats.sampling_rate)
+    acc_psd = np.percentile(smoothed, percentile, axis=0)
+    disp = np.sqrt(acc_psd) / (2 * np.pi * centres) ** 2
+    return GroundAsd(tr.id, float(percentile), centres, disp, len(windows), float(length))
+
+
+def _window_psds(st, inv, length: float, response) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Acceleration PSD ((m/s^2)^2/Hz, one-sided) of every gap-free window of ``length`` s, half overlapping:
+    a Welch average of Hann-windowed, linearly detrended segments of a quarter window (a power of two, 75 %
+    overlap: 13 of them), divided by the response's |R_acc(f)|^2 (obspy's evalresp)."""
+    import scipy.signal
+
+    psds, f, responses = [], None, {}
+    for piece in st.split():  # a merged trace with gaps splits into its gap-free pieces
+        fs = piece.stats.sampling_rate
+        n = int(round(length * fs))
+        nperseg = 2 ** int(np.floor(np.log2(n / 4)))
+        data = np.asarray(piece.data, float)
+        for start in range(0, data.size - n + 1, n // 2):
+            t0 = piece.stats.starttime + start / fs
+            try:
+                resp = inv.get_response(piece.id, t0)
+            except Exception as exc:
+                raise ConfigError(f"{response}: does not give a response for {piece.id} at {t0} ({exc})") from None
+            f, p = scipy.signal.welch(data[start:start + n], fs=fs, nperseg=nperseg, noverlap=3 * nperseg // 4,
+                                      detrend="linear", window="hann")
+            key = (id(resp), f.size)
+            if key not in responses:
+                r = np.abs(resp.get_evalresp_response_for_frequencies(f[1:], output="ACC")) ** 2
+                responses[key] = np.concatenate([[np.inf], r])
+            psds.append(p / responses[key])
+    return f, psds
+
+
+def _octave_smoothed(f: np.ndarray, psds: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """Mean *power* over one octave [fc/sqrt 2, fc sqrt 2] at centres fc = 2^(k/8) Hz: those whose octave holds
+    at least four bins above the lowest and ends below Nyquist."""
+    df = f[1] - f[0]
+    k = np.arange(np.ceil(8 * np.log2(4 * df * np.sqrt(2))), np.floor(8 * np.log2(fs / 2 / np.sqrt(2))) + 1)
+    centres = 2.0 ** (k / 8)
+    out = np.empty((psds.shape[0], centres.size))
+    for i, fc in enumerate(centres):
+        sel = (f >= fc / np.sqrt(2)) & (f <= fc * np.sqrt(2))
+        out[:, i] = psds[:, sel].mean(axis=1)
+    return centres, out
 
 
 MAX_RECORD_S = 7200.0  #: at most this much of the record is used (a day at 1024 Hz would be 700 MB)

@@ -87,15 +87,38 @@ def _anmo_percentile(etiso, obspy_data, tmp_path, env) -> Path:
     return out, cmd
 
 
+def _plain_percentile_asd(obspy_data, freq_hz, percentile):
+    """The displacement ASD percentile of IU.ANMO by the plain route (the reference of the test below)."""
+    import obspy
+    import scipy.signal
+
+    tr = obspy.read(str(obspy_data / "IUANMO.seed")).merge()[0]
+    tr.detrend("linear")
+    tr.remove_response(inventory=obspy.read_inventory(str(obspy_data / "IUANMO.xml")), output="ACC",
+                       pre_filt=(0.002, 0.004, 0.4, 0.45), water_level=None)
+    fs, x = tr.stats.sampling_rate, np.asarray(tr.data, float)
+    hour = int(3600 * fs)
+    psds = np.array([scipy.signal.welch(x[i:i + hour], fs=fs, nperseg=512, noverlap=384, detrend="linear")[1]
+                     for i in range(0, x.size - hour + 1, hour // 2)])
+    f = np.fft.rfftfreq(512, 1 / fs)
+    smoothed = np.array([psds[:, (f >= fc / np.sqrt(2)) & (f <= fc * np.sqrt(2))].mean(axis=1) for fc in freq_hz]).T
+    return np.sqrt(np.percentile(smoothed, percentile, axis=0)) / (2 * np.pi * np.asarray(freq_hz)) ** 2
+
+
 def test_ground_asd_on_iu_anmo(etiso, obspy_data, tmp_path, env):
     out, cmd = _anmo_percentile(etiso, obspy_data, tmp_path, env)
     data = json.loads(out.read_text())
     assert data["trace_id"] == "IU.ANMO.00.LHZ" and data["component"] == "vertical" and "horizontal" in data["note"]
     f, asd = np.array(data["freq_hz"]), np.array(data["displacement_asd"])
-    band = (f >= 0.01) & (f <= 0.4)
+    band = (f >= 0.01) & (f <= 0.3)
+    assert band.sum() > 30
     nlnm, nhnm = peterson_displacement_asd(f[band])
-    # A one-day 90th percentile of a GSN station lies between Peterson's models.
+    # A one-day 90th percentile of a GSN station lies between Peterson's models ...
     assert np.all(asd[band] > nlnm) and np.all(asd[band] < nhnm)
+    # ... and is, within 1 dB, what a plain route gives: obspy's remove_response in the time domain, scipy's
+    # Welch of each half-overlapping hour, one-octave power means, the 90th percentile over the hours.
+    db = 20 * np.log10(asd[band] / _plain_percentile_asd(obspy_data, f[band], 90))
+    assert np.all(np.abs(db) < 1.0), db
     # The 90th percentile is above the 10th.
     from offline_opt.models.ground_records import percentile_ground_asd
 
@@ -107,13 +130,11 @@ def test_ground_asd_on_iu_anmo(etiso, obspy_data, tmp_path, env):
 
 
 def test_ground_asd_gives_the_level_of_a_synthetic_record_of_known_psd(tmp_path):
-    """An analytic reference for the whole route (MiniSEED, StationXML response, obspy's PPSD, the conversion to
-    displacement): 12 h of white acceleration of one-sided PSD A^2 (variance A^2 fs/2), written in counts
-    through a flat response of 1e9 counts per m/s^2.  The displacement ASD must be A/(2 pi f)^2.
-
-    PPSD's percentiles are 1 dB bin edges (obspy's get_percentile), so the result sits within 1 dB below the
-    truth; the 23 one-hour segments and the octave smoothing add far less than the 0.5 dB left either side.
-    A one-sided/two-sided mix-up (3 dB) or a wrong 2 pi (16 dB) fails.
+    """An analytic reference for the whole route (MiniSEED, StationXML response, the window PSDs, the
+    conversion to displacement): 12 h of white acceleration of one-sided PSD A^2 (variance A^2 fs/2),
+    written in counts through a flat response of 1e9 counts per m/s^2.  The displacement ASD must be
+    A/(2 pi f)^2.  The median of 23 windows, each an octave of bins and 13 segments averaged, is within a
+    few hundredths of a dB of the mean; 0.5 dB holds it.  A one-sided/two-sided mix-up (3 dB) fails.
     """
     import obspy
     from obspy.core.inventory import Channel, Inventory, Network, Site, Station
@@ -139,7 +160,7 @@ def test_ground_asd_gives_the_level_of_a_synthetic_record_of_known_psd(tmp_path)
     band = (f > 0.01) & (f < 0.3)
     assert band.sum() > 30
     db = 20 * np.log10(g.displacement_asd[band] / (level / (2 * np.pi * f[band]) ** 2))
-    assert np.all((db > -1.5) & (db < 0.5)), db
+    assert np.all(np.abs(db) < 0.5), db
 
 
 ANMO_GROUND = """ground:
