@@ -170,7 +170,7 @@ def run_node(node_factory, args=None) -> int:
     from rclpy.experimental import EventsExecutor
 
     init_ros(args)
-    node = None
+    node = executor = None
     code = 0
     try:
         node = node_factory()
@@ -187,18 +187,25 @@ def run_node(node_factory, args=None) -> int:
         print(f"{type(exc).__name__}: {exc}", file=sys.stderr)
         code = 1
     finally:
-        close_and_shutdown([node] if node is not None else [])
+        close_and_shutdown([node] if node is not None else [], executor)
     return code
 
 
-def close_and_shutdown(nodes) -> None:
+def close_and_shutdown(nodes, executor=None) -> None:
     """Close every node that holds a resource (the recorder's bag, a replay's reader), destroy it, shut rclpy down.
 
-    The signal handlers from before :func:`init_ros` come back afterwards (a
-    second Ctrl-C then stops a process stuck after the graph).
+    The executor is shut down first: an EventsExecutor that still holds a node
+    keeps its DDS writers alive after destroy_node and rclpy.shutdown, and a
+    transient-local writer then hands its history to any later subscriber of
+    the same domain in this process's lifetime (seen: a test rig's 2,200 step
+    grants drove a later run's ground playback past its end).  The signal
+    handlers from before :func:`init_ros` come back afterwards (a second Ctrl-C
+    then stops a process stuck after the graph).
     """
     import rclpy
 
+    if executor is not None:
+        executor.shutdown()
     for node in nodes:
         close = getattr(node, "close", None)
         if close is not None:

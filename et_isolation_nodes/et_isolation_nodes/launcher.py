@@ -89,7 +89,7 @@ def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None, pr
 
     launcher = Launcher(nodes, log)
     common.init_ros([])
-    runner = None
+    runner = executor = None
     failed = None
     t0 = time.perf_counter()
     try:
@@ -109,7 +109,7 @@ def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None, pr
     finally:
         interrupted = common.interrupted()
         report = runner.report() if runner is not None else {"samples": n, "fs_hz": fs, "mode": mode}
-        common.close_and_shutdown([runner] if runner is not None else [])
+        common.close_and_shutdown([runner] if runner is not None else [], executor)
         codes = launcher.stop()
     report.update(processes=True, total_wall_s=time.perf_counter() - t0, exit_codes=codes, status={})
     if failed is not None:

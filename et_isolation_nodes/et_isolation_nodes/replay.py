@@ -32,6 +32,7 @@ def replay_into_controller(bag: str, filters: str, sensors: str, fs: float, time
     topics = sorted({common.HOQI, *common.sensor_topics(sensors).values()})
     common.init_ros([])
     nodes = []
+    executor = None
     try:
         replay = BagReplay({"bag": str(bag), "topics": topics, "mode": "lockstep"})
         controller = Controller({"filters": str(filters), "sensors": sensors, "fs": float(fs), "missing_after": 0})
@@ -56,4 +57,4 @@ def replay_into_controller(bag: str, filters: str, sensors: str, fs: float, time
             raise TimeoutError(f"{bag}: replay did not finish within {timeout_s:g} s")
         return np.array(got, float)
     finally:
-        common.close_and_shutdown(nodes)
+        common.close_and_shutdown(nodes, executor)

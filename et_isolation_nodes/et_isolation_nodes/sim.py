@@ -81,7 +81,7 @@ def _run_composed(nodes, n, fs, mode, window, progress=None) -> dict:
 
     common.init_ros([])
     built = []
-    runner = None
+    runner = executor = None
     try:
         for spec in nodes:
             built.append(node_class(spec.name)(spec.params))
@@ -103,7 +103,7 @@ def _run_composed(nodes, n, fs, mode, window, progress=None) -> dict:
             report["exit_code"] = runner.exit_code
         return report
     finally:
-        common.close_and_shutdown(list(reversed(built)) + ([runner] if runner is not None else []))
+        common.close_and_shutdown(list(reversed(built)) + ([runner] if runner is not None else []), executor)
 
 
 def _controller_status(built) -> dict:

@@ -116,6 +116,7 @@ class _Rig:
     def close(self) -> None:
         import rclpy
 
+        self.ex.shutdown()  # else the rig's transient-local writers outlive it (common.close_and_shutdown)
         self.node.destroy_node()
         rclpy.shutdown()
 
@@ -304,3 +305,25 @@ def test_a_block_delivered_twice_is_recorded_once(ros_env, tmp_path):
 
     x = read_channels(bag, "/platform/motion")["x"]
     assert x.tolist() == [0.0, 1.0, 2.0, 3.0]
+
+
+def test_a_closed_node_leaves_no_writer_behind(ros_env):
+    """After common.close_and_shutdown, a node's transient-local history is gone from the domain, although its
+    process lives on: a listener started afterwards gets nothing.  (Without the executor's shutdown the
+    writer stayed, and a test rig's 2,200 step grants reached a later test's ground playback.)"""
+    import sys
+
+    listener = ("import rclpy, time; rclpy.init(); from msgs_schema.msg import Step; from et_isolation_nodes import common; "
+                "n = rclpy.create_node('listener'); got = []; "
+                "n.create_subscription(Step, common.STEP, lambda m: got.append(m.index), common.DATA_QOS); "
+                "t = time.time()\nwhile time.time() - t < 3: rclpy.spin_once(n, timeout_sec=0.1)\nprint(got)")
+    code = ("import subprocess, sys, rclpy; from rclpy.experimental import EventsExecutor; "
+            "from msgs_schema.msg import Step; from et_isolation_nodes import common; common.init_ros([]); "
+            "n = rclpy.create_node('writer'); pub = n.create_publisher(Step, common.STEP, common.DATA_QOS); "
+            "ex = EventsExecutor(); ex.add_node(n); [pub.publish(Step(index=k)) for k in range(5)]; "
+            "ex.spin_once(timeout_sec=0.1); common.close_and_shutdown([n], ex); "
+            f"print(subprocess.run([sys.executable, '-c', {listener!r}], capture_output=True, text=True, "
+            "timeout=60).stdout.strip())")
+    res = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[]"
