@@ -139,6 +139,38 @@ def initial_filters(gp: GeneralizedPlant, orders: Orders, rng, start_index: int)
     ]
 
 
+def raised_filters(filters: list[TunableFilter], name: str, pole_rad_s: float | None = None,
+                   residue: float = 0.0) -> list[TunableFilter]:
+    """``filters`` (contract order, objective.FILTER_NAMES) with ``name``'s order one higher: one more real
+    mode, at ``pole_rad_s`` (default: the geometric mean of the filter's pole frequencies) with ``residue``
+    (0: the same response, so the same closed loop and cost)."""
+    out = [copy.deepcopy(f) for f in filters]
+    i = FILTER_NAMES.index(name)
+    if pole_rad_s is None:
+        pole_rad_s = float(np.exp(np.mean(np.log(out[i].pole_frequencies_rad_s()))))
+    out[i] = out[i].with_added_real_mode(pole_rad_s, residue)
+    return out
+
+
+def continuation_starts(filters: list[TunableFilter], name: str, starts: int, rng) -> list[list[TunableFilter]]:
+    """Order continuation: the warm starts of a raise of ``name`` from a design of the lower order.
+
+    Start 0 is the design itself with the added mode's residue at 0 (its cost exactly); the others perturb
+    it: the added pole anywhere from a tenth to ten times the filter's pole frequencies, a small residue, and
+    every other parameter moved by 2 % of its scale (seeded by ``rng``).
+    """
+    i = FILTER_NAMES.index(name)
+    freqs = filters[i].pole_frequencies_rad_s()
+    out = [raised_filters(filters, name)]
+    for _ in range(starts - 1):
+        pole = float(np.exp(rng.uniform(np.log(freqs.min() / 10), np.log(freqs.max() * 10))))
+        moved = raised_filters(filters, name, pole, residue=0.05 * float(rng.standard_normal()))
+        for flt in moved:
+            flt.params = flt.params + 0.02 * rng.standard_normal(flt.params.size) * np.maximum(np.abs(flt.params), 1.0)
+        out.append(moved)
+    return out
+
+
 @dataclasses.dataclass
 class StartResult:
     index: int
@@ -317,10 +349,10 @@ def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_i
 _WORKER: dict = {}
 
 
-def _init_worker(gp, orders, gamma, constraints, max_iter, seed, sampled=None):
+def _init_worker(gp, orders, gamma, constraints, max_iter, seed, sampled=None, warm=None):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     _WORKER.update(gp=gp, orders=orders, gamma=gamma, constraints=constraints, max_iter=max_iter, seed=seed,
-                   sampled=sampled)
+                   sampled=sampled, warm=warm)
 
 
 def problem_for(gp, gamma: float, constraints: Constraints, filters) -> DesignProblem:
@@ -331,12 +363,16 @@ def problem_for(gp, gamma: float, constraints: Constraints, filters) -> DesignPr
 def _run_start(index: int) -> StartResult:
     w = _WORKER
     rng = np.random.default_rng([w["seed"], index])
-    # Random starts are drawn until the closed loop is stable (at most 50 draws, all seeded).
-    for _ in range(50):
-        filters = initial_filters(w["gp"], w["orders"], rng, index)
-        problem = problem_for(w["gp"], w["gamma"], w["constraints"], filters)
-        if problem.abscissa(problem.pack()) < -problem.margin or index == 0:
-            break
+    warm = w.get("warm") or []
+    if index < len(warm):  # a given start (order continuation): taken as it is
+        problem = problem_for(w["gp"], w["gamma"], w["constraints"], copy.deepcopy(warm[index]))
+    else:
+        # Random starts are drawn until the closed loop is stable (at most 50 draws, all seeded).
+        for _ in range(50):
+            filters = initial_filters(w["gp"], w["orders"], rng, index)
+            problem = problem_for(w["gp"], w["gamma"], w["constraints"], filters)
+            if problem.abscissa(problem.pack()) < -problem.margin or index == 0:
+                break
     result = optimise_start(problem, problem.pack(), index, w["max_iter"])
     for flt, th in zip(problem.filters, problem.split(result.theta)):
         flt.params = th
@@ -381,15 +417,22 @@ class SynthesisResult:
 
 def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int = 30, jobs: int = 1,
                seed: int = 0, constraints: Constraints = Constraints(stability_margin=3e-4), max_iter: int = 100,
-               progress=None, sampled: tuple[GeneralizedPlant, float] | None = None) -> SynthesisResult:
+               progress=None, sampled: tuple[GeneralizedPlant, float] | None = None,
+               warm: list[list[TunableFilter]] | None = None) -> SynthesisResult:
     """Run ``starts`` seeded local optimisations on ``jobs`` processes; keep the best feasible one.
 
     ``constraints``: what every start must hold (usually ``Constraints.of(cfg.synthesis)``).
     ``sampled = (plant, fs)``: a start is feasible only if its filters also
     keep ``plant`` stable when sampled at fs with a one-sample delay.
+    ``warm``: the first len(warm) starts begin from these filters (contract order, of ``orders``) instead
+    of drawn ones (:func:`continuation_starts`).
     """
     t0 = time.perf_counter()
-    args = (gp, orders, gamma, constraints, max_iter, seed, sampled)
+    for filters in warm or []:
+        got = Orders(**{name: flt.order for name, flt in zip(FILTER_NAMES, filters)})
+        if got != orders:
+            raise ValueError(f"a warm start has orders {got}, the synthesis {orders}")
+    args = (gp, orders, gamma, constraints, max_iter, seed, sampled, warm)
     results: list[StartResult] = []
     if jobs <= 1:
         _init_worker(*args)

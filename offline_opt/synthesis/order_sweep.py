@@ -1,9 +1,16 @@
 """Order sweep: raise the orders of K_x, K_theta, H_x and H_theta from minimal until the cost stops improving.
 
 Greedy, one filter at a time: from the current orders, each of the four is
-raised by one in turn (a synthesis of ``starts`` seeded starts each, on the
-same design plant and constraints as ``etiso optimize``), and the raise that
-lowers the best feasible H2 cost most is taken.  Each start is a local
+raised by one in turn (a synthesis of ``starts`` starts each, on the same
+design plant and constraints as ``etiso optimize``), and the raise that
+lowers the best feasible H2 cost most is taken.
+
+Order continuation: a raise starts from the best design of the orders it
+raises (one more real mode of zero residue, the same closed loop) and from
+perturbed copies of it (multistart.continuation_starts).  A filter of order
+n + 1 contains every filter of order n, so a raise never costs more: when no
+start improves on it, the raised orders keep the lower design, embedded
+(``inherited``), and the sweep's costs fall monotonically along its path.  Each start is a local
 optimum, so one raise that does not pay does not end the sweep: it stops when
 ``patience`` (2) rounds in a row have not improved on the best cost so far by
 ``tol`` (2 %), and reports the orders of that best cost.  A round with no
@@ -24,7 +31,7 @@ import time
 
 import numpy as np
 
-from .multistart import Orders, synthesise
+from .multistart import Orders, continuation_starts, raised_filters, synthesise
 from .objective import Constraints
 
 MINIMAL = Orders(K_x=2, K_theta=2, H_x=1, H_theta=1)  #: proper K with a pole pair, first-order blends
@@ -38,6 +45,8 @@ class SweepStep:
     starts: int
     wall_s: float
     raised: str  #: which filter's order this step raised ("start" for the first)
+    filters: list | None = None  #: the best design's filters (contract order), None if none was feasible
+    inherited: bool = False  #: no start beat the lower design: these are its filters with a zero-residue mode
 
 
 def _best_cost(res) -> float:
@@ -49,15 +58,22 @@ def sweep_orders(gp_design, gamma: float, *, sampled, starts: int = 2, jobs: int
                  start: Orders = MINIMAL, max_order: int = 10, patience: int = 2,
                  log=None) -> tuple[Orders, list[SweepStep]]:
     """The chosen orders and every synthesis the sweep ran, in order."""
-    def run(orders: Orders, raised: str) -> SweepStep:
+    def run(orders: Orders, raised: str, parent: SweepStep | None = None) -> SweepStep:
         t0 = time.perf_counter()
+        warm = None
+        if parent is not None and parent.filters is not None:
+            rng = np.random.default_rng([seed, 1, *orders.in_contract_order()])
+            warm = continuation_starts(parent.filters, raised, starts, rng)
         res = synthesise(gp_design, orders, gamma, starts=starts, jobs=jobs, seed=seed, constraints=constraints,
-                         max_iter=max_iter, sampled=sampled)
-        step = SweepStep(orders, _best_cost(res), sum(r.feasible for r in res.starts), starts,
-                         time.perf_counter() - t0, raised)
+                         max_iter=max_iter, sampled=sampled, warm=warm)
+        cost, filters, inherited = _best_cost(res), getattr(res.best, "filters", None), False
+        if warm is not None and not cost <= parent.cost:  # the lower design, embedded, is still the best
+            cost, filters, inherited = parent.cost, raised_filters(parent.filters, raised), True
+        step = SweepStep(orders, cost, sum(r.feasible for r in res.starts), starts, time.perf_counter() - t0,
+                         raised, filters, inherited)
         if log:
-            log(f"  {raised:>8}: {_fmt(orders)}  cost {step.cost:.5g}  feasible {step.feasible}/{starts}  "
-                f"{step.wall_s:.0f} s")
+            log(f"  {raised:>8}: {_fmt(orders)}  cost {step.cost:.5g}{' (inherited)' if inherited else ''}  "
+                f"feasible {step.feasible}/{starts}  {step.wall_s:.0f} s")
         return step
 
     current = run(start, "start")
@@ -68,7 +84,7 @@ def sweep_orders(gp_design, gamma: float, *, sampled, starts: int = 2, jobs: int
         for name in ("K_x", "K_theta", "H_x", "H_theta"):
             value = getattr(current.orders, name) + 1
             if value <= max_order:
-                trials.append(run(dataclasses.replace(current.orders, **{name: value}), name))
+                trials.append(run(dataclasses.replace(current.orders, **{name: value}), name, current))
         if not trials:
             return chosen.orders, history
         history.extend(trials)
@@ -132,7 +148,7 @@ def run_sweep(config: str, starts: int, jobs: int, seed: int, out: str, fs: floa
            "wall_s": time.perf_counter() - t0,
            "trials": [{"orders": dataclasses.asdict(s.orders), "raised": s.raised,
                        "h2_cost": s.cost if np.isfinite(s.cost) else None, "feasible": s.feasible,
-                       "starts": s.starts, "wall_s": s.wall_s} for s in history]}
+                       "inherited": s.inherited, "starts": s.starts, "wall_s": s.wall_s} for s in history]}
     write_text_atomic(out, json.dumps(doc, indent=1), overwrite=force)
     log(orders_table(cfg.name, gp.states, chosen, PAPER_TABLE_2.get(cfg.name)))
     return doc

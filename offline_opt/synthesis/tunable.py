@@ -154,6 +154,31 @@ class TunableFilter:
         return ss_to_zpk(StateSpace(sys.A.real, sys.B.real, sys.C.real, sys.D.real))
 
     # -- construction ---------------------------------------------------------------------------
+    def with_added_real_mode(self, pole_rad_s: float, residue: float = 0.0) -> "TunableFilter":
+        """This filter with one more real pole at -pole_rad_s (order + 1), its residue ``residue``.
+
+        With residue 0 the response is this filter's exactly (the new mode is unobservable: a section whose
+        pole equals its zero), so a design of order n is also one of order n + 1 with the same cost: the
+        order sweep's continuation starts there.  For an H filter the added term joins L~ and L~(0) alike.
+
+        >>> k = TunableFilter.from_zpk("K", [-1.0], [-2.0, -30.0], 5.0)
+        >>> k1 = k.with_added_real_mode(10.0)
+        >>> f = np.array([0.01, 1.0, 100.0])
+        >>> k1.order, bool(np.allclose(k1.response(k1.params, f), k.response(k.params, f), rtol=1e-14))
+        (3, True)
+        """
+        if not pole_rad_s > 0:
+            raise ValueError(f"pole_rad_s must be > 0, got {pole_rad_s}")
+        log_p = float(np.clip(np.log(pole_rad_s), LOG_W_MIN, LOG_W_MAX))
+        cut = 2 * self.n_real
+        params = np.concatenate([self.params[:cut], [log_p, residue], self.params[cut:]])
+        return TunableFilter(self.kind, self.n_real + 1, self.n_pairs, self.kappa, params)
+
+    def pole_frequencies_rad_s(self) -> np.ndarray:
+        """|p| of every pole (rad/s)."""
+        reals, pairs, _ = self._unpack(self.params)
+        return np.array([p for p, _c in reals] + [np.hypot(sg, w) for sg, w, _a, _b in pairs])
+
     @classmethod
     def from_zpk(cls, kind: str, zeros, poles, gain: float, kappa: float | None = None) -> "TunableFilter":
         """Modal parameters of a rational filter with distinct, stable poles (partial fractions)."""

@@ -4,6 +4,8 @@ nothing is feasible."""
 import dataclasses
 import subprocess
 
+import numpy as np
+
 import pytest
 
 from offline_opt.synthesis import order_sweep
@@ -87,9 +89,9 @@ def test_with_tol_1_a_feasible_design_still_beats_an_infeasible_start(monkeypatc
 
 @pytest.mark.slow
 def test_a_real_sweep_chooses_orders_it_ran_and_found_feasible(tmp_path, etiso, env):
-    """`etiso sweep brs_t360` for real, one start per trial and a 50 % bar (a minute here): the JSON lists every
-    trial, each one filter's order above a trial before it; the chosen orders are a feasible trial's, the
-    cheapest of the trials that cleared the bar."""
+    """`etiso sweep brs_t360` for real, one start per trial and a 50 % bar: the JSON lists every trial, each one
+    filter's order above a trial before it and, from a feasible one, no dearer (order continuation); the
+    chosen orders are a feasible trial's, within the bar of the cheapest."""
     import json
 
     out = tmp_path / "sweep.json"
@@ -99,12 +101,16 @@ def test_a_real_sweep_chooses_orders_it_ran_and_found_feasible(tmp_path, etiso, 
     s = json.loads(out.read_text())
     trials = s["trials"]
     assert trials[0]["raised"] == "start" and trials[0]["orders"] == dataclasses.asdict(order_sweep.MINIMAL)
-    seen = [trials[0]["orders"]]
+    seen = [trials[0]]
     for t in trials[1:]:
-        parents = [o for o in seen if sum(t["orders"][k] - o[k] for k in o) == 1
-                   and t["orders"][t["raised"]] == o[t["raised"]] + 1]
+        parents = [p for p in seen if sum(t["orders"][k] - p["orders"][k] for k in p["orders"]) == 1
+                   and t["orders"][t["raised"]] == p["orders"][t["raised"]] + 1]
         assert parents, t
-        seen.append(t["orders"])
+        # order continuation: a raise of a feasible design never costs more than it
+        parent = parents[-1]
+        if parent["h2_cost"] is not None:
+            assert t["h2_cost"] is not None and t["h2_cost"] <= parent["h2_cost"], (t, parent)
+        seen.append(t)
     feasible = [t for t in trials if t["h2_cost"] is not None]
     assert feasible and all(t["feasible"] >= 1 for t in feasible)
     chosen = [t for t in feasible if t["orders"] == s["chosen"]]
@@ -133,3 +139,63 @@ def test_a_real_siso_mimo_comparison_runs_both_designs(tmp_path, etiso, env):
     for d in (siso, mimo):
         assert all(0 < v < 1e-5 for v in (*d["theta_rms_rad"].values(), *d["x_rms_m"].values()))
     assert (tmp_path / "siso_mimo.png").stat().st_size > 10_000
+
+
+class _FakeWithFilters(_Fake):
+    """A search that finds worse designs at higher orders (cost grows with the total order), as a poor local
+    search can; its best carries filters, so the sweep can continue from them."""
+
+    def __call__(self, gp, orders, gamma, **kw):
+        from offline_opt.synthesis.tunable import TunableFilter
+
+        self.calls.append((orders, kw.get("warm")))
+        cost = self.cost_of(orders)
+        filters = [TunableFilter.from_zpk("K" if name.startswith("K") else "K", [], [-1.0 - i for i in range(n)], 1.0)
+                   for name, n in zip(("H_theta", "K_theta", "H_x", "K_x"), orders.in_contract_order())]
+        best = type("B", (), {"cost": cost, "filters": filters})()
+        start = type("S", (), {"feasible": True})()
+        return type("R", (), {"best": best, "starts": [start] * kw["starts"]})()
+
+
+def test_with_continuation_a_raise_never_costs_more_and_the_path_is_monotone(monkeypatch):
+    """A raise starts from the lower design (warm starts passed to the synthesis), and where the search ends
+    worse, the lower design embedded is kept: the costs along the sweep's path never rise."""
+    fake = _FakeWithFilters(lambda o: 100.0 + 5.0 * (o.total - order_sweep.MINIMAL.total) - 30.0 * (o.K_x == 3))
+    monkeypatch.setattr(order_sweep, "synthesise", fake)
+    chosen, history = order_sweep.sweep_orders(None, 30.0, sampled=None, starts=3)
+    assert chosen == Orders(K_x=3, K_theta=2, H_x=1, H_theta=1)  # the one raise that pays
+    assert all(warm is not None and len(warm) == 3 for _o, warm in fake.calls[1:])
+    by_orders = {s.orders: s for s in history}
+    for s in history[1:]:
+        parent = next(p for p in history if p.orders.total == s.orders.total - 1
+                      and all(getattr(s.orders, n) >= getattr(p.orders, n) for n in ("K_x", "K_theta", "H_x", "H_theta")))
+        assert s.cost <= parent.cost, (s.orders, s.cost, parent.cost)
+        assert s.inherited == (fake.cost_of(s.orders) > parent.cost)
+        assert [f.order for f in s.filters] == s.orders.in_contract_order()
+    assert by_orders[Orders(K_x=3, K_theta=2, H_x=1, H_theta=1)].cost == 75.0  # 100 + 5 - 30
+
+
+@pytest.mark.slow
+def test_the_embedded_lower_design_has_exactly_the_lower_cost():
+    """On the BRS-T360 design plant: the design of `etiso optimize brs_t360 --starts 1` (feasible, a stable
+    loop) and the same design raised by one in each filter (a zero-residue mode) score the same exact H2
+    cost and H-infinity norm."""
+    from offline_opt.models.configuration import load_configuration
+    from offline_opt.plant.genplant import design_plants
+    from offline_opt.synthesis.multistart import problem_for, raised_filters, synthesise
+    from offline_opt.synthesis.objective import Constraints
+
+    sp = load_configuration("brs_t360").synthesis
+    gp, _physical = design_plants(load_configuration("brs_t360"), 1024.0)
+    res = synthesise(gp, Orders(**dataclasses.asdict(sp.orders)), sp.gamma_theta, starts=1, seed=0,
+                     constraints=Constraints.of(sp), max_iter=sp.max_iter)
+    assert res.best is not None
+    filters = res.filters
+    base = problem_for(gp, sp.gamma_theta, Constraints.of(sp), filters)
+    ref = base.exact(base.pack())
+    assert np.isfinite(ref.h2_sq)
+    for name in ("H_theta", "K_theta", "H_x", "K_x"):
+        up = problem_for(gp, sp.gamma_theta, Constraints.of(sp), raised_filters(filters, name))
+        got = up.exact(up.pack())
+        assert got.h2_sq == pytest.approx(ref.h2_sq, rel=1e-8), name
+        assert got.z1_peak == pytest.approx(ref.z1_peak, rel=1e-6), name

@@ -43,3 +43,23 @@ def test_blend_is_complementary_high_pass_with_m_zeros_at_origin(m):
     assert np.allclose(h.ss().real().freqresp(F)[0, 0], H, rtol=1e-9, atol=1e-12)
     r, J = h.response_and_jac(h.params, F)
     assert np.allclose(J, _fd_jac(h, h.params, F), rtol=1e-5, atol=1e-6 * np.abs(J).max())
+
+
+@pytest.mark.parametrize("kind", ["K", "H"])
+def test_an_added_mode_of_zero_residue_leaves_the_filter_as_it_was(kind):
+    """Order continuation's premise: order n + 1 contains order n.  The raised filter's response, and its
+    state space's, equal the original's; its order is one higher; and a non-zero residue does change it."""
+    from offline_opt.synthesis.tunable import TunableFilter
+
+    if kind == "K":
+        flt = TunableFilter.from_zpk("K", [-1.0, -3.0], [-0.1, complex(-20, 20), complex(-20, -20)], 7.0)
+    else:
+        flt = TunableFilter.blend_from_poles([complex(-1, 1), complex(-1, -1), -3.0], zeros_at_origin=2)
+    up = flt.with_added_real_mode(5.0)
+    f = np.logspace(-3, 3, 50)
+    assert up.order == flt.order + 1
+    assert np.allclose(up.response(up.params, f), flt.response(flt.params, f), rtol=1e-13, atol=1e-15)
+    a, b = up.ss().real().freqresp(f)[0, 0], flt.ss().real().freqresp(f)[0, 0]
+    assert np.allclose(a, b, rtol=1e-10, atol=1e-14)
+    moved = flt.with_added_real_mode(5.0, residue=0.1)
+    assert not np.allclose(moved.response(moved.params, f), flt.response(flt.params, f), rtol=1e-6)
