@@ -38,7 +38,7 @@ DB_PER_SIGMA = 10 / np.log(10)
 
 def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
     """Welch per channel of every SampleBlock topic: {topic: {channel: StreamingWelch}}, fs, samples per topic."""
-    from .bag_io import SampleBlockParser, bag_info, stream_messages
+    from .bag_io import bag_info, stream_sample_blocks
     from .streaming_welch import StreamingWelch
 
     info = bag_info(bag)
@@ -47,7 +47,6 @@ def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
         raise ConfigError(f"{bag}: no {PLATFORM} topic: the analysis needs the platform's motion "
                           f"(the bag has {sorted(topics) or 'no SampleBlock topic'})")
     welch, expected, fs = {}, {}, None
-    parser = SampleBlockParser()
     pending: dict[str, list] = {}  # samples gathered per topic, fed to Welch in batches (numpy per call)
     batch = 8192
 
@@ -57,26 +56,27 @@ def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
             welch[topic][ch].feed(data[:, i])
 
     try:
-        for topic, _t, raw in stream_messages(bag, topics):
-            first, rate, channels, n, data = parser.parse(raw)
+        for topic, firsts, counts, data, rate, channels in stream_sample_blocks(bag, topics):
             if fs is None:
                 fs = rate
                 seg = nperseg or default_nperseg(fs, total_samples(info, PLATFORM, fs))
                 discard = int(round(discard_s * fs))
             nxt = expected.get(topic, 0)
-            if first != nxt:
-                raise ConfigError(f"{bag}: {topic}: sample {first} where {nxt} was expected (a gap)")
-            expected[topic] = first + n
-            if first + n <= discard:
+            starts = np.concatenate([[nxt], firsts[:-1] + counts[:-1]])
+            if np.any(firsts != starts):
+                k = int(np.argmax(firsts != starts))
+                raise ConfigError(f"{bag}: {topic}: sample {firsts[k]} where {starts[k]} was expected (a gap)")
+            expected[topic] = int(firsts[-1] + counts[-1])
+            if expected[topic] <= discard:
                 continue
-            if first < discard:
-                data = data[discard - first:]
+            if firsts[0] < discard:
+                data = data[discard - firsts[0]:]
             if topic not in welch:
                 welch[topic] = {ch: StreamingWelch(fs, seg, PREWHITEN) for ch in channels}
                 pending[topic] = []
             blocks = pending[topic]
             blocks.append(np.array(data))  # a copy: a view would keep its whole chunk alive
-            if len(blocks) >= batch:
+            if sum(b.shape[0] for b in blocks) >= batch:
                 feed(topic, blocks)
                 blocks.clear()
         for topic, blocks in pending.items():

@@ -226,6 +226,205 @@ def _chunk_messages(body: bytes, wanted: dict, by_topic: dict, path):
             _channel(buf, rec, wanted, by_topic)
 
 
+def stream_sample_blocks(bag, topics):
+    """The SampleBlocks of ``topics`` in batches, in each topic's order, one chunk in memory at a time.
+
+    Yields ``(topic, first_index, samples, data, rate, channels)``: the messages' first indices and sample
+    counts (arrays of k), and their samples stacked, shape (samples.sum(), channels).  In an MCAP file the
+    chunk's message index (written after each chunk) gives every message's offset, and the messages of
+    one topic and one size share their layout: their indices and samples are gathered with numpy, not
+    parsed one by one (about 40x faster on the graph's one-sample messages).  A chunk without an index,
+    a message of another layout, or another storage: one message at a time (SampleBlockParser).
+    """
+    info = bag_info(bag)
+    if info["storage"] != "mcap" or not info["paths"]:
+        parser = SampleBlockParser()
+        for topic, _t, raw in stream_messages(bag, topics):
+            yield (topic, *_one_block(parser, raw))
+        return
+    for path in info["paths"]:
+        yield from _mcap_sample_blocks(path, set(topics))
+
+
+def _one_block(parser, raw):
+    first, rate, channels, n, data = parser.parse(raw)
+    return np.array([first], np.int64), np.array([n], np.int64), np.array(data), rate, channels
+
+
+def _mcap_sample_blocks(path: Path, topics: set):
+    """:func:`stream_sample_blocks` of one MCAP file: a chunk is kept until its message indexes are read."""
+    import struct
+
+    wanted: dict[int, str] = {}
+    known: set[int] = set()
+    channels = _summary_channels(path)  # the writer puts the channels in the first chunk; the summary lists them
+    if channels is not None:
+        known.update(channels)
+        wanted.update({cid: topic for cid, topic in channels.items() if topic in topics})
+    parser = SampleBlockParser()
+    head = struct.Struct("<BQ").unpack
+    pending, index = None, {}
+
+    def flush():
+        if pending is not None:
+            yield from _chunk_sample_blocks(pending, index, wanted, known, topics, parser, path)
+
+    with open(path, "rb") as f:
+        if f.read(8) != MCAP_MAGIC:
+            raise ValueError(f"{path}: not an MCAP file (bad magic)")
+        while True:
+            h = f.read(9)
+            if len(h) < 9:
+                if h:
+                    raise ValueError(f"{path}: cut in a record header")
+                break
+            op, length = head(h)
+            if op == 0x07 and pending is not None:  # MessageIndex: channel id, then (log time, offset) pairs
+                body = f.read(length)
+                if len(body) < length:
+                    raise ValueError(f"{path}: a message index is cut short")
+                cid, n = struct.unpack_from("<HI", body, 0)
+                index[cid] = np.frombuffer(body, "<u8", count=n // 8, offset=6).reshape(-1, 2)[:, 1]
+                continue
+            yield from flush()
+            pending, index = None, {}
+            if op == 0x06:  # Chunk
+                body = f.read(length)
+                if len(body) < length:
+                    raise ValueError(f"{path}: a chunk is cut short ({len(body)} of {length} bytes)")
+                pending = body
+            elif op == 0x04:  # Channel outside a chunk
+                body = f.read(length)
+                (cid,) = struct.unpack_from("<H", body, 0)
+                known.add(cid)
+                _channel(body, 0, wanted, {t: t for t in topics})
+            elif op == 0x02:  # DataEnd: the summary follows
+                break
+            else:
+                here = f.tell()
+                f.seek(length, 1)
+                if f.tell() > here + length or here + length > _size(f):
+                    raise ValueError(f"{path}: a record runs past the end of the file")
+        yield from flush()
+
+
+def _summary_channels(path: Path) -> dict[int, str] | None:
+    """{channel id: topic} from the MCAP summary section (the footer points to it); None without one."""
+    import struct
+
+    size = path.stat().st_size
+    footer_len = 9 + 8 + 8 + 4
+    if size < 8 + footer_len + 8:
+        return None
+    with open(path, "rb") as f:
+        f.seek(size - 8 - footer_len)
+        footer = f.read(footer_len)
+        if f.read(8) != MCAP_MAGIC or footer[0] != 0x02:
+            return None
+        summary_start, offsets_start = struct.unpack_from("<QQ", footer, 9)
+        if summary_start == 0:
+            return None
+        f.seek(summary_start)
+        section = f.read((offsets_start or size - 8 - footer_len) - summary_start)
+    out, pos = {}, 0
+    while pos + 9 <= len(section):
+        op, length = struct.unpack_from("<BQ", section, pos)
+        if op == 0x04:
+            cid, _schema, n = struct.unpack_from("<HHI", section, pos + 9)
+            out[cid] = section[pos + 17:pos + 17 + n].decode()
+        pos += 9 + length
+    return out
+
+
+def _chunk_records(body: bytes, path) -> bytes:
+    """The decompressed records of a chunk body."""
+    import struct
+
+    _t0, _t1, size_u, _crc, n = struct.unpack_from("<QQQII", body, 0)
+    compression = body[32:32 + n].decode()
+    (records_len,) = struct.unpack_from("<Q", body, 32 + n)
+    records = body[40 + n:40 + n + records_len]
+    if compression == "zstd":
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompress(records, max_output_size=size_u)
+    if compression == "lz4":
+        import lz4.frame
+
+        return lz4.frame.decompress(records)
+    if compression:
+        raise ValueError(f"{path}: chunk compression {compression!r} is not supported")
+    return records
+
+
+def _gather(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    """Rows of ``width`` bytes of ``buf`` from each of ``starts``: shape (len(starts), width), uint8."""
+    return buf[starts[:, None] + np.arange(width)]
+
+
+def _chunk_sample_blocks(body, index, wanted, known, topics, parser, path):
+    """One chunk's blocks, per topic; with its index, vectorised by message size."""
+    if not index or any(cid not in known for cid in index):  # no index, or a channel defined in the chunk
+        batches: dict[str, list] = {}
+        for topic, _t, raw in _chunk_messages(body, wanted, {t: t for t in topics}, path):
+            batches.setdefault(topic, []).append(_one_block(parser, raw))
+        for topic, blocks in batches.items():
+            yield from _joined(topic, blocks)
+        return
+    records = _chunk_records(body, path)
+    buf = np.frombuffer(records, np.uint8)
+    for cid, offsets in sorted(index.items()):
+        topic = wanted.get(cid)
+        if topic is None or offsets.size == 0:
+            continue
+        offsets = np.sort(offsets.astype(np.int64))
+        if offsets[-1] + 9 > buf.size or np.any(buf[offsets] != 0x05):
+            raise ValueError(f"{path}: a message index points outside its chunk's messages")
+        lengths = _gather(buf, offsets + 1, 8).view("<u8")[:, 0].astype(np.int64)
+        if np.any(offsets + 9 + lengths > buf.size):
+            raise ValueError(f"{path}: a record runs past the end of its chunk")
+        starts = offsets + 9 + 22  # opcode, length; channel id, sequence, log and publish time
+        runs = np.flatnonzero(np.diff(lengths)) + 1
+        for lo, hi in zip(np.r_[0, runs], np.r_[runs, offsets.size]):  # runs of one size, in file order
+            yield from _same_size_blocks(topic, records, buf, starts[lo:hi], int(lengths[lo]) - 22, parser)
+
+
+def _same_size_blocks(topic, records, buf, starts, size, parser):
+    """k messages of one topic and one size: parsed once, the rest gathered (their strings compared)."""
+    raw0 = bytes(records[starts[0]:starts[0] + size])
+    first0, rate, channels, n, data0 = parser.parse(raw0)
+    width = len(channels)
+    if starts.size == 1 or not width or data0.size != n * width:
+        return _joined(topic, [_one_block(parser, records[s:s + size]) for s in starts])
+    first_at = _first_index_offset(raw0)
+    data_at = size - 8 * n * width
+    # Everything but the stamp (bytes 4-12), first_index and the samples must be the first message's: frame
+    # id; rate, channels, units, samples_per_channel, the data's length and padding.
+    row0 = np.frombuffer(raw0, np.uint8)
+    same = (np.array_equal(_gather(buf, starts, 4), np.broadcast_to(row0[:4], (starts.size, 4)))
+            and np.all(_gather(buf, starts + 12, first_at - 12) == row0[12:first_at])
+            and np.all(_gather(buf, starts + first_at + 8, data_at - first_at - 8) == row0[first_at + 8:data_at]))
+    if not same:
+        return _joined(topic, [_one_block(parser, records[s:s + size]) for s in starts])
+    firsts = _gather(buf, starts + first_at, 8).view("<u8")[:, 0].astype(np.int64)
+    data = _gather(buf, starts + data_at, 8 * n * width).view("<f8").reshape(-1, width)
+    return [(topic, firsts, np.full(starts.size, n, np.int64), data, rate, channels)]
+
+
+def _joined(topic, blocks) -> list:
+    """Messages parsed one by one, as batches: one per run of the same rate and channels."""
+    out, run = [], [blocks[0]]
+    for b in blocks[1:]:
+        if b[3] == run[0][3] and b[4] == run[0][4]:
+            run.append(b)
+        else:
+            out.append(run)
+            run = [b]
+    out.append(run)
+    return [(topic, np.concatenate([b[0] for b in r]), np.concatenate([b[1] for b in r]),
+             np.concatenate([b[2] for b in r]), r[0][3], r[0][4]) for r in out]
+
+
 def read_channels(path, topic: str) -> dict[str, np.ndarray]:
     """Every channel of a SampleBlock topic, concatenated in index order; checks the indices have no gap."""
     reader = open_reader(path)
@@ -293,7 +492,8 @@ class SampleBlockParser:
 
     A topic's messages share their frame id, channels and units, so a message
     of a size seen before has its index, count and samples at the same byte
-    offsets: the strings are compared (one bytes comparison) rather than
+    offsets: the frame id and the rest of the header (rate, channels, units, counts) are compared (two
+    bytes comparisons) rather than
     parsed again.  About 8x faster on the graph's one-sample messages.
     """
 
@@ -307,8 +507,9 @@ class SampleBlockParser:
         """(first_index, n, data (n, channels)) of a serialised SampleBlock, and its rate and channels."""
         layout = self._layouts.get(len(raw))
         if layout is not None:
-            strings_at, strings, first_at, data_at, n, width, rate, channels = layout
-            if raw[strings_at:first_at] == strings:
+            frame, rest, first_at, data_at, n, width, rate, channels = layout
+            # all but the stamp, first_index and the samples: frame id, then rate, channels, units and counts
+            if raw[12:first_at] == frame and raw[first_at + 8:data_at] == rest:
                 data = np.frombuffer(raw, dtype="<f8", count=n * width, offset=data_at).reshape(n, width)
                 return self._index(raw, first_at)[0], rate, channels, n, data
         raw = bytes(raw)  # a memoryview of a chunk: parse a copy, once per layout
@@ -317,7 +518,8 @@ class SampleBlockParser:
         if width and data.size == n * width:
             data_at = len(raw) - 8 * n * width
             first_at = _first_index_offset(raw)
-            self._layouts[len(raw)] = (12, bytes(raw[12:first_at]), first_at, data_at, n, width, rate, channels)
+            self._layouts[len(raw)] = (raw[12:first_at], raw[first_at + 8:data_at], first_at, data_at, n, width,
+                                       rate, channels)
         return first, rate, channels, n, data
 
 
