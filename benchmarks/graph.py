@@ -74,7 +74,8 @@ def main() -> int:
                 lat = r["latency_ms"]
                 print(f"realtime {'processes' if processes else 'composed '} {fs:6.0f} Hz: missed {r['missed_deadlines']}"
                       f" of {r['samples']}; latency median {lat['median']:.3f} ms p99 {lat['p99']:.3f} ms "
-                      f"max {lat['max']:.3f} ms", flush=True)
+                      f"max {lat['max']:.3f} ms" + (f"; stopped early: {r['error']}" if r.get("error") else ""),
+                      flush=True)
                 if r["missed_deadlines"] == 0:
                     best = fs
                 else:

@@ -31,6 +31,9 @@ def register(sub) -> None:
     r.add_argument("--ground", choices=("model", "miniseed", "bag"), default="model",
                    help="ground source: the configuration's model (seeded), a MiniSEED file or a recorded bag")
     r.add_argument("--ground-path", default="", help="the MiniSEED file or bag for --ground")
+    r.add_argument("--max-lag", type=float, default=0.5, metavar="S",
+                   help="realtime: stop and fail once the last command is more than S seconds behind the clock "
+                        "(the graph cannot keep up)")
     r.add_argument("--ground-response", default="",
                    help="--ground miniseed: the instrument response (StationXML, dataless SEED or RESP) that "
                         "takes the record from counts to metres (required)")
@@ -86,6 +89,7 @@ def _cmd_sim(args) -> int:
         report = run_sim(args.config, args.filters, args.duration, args.fs, args.seed, args.bag, mode=args.mode,
                          processes=args.processes, window=args.window, allow_network=args.allow_network,
                          ground=args.ground, ground_path=args.ground_path, ground_response=args.ground_response,
+                         max_lag_s=args.max_lag,
                          domain_id=args.domain_id,
                          progress=progress, force=args.force)
     finally:

@@ -80,7 +80,8 @@ class Launcher:
         return {name: proc.returncode for name, proc in self.children.items()}
 
 
-def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None, progress=None) -> dict:
+def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None, progress=None,
+                  max_lag_s: float = 0.5) -> dict:
     from rclpy.experimental import EventsExecutor
 
     from . import common
@@ -94,7 +95,8 @@ def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None, pr
     t0 = time.perf_counter()
     try:
         launcher.start()
-        runner = SimRunner(n, fs, expected_counts(nodes), mode=mode, window=window, progress=progress)
+        runner = SimRunner(n, fs, expected_counts(nodes), mode=mode, window=window, progress=progress,
+                           max_lag_s=max_lag_s)
         executor = EventsExecutor()
         executor.add_node(runner)
 

@@ -42,11 +42,13 @@ def preflight(config: str, filters: str, bag: str, fs: float, duration: float, f
 def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, bag: str, mode: str = "lockstep",
             processes: bool = False, window: int = 64, domain_id: int | None = None, allow_network: bool = False,
             log=None, ground: str = "model", ground_path: str = "", progress=None, force: bool = False,
-            ground_response: str = "") -> dict:
+            ground_response: str = "", max_lag_s: float = 0.5) -> dict:
     """Run the graph for ``duration`` s of sim time and record the bag; the runner's report.
 
     ``progress(commands_in, n_samples)`` is called about 20 times a second.
     """
+    if not max_lag_s > 0:
+        raise ConfigError(f"--max-lag: must be > 0 s, got {max_lag_s:g}")
     preflight(config, filters, bag, fs, duration, force)
     if ground != "model" and not Path(ground_path).exists():
         raise ConfigError(f"--ground-path: {ground_path!r} does not exist (ground source {ground})")
@@ -69,11 +71,11 @@ def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, ba
     if processes:
         from .launcher import run_processes
 
-        return run_processes(nodes, n, fs, mode, window, log=log, progress=progress)
-    return _run_composed(nodes, n, fs, mode, window, progress)
+        return run_processes(nodes, n, fs, mode, window, log=log, progress=progress, max_lag_s=max_lag_s)
+    return _run_composed(nodes, n, fs, mode, window, progress, max_lag_s)
 
 
-def _run_composed(nodes, n, fs, mode, window, progress=None) -> dict:
+def _run_composed(nodes, n, fs, mode, window, progress=None, max_lag_s: float = 0.5) -> dict:
     from rclpy.experimental import EventsExecutor
 
     from .registry import node_class
@@ -85,7 +87,8 @@ def _run_composed(nodes, n, fs, mode, window, progress=None) -> dict:
     try:
         for spec in nodes:
             built.append(node_class(spec.name)(spec.params))
-        runner = SimRunner(n, fs, expected_counts(nodes), mode=mode, window=window, progress=progress)
+        runner = SimRunner(n, fs, expected_counts(nodes), mode=mode, window=window, progress=progress,
+                           max_lag_s=max_lag_s)
         executor = EventsExecutor()
         for node in built + [runner]:
             executor.add_node(node)

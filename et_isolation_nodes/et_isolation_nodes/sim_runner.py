@@ -7,7 +7,11 @@
   what the recorder has written.
 * realtime: a thread grants one sample every 1/fs s of wall time; a command
   that is not in when the next grant is due is a missed deadline.  Cycle
-  latency: from a grant to its command.
+  latency: from a grant to its command.  A graph that cannot keep up does not
+  drift on with growing queues: once its last command is more than
+  ``max_lag_s`` (0.5 s) behind the clock, the run stops and fails, saying so;
+  so a realtime run ends within its duration plus ``max_lag_s``, whatever the
+  load (plus the recorder's last flush).
 
 The run is over when the last command is in and the recorder has written
 everything.  It first waits until every topic of the graph has its
@@ -30,7 +34,8 @@ GRANT_RING = 1 << 16
 
 class SimRunner(Node):
     def __init__(self, n_samples: int, fs: float, expected: dict, mode: str = "lockstep", window: int = 1,
-                 backlog: int = 8192, stall_timeout_s: float = 30.0, match_timeout_s: float = 60.0, progress=None):
+                 backlog: int = 8192, stall_timeout_s: float = 30.0, match_timeout_s: float = 60.0, progress=None,
+                 max_lag_s: float = 0.5):
         super().__init__("sim_runner")
         from msgs_schema.msg import SampleBlock, Step
 
@@ -40,6 +45,10 @@ class SimRunner(Node):
         self.n, self.fs, self.mode, self.window, self.backlog = int(n_samples), float(fs), mode, int(window), backlog
         self.expected = expected
         self.stall_timeout_s, self.match_timeout_s = stall_timeout_s, match_timeout_s
+        if not max_lag_s > 0:
+            raise ValueError(f"max_lag_s must be > 0, got {max_lag_s}")
+        self.max_lag_s = float(max_lag_s)
+        self._rt_t0 = None  #: the realtime clock's start (perf_counter)
         self.step_pub = self.create_publisher(Step, common.STEP, common.DATA_QOS)
         self.create_subscription(SampleBlock, common.COMMAND, self.on_command, common.DATA_QOS)
         self.create_subscription(Step, common.RECORDED, self.on_recorded, common.DATA_QOS)
@@ -108,6 +117,10 @@ class SimRunner(Node):
             self.progress(self.acked + 1, self.n)
         if self.acked >= self.n - 1 and self.recorded >= self.n - 1:
             self.finish()
+        elif (self.mode == "realtime" and self._rt_t0 is not None and self.acked < self.n - 1
+              and time.perf_counter() - self._rt_t0 > (self.n - 1) / self.fs + self.max_lag_s):
+            # every grant is out and the last commands are still not in: as far behind as the loop allows
+            self.fail(self._behind_message(self.n, self.n - 1 - self.acked))
         elif now - self.last_progress > self.stall_timeout_s:
             self.fail(f"no progress for {self.stall_timeout_s:g} s: last command {self.acked}, "
                       f"last recorded {self.recorded} of {self.n} samples")
@@ -142,7 +155,8 @@ class SimRunner(Node):
 
     def realtime_loop(self) -> None:
         period = 1.0 / self.fs
-        t0 = time.perf_counter()
+        t0 = self._rt_t0 = time.perf_counter()
+        lag_samples = int(np.ceil(self.max_lag_s * self.fs))
         for k in range(self.n):
             due = t0 + k * period
             while True:
@@ -154,7 +168,11 @@ class SimRunner(Node):
             with self._lock:
                 if k > 0 and self.acked < k - 1:
                     self.missed += 1
+                behind = k - 1 - self.acked
                 self.granted = k
+            if behind > lag_samples:
+                self.fail(self._behind_message(k, behind))
+                return
             self.publish_step(k)
             if self.finished:
                 return
@@ -184,6 +202,11 @@ class SimRunner(Node):
             self.t_end = time.perf_counter()
             self.finished = True
             self.done.set_result(True)
+
+    def _behind_message(self, k: int, behind: int) -> str:
+        return (f"realtime: the graph fell {behind / self.fs:.2f} s behind the clock at sample {k} of {self.n} "
+                f"(more than max_lag_s = {self.max_lag_s:g} s): it cannot keep up at {self.fs:g} Hz on this "
+                f"machine; stopped after {self.acked + 1} commands, {self.missed} deadlines missed")
 
     def fail(self, why: str) -> None:
         self.error = why

@@ -138,8 +138,9 @@ def test_processes_match_composed(tmp_path, nominal_filters, etiso, ros_env):
 
 
 def test_realtime_reports_deadlines_and_latency(tmp_path, nominal_filters, etiso, ros_env):
+    # --max-lag 60: this test is about the report, not about keeping up (a loaded CI machine may not)
     report = report_of(run_sim(etiso, ros_env, "omnisens", nominal_filters["omnisens"], tmp_path / "rt",
-                               "--mode", "realtime", duration=2.0))
+                               "--mode", "realtime", "--max-lag", "60", duration=2.0))
     n = int(2.0 * FS)
     assert report["mode"] == "realtime" and report["samples"] == n and report["commands"] == n
     # every sample is either on time or counted missed (how many depends on the machine, not asserted)
@@ -395,3 +396,30 @@ def test_a_miniseed_ground_plays_the_record_in_metres(tmp_path, nominal_filters,
     expected = miniseed_displacement(seed, xml, FS)[:x.size]
     assert x.size == 2048 and np.array_equal(x, expected)
     assert 1e-9 < np.max(np.abs(x)) < 1e-3  # metres of a quiet GSN station, not counts
+
+
+def test_a_realtime_run_that_cannot_keep_up_stops_and_says_so(tmp_path, etiso, ros_env):
+    """Realtime at 4096 Hz for 600 s, with a CPU hog on every core: the graph cannot keep up, and the run
+    must not drift on with growing queues.  It stops once it is --max-lag (0.5 s) behind, exits 1 naming
+    the lag, the rate and the misses, and closes the bag whole.  (The timeout only turns a drift into a
+    failure: without the lag check this run went on far past its 600 s.)"""
+    import sys
+
+    from offline_opt.export.nominal import nominal_filters_document
+
+    filters = tmp_path / "filters_4096.json"
+    filters.write_text(json.dumps(nominal_filters_document("omnisens", 4096.0)))
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(os.cpu_count() or 2)]
+    try:
+        res = subprocess.run(etiso + ["sim", "omnisens", "--filters", str(filters), "--mode", "realtime", "--fs",
+                                      "4096", "--duration", "600", "--bag", str(tmp_path / "bag"), "--json"],
+                             env=ros_env, capture_output=True, text=True, timeout=300)
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+    assert res.returncode == 1, res.stderr[-2000:]
+    assert "behind the clock" in res.stderr and "max_lag_s = 0.5 s" in res.stderr and "4096 Hz" in res.stderr
+    report = json.loads(res.stdout)
+    assert report["sim_s"] < 600 and report["missed_deadlines"] > 0
+    assert (tmp_path / "bag" / "metadata.yaml").exists()
