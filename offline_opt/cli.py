@@ -31,8 +31,11 @@ def _cmd_models(args) -> int:
         if existing and not args.force:
             raise FileExistsError(f"{', '.join(existing)} already exist(s) (pass --force to overwrite)")
     # the fits take 15-25 s a configuration: say so, on stderr, so that --json's stdout stays one object
-    print(f"etiso models: {cfg.name}: fitting the noise colouring filters and building P (about 20 s)...",
-          file=sys.stderr, flush=True)
+    from offline_opt.plant import fit_cache
+
+    if fit_cache.load(cfg) is None:
+        print(f"etiso models: {cfg.name}: fitting the noise colouring filters and building P (about 20 s; kept in "
+              f"{fit_cache.cache_dir() or 'no cache: ETISO_NO_CACHE is set'})...", file=sys.stderr, flush=True)
     models = NoiseModels(cfg)
     gp = build_generalized_plant(cfg)
     summary = model_summary(gp, models)

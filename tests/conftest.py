@@ -8,6 +8,14 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+# The fits' disk cache (offline_opt.plant.fit_cache) of this test session alone, inherited by every etiso
+# process the tests start: the first use of a configuration fits it for real, nothing comes from a
+# developer's own cache.
+if not os.environ.get("ETISO_TEST_KEEP_CACHE"):
+    import tempfile
+
+    os.environ["ETISO_CACHE_DIR"] = tempfile.mkdtemp(prefix="etiso-test-fits-")
+
 
 def config_for(name: str, **synthesis):
     """A shipped configuration, its synthesis section changed by ``synthesis`` (e.g. design_plant="diagonal")."""

@@ -309,13 +309,25 @@ def fit_colouring_filters(cfg: Configuration) -> dict[str, AsdFit]:
     """Fit every colouring filter and weight of a configuration (in nm / nrad).
 
     The fits are a function of the configuration alone, and take seconds: they are made once per process
-    and configuration (the returned dict is shared; AsdFit is frozen).
+    and configuration (the returned dict is shared; AsdFit is frozen), and kept on disk between processes
+    (:mod:`offline_opt.plant.fit_cache`).
     """
     return dict(_fits(cfg))
 
 
 @functools.lru_cache(maxsize=8)
 def _fits(cfg: Configuration) -> tuple:
+    from . import fit_cache
+
+    cached = fit_cache.load(cfg)
+    if cached is not None:
+        return cached
+    fits = _fit_all(cfg)
+    fit_cache.store(cfg, fits)
+    return fits
+
+
+def _fit_all(cfg: Configuration) -> tuple:
     nm = NoiseModels(cfg)
     fp = cfg.fit
     kw = dict(band_hz=fp.band_hz, target_db=fp.target_db, max_order=fp.max_order, per_decade=fp.per_decade)
