@@ -88,6 +88,9 @@ class Controller(LifecycleNode):
 
     def on_activate(self, state) -> TransitionCallbackReturn:
         self.core.activate()
+        # one line that a rig (or a test) can wait for: the controller is in the loop from here on
+        self.get_logger().info(f"active: {self.p['filters']} ({self.p['sensors']}), {self.fs:g} Hz, "
+                               f"ramp {self.ramp_s:g} s")
         return super().on_activate(state)
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:

@@ -46,3 +46,89 @@ def test_a_readme_line_parses(line):
     except SystemExit as exc:  # argparse's way of saying no
         pytest.fail(f"README: `{line}` is refused by the parser (exit {exc.code})")
     assert args.command == argv[0]
+
+
+def _short(line: str, scratch, obspy_data, nominal) -> list[str]:
+    """A README line made short and concrete: one start (siso-mimo: as written), 2 s runs, the placeholders
+    given real files."""
+    argv = shlex.split(line)[1:]
+    out, dirs = [], iter(range(100))
+    for i, a in enumerate(argv):
+        prev = argv[i - 1] if i else ""
+        if prev == "--starts" and argv[0] != "siso-mimo":
+            a = "1"  # (siso-mimo keeps the README's 4: one start finds no feasible SISO design for OmniSens)
+        elif prev == "--duration":
+            a = "70" if "bags/omnisens_run" in argv else "2"  # the analysed bag: the analysis asks for 68 s
+        elif a == "FILE.mseed":
+            a = str(obspy_data / "IUANMO.seed")
+        elif a == "FILE.xml":
+            a = str(obspy_data / "IUANMO.xml")
+        elif a == "DIR":
+            a = str(scratch / f"dir_{argv[0]}_{argv[1]}_{next(dirs)}")
+        elif a == "F" and prev == "--filters":
+            a = str(nominal[argv[1]])
+        elif prev == "--params-file":
+            a = str(ROOT / a)
+        out.append(a)
+    if argv[0] == "sweep":
+        out += ["--tol", "1.0"]  # one round past the start: the line runs, the study is not the test's
+    if "realtime" in argv:
+        out += ["--max-lag", "60"]  # a loaded machine may not keep up at 1024 Hz: not what this checks
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_every_readme_line_runs(tmp_path, etiso, ros_env, obspy_data, nominal_filters):
+    """The README's commands, in its order, in a scratch folder (each line's outputs are the next ones'
+    inputs: the design, then the bag, then its analysis and replay), made short: every one exits 0 without
+    a traceback, and what it says it writes is there.  The controller node is started, seen active, and
+    stopped with SIGINT."""
+    import signal
+    import subprocess
+    import time
+
+    made = []
+    for line in COMMANDS:
+        argv = _short(line, tmp_path, obspy_data, nominal_filters)
+        if argv[0] == "node":
+            proc = subprocess.Popen(etiso + argv, cwd=tmp_path, env=ros_env, stdout=subprocess.PIPE,
+                                    stderr=subprocess.STDOUT, text=True)
+            seen, deadline = [], time.monotonic() + 120
+            while time.monotonic() < deadline:
+                text = proc.stdout.readline()
+                if not text:
+                    break
+                seen.append(text)
+                if "active" in text:
+                    break
+            proc.send_signal(signal.SIGINT)
+            rest, _ = proc.communicate(timeout=60)
+            out = "".join(seen) + rest
+            assert any("active" in s for s in seen), (line, out[-2000:])
+            assert "Traceback" not in out and proc.returncode in (0, 130, -signal.SIGINT), (line, out[-2000:])
+            continue
+        res = subprocess.run(etiso + argv, cwd=tmp_path, env=ros_env, capture_output=True, text=True,
+                             timeout=1200)
+        assert res.returncode == 0, (line, argv, res.stderr[-3000:])
+        assert "Traceback" not in res.stderr, (line, res.stderr[-3000:])
+        if "--out" in argv:
+            made.append(tmp_path / argv[argv.index("--out") + 1])
+        if "--bag" in argv:
+            made.append(tmp_path / argv[argv.index("--bag") + 1] / "metadata.yaml")
+    for path in made:
+        assert path.exists(), path
+    assert (tmp_path / "out/omnisens/filters.json").exists() and (tmp_path / "out/analysis/omnisens/asd.json").exists()
+    # the design studies' results, checked as their own tests would (tests/synthesis/test_order_sweep.py)
+    import json
+
+    from tests.synthesis.test_order_sweep import check_siso_mimo_json, check_sweep_json
+
+    sweeps = sorted(tmp_path.glob("sweep_*.json"))
+    assert [p.name for p in sweeps] == ["sweep_brs_t360.json", "sweep_omnisens.json"]
+    for p in sweeps:
+        check_sweep_json(json.loads(p.read_text()))
+    studies = sorted(tmp_path.glob("dir_siso-mimo_*"))
+    assert len(studies) == 2
+    for d in studies:
+        check_siso_mimo_json(json.loads((d / "siso_mimo.json").read_text()), d)

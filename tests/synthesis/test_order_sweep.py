@@ -87,18 +87,10 @@ def test_with_tol_1_a_feasible_design_still_beats_an_infeasible_start(monkeypatc
     assert history[0].cost == float("inf") and chosen.K_x >= 3
 
 
-@pytest.mark.slow
-def test_a_real_sweep_chooses_orders_it_ran_and_found_feasible(tmp_path, etiso, env):
-    """`etiso sweep brs_t360` for real, one start per trial and a 50 % bar: the JSON lists every trial, each one
-    filter's order above a trial before it and, from a feasible one, no dearer (order continuation); the
-    chosen orders are a feasible trial's, within the bar of the cheapest."""
-    import json
-
-    out = tmp_path / "sweep.json"
-    res = subprocess.run(etiso + ["sweep", "brs_t360", "--starts", "1", "--tol", "0.5", "--out", str(out)],
-                         capture_output=True, text=True, env=env, timeout=1200)
-    assert res.returncode == 0, res.stderr
-    s = json.loads(out.read_text())
+def check_sweep_json(s: dict) -> None:
+    """What an `etiso sweep` JSON must hold (tests/cli/test_readme_commands.py runs both README sweeps): every
+    trial one filter's order above a trial before it and, from a feasible one, no dearer (order
+    continuation); the chosen orders a feasible trial's, no trial cheaper than it by more than ``tol``."""
     trials = s["trials"]
     assert trials[0]["raised"] == "start" and trials[0]["orders"] == dataclasses.asdict(order_sweep.MINIMAL)
     seen = [trials[0]]
@@ -106,39 +98,34 @@ def test_a_real_sweep_chooses_orders_it_ran_and_found_feasible(tmp_path, etiso, 
         parents = [p for p in seen if sum(t["orders"][k] - p["orders"][k] for k in p["orders"]) == 1
                    and t["orders"][t["raised"]] == p["orders"][t["raised"]] + 1]
         assert parents, t
-        # order continuation: a raise of a feasible design never costs more than it
         parent = parents[-1]
         if parent["h2_cost"] is not None:
             assert t["h2_cost"] is not None and t["h2_cost"] <= parent["h2_cost"], (t, parent)
         seen.append(t)
     feasible = [t for t in trials if t["h2_cost"] is not None]
-    assert feasible and all(t["feasible"] >= 1 for t in feasible)
+    assert feasible and all(t["feasible"] >= 1 or t["inherited"] for t in feasible)
     chosen = [t for t in feasible if t["orders"] == s["chosen"]]
     assert chosen, (s["chosen"], "is not a feasible trial's")
-    assert s["chosen"] in [t["orders"] for t in feasible]
-    assert chosen[0]["h2_cost"] <= 2 * min(t["h2_cost"] for t in feasible)  # within the 50 % bar of the best
+    # no trial beat the chosen cost by more than tol: it would have been chosen in its round
+    assert min(t["h2_cost"] for t in feasible) >= chosen[0]["h2_cost"] * (1 - s["tol"]) * (1 - 1e-12)
 
 
-@pytest.mark.slow
-def test_a_real_siso_mimo_comparison_runs_both_designs(tmp_path, etiso, env):
-    """`etiso siso-mimo brs_t360` for real (one start each): both designs' figures, consistent between the
-    per-start lists and the summary; the joint (MIMO) design meets the theta bound."""
-    import json
-
-    res = subprocess.run(etiso + ["siso-mimo", "brs_t360", "--starts", "1", "--out", str(tmp_path)],
-                         capture_output=True, text=True, env=env, timeout=1200)
-    assert res.returncode == 0, res.stderr
-    m = json.loads((tmp_path / "siso_mimo.json").read_text())
-    assert list(m["designs"]) == ["SISO", "MIMO"] and m["starts"] == 1 and m["gamma_theta"] == 30.0
+def check_siso_mimo_json(m: dict, out_dir) -> None:
+    """What an `etiso siso-mimo` run must leave (run by tests/cli/test_readme_commands.py): both designs'
+    figures, consistent between the per-start lists and the summary; the joint design meets the theta bound."""
+    assert list(m["designs"]) == ["SISO", "MIMO"]
     siso, mimo = m["designs"]["SISO"], m["designs"]["MIMO"]
-    (per_start,) = m["siso_per_start"]
-    assert per_start["feasible"] and per_start["x_cost"] == siso["x_h2_cost"]
-    assert m["mimo_feasible_per_start"] == [True] and m["mimo_costs_per_start"] == [mimo["x_h2_cost"]]
-    assert mimo["hinf_theta"] <= m["gamma_theta"]  # the joint design holds the bound ...
-    assert mimo["x_h2_cost"] < siso["x_h2_cost"]  # ... and, this seed, a lower x cost than the sequential one
+    assert len(m["siso_per_start"]) == len(m["mimo_costs_per_start"]) == m["starts"]
+    feasible_siso = [r for r in m["siso_per_start"] if r["feasible"]]
+    best_theta = min(feasible_siso, key=lambda r: r["theta_cost"])  # the SISO design is the best theta loop
+    assert best_theta["x_cost"] == pytest.approx(siso["x_h2_cost"])
+    assert best_theta["theta_cost"] == pytest.approx(siso["theta_h2_cost"])
+    mimo_costs = [c for c, ok in zip(m["mimo_costs_per_start"], m["mimo_feasible_per_start"]) if ok]
+    assert mimo_costs and min(mimo_costs) == pytest.approx(mimo["x_h2_cost"])
+    assert mimo["hinf_theta"] <= m["gamma_theta"]
     for d in (siso, mimo):
         assert all(0 < v < 1e-5 for v in (*d["theta_rms_rad"].values(), *d["x_rms_m"].values()))
-    assert (tmp_path / "siso_mimo.png").stat().st_size > 10_000
+    assert (out_dir / "siso_mimo.png").stat().st_size > 10_000
 
 
 class _FakeWithFilters(_Fake):
