@@ -137,35 +137,44 @@ def _mcap_messages(path: Path, by_topic: dict):
     (:func:`_chunk_messages`); message indexes (0x07) and the summary are skipped by their length.
     A record that runs past the end of the file means the file was cut: ValueError.
     """
-    import struct
-
     wanted: dict[int, object] = {}
-    head = struct.Struct("<BQ").unpack
     with open(path, "rb") as f:
-        if f.read(8) != MCAP_MAGIC:
-            raise ValueError(f"{path}: not an MCAP file (bad magic)")
-        while True:
-            h = f.read(9)
-            if len(h) < 9:
-                if h:
-                    raise ValueError(f"{path}: cut in a record header")
-                return
-            op, length = head(h)
+        for op, body in _top_level_records(f, path, read={0x04, 0x06}):
             if op == 0x06:  # Chunk
-                body = f.read(length)
-                if len(body) < length:
-                    raise ValueError(f"{path}: a chunk is cut short ({len(body)} of {length} bytes)")
                 yield from _chunk_messages(body, wanted, by_topic, path)
             elif op == 0x04:  # Channel outside a chunk
-                body = f.read(length)
                 _channel(body, 0, wanted, by_topic)
-            elif op == 0x02:  # DataEnd: the summary follows, nothing more to read
-                return
-            else:
-                here = f.tell()
-                f.seek(length, 1)
-                if f.tell() > here + length or here + length > _size(f):
-                    raise ValueError(f"{path}: a record runs past the end of the file")
+
+
+def _top_level_records(f, path, read=frozenset()):
+    """(opcode, body) of each top-level record of an open MCAP file, from its magic to its footer: the body
+    for the opcodes in ``read``, None for the others (skipped by their length).  A record that runs past
+    the end of the file means the file was cut: ValueError."""
+    import struct
+
+    head = struct.Struct("<BQ").unpack
+    if f.read(8) != MCAP_MAGIC:
+        raise ValueError(f"{path}: not an MCAP file (bad magic)")
+    while True:
+        h = f.read(9)
+        if len(h) < 9:
+            if h:
+                raise ValueError(f"{path}: cut in a record header")
+            return
+        op, length = head(h)
+        if op == 0x02:  # Footer: only the closing magic follows
+            return
+        if op in read:
+            body = f.read(length)
+            if len(body) < length:
+                raise ValueError(f"{path}: a record (opcode 0x{op:02x}) is cut short ({len(body)} of {length} bytes)")
+            yield op, body
+        else:
+            here = f.tell()
+            f.seek(length, 1)
+            if here + length > _size(f):
+                raise ValueError(f"{path}: a record runs past the end of the file")
+            yield op, None
 
 
 def _size(f) -> int:
@@ -262,7 +271,6 @@ def _mcap_sample_blocks(path: Path, topics: set):
         known.update(channels)
         wanted.update({cid: topic for cid, topic in channels.items() if topic in topics})
     parser = SampleBlockParser()
-    head = struct.Struct("<BQ").unpack
     pending, index = None, {}
 
     def flush():
@@ -270,41 +278,19 @@ def _mcap_sample_blocks(path: Path, topics: set):
             yield from _chunk_sample_blocks(pending, index, wanted, known, topics, parser, path)
 
     with open(path, "rb") as f:
-        if f.read(8) != MCAP_MAGIC:
-            raise ValueError(f"{path}: not an MCAP file (bad magic)")
-        while True:
-            h = f.read(9)
-            if len(h) < 9:
-                if h:
-                    raise ValueError(f"{path}: cut in a record header")
-                break
-            op, length = head(h)
+        for op, body in _top_level_records(f, path, read={0x04, 0x06, 0x07}):
             if op == 0x07 and pending is not None:  # MessageIndex: channel id, then (log time, offset) pairs
-                body = f.read(length)
-                if len(body) < length:
-                    raise ValueError(f"{path}: a message index is cut short")
                 cid, n = struct.unpack_from("<HI", body, 0)
                 index[cid] = np.frombuffer(body, "<u8", count=n // 8, offset=6).reshape(-1, 2)[:, 1]
                 continue
             yield from flush()
             pending, index = None, {}
             if op == 0x06:  # Chunk
-                body = f.read(length)
-                if len(body) < length:
-                    raise ValueError(f"{path}: a chunk is cut short ({len(body)} of {length} bytes)")
                 pending = body
             elif op == 0x04:  # Channel outside a chunk
-                body = f.read(length)
                 (cid,) = struct.unpack_from("<H", body, 0)
                 known.add(cid)
                 _channel(body, 0, wanted, {t: t for t in topics})
-            elif op == 0x02:  # DataEnd: the summary follows
-                break
-            else:
-                here = f.tell()
-                f.seek(length, 1)
-                if f.tell() > here + length or here + length > _size(f):
-                    raise ValueError(f"{path}: a record runs past the end of the file")
         yield from flush()
 
 
