@@ -75,7 +75,7 @@ def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
                 welch[topic] = {ch: StreamingWelch(fs, seg, PREWHITEN) for ch in channels}
                 pending[topic] = []
             blocks = pending[topic]
-            blocks.append(np.array(data))  # a copy: a view would keep its whole chunk alive
+            blocks.append(data)  # stream_sample_blocks gives arrays of their own, never views of a chunk
             if sum(b.shape[0] for b in blocks) >= batch:
                 feed(topic, blocks)
                 blocks.clear()

@@ -137,7 +137,7 @@ class _FakeWithFilters(_Fake):
 
         self.calls.append((orders, kw.get("warm")))
         cost = self.cost_of(orders)
-        filters = [TunableFilter.from_zpk("K" if name.startswith("K") else "K", [], [-1.0 - i for i in range(n)], 1.0)
+        filters = [TunableFilter.from_zpk("K", [], [-1.0 - i for i in range(n)], 1.0)
                    for name, n in zip(("H_theta", "K_theta", "H_x", "K_x"), orders.in_contract_order())]
         best = type("B", (), {"cost": cost, "filters": filters})()
         start = type("S", (), {"feasible": True})()
