@@ -15,7 +15,7 @@ import time
 
 from rclpy.node import Node
 
-from . import common
+from . import cdr, common
 
 
 class BagReplay(Node):
@@ -96,7 +96,7 @@ class BagReplay(Node):
     def release(self) -> None:
         # Publish every message of the next sample index (one per topic), then wait for its command.
         while (item := self._next()) is not None:
-            index = common.block_extent(item[2])[0]
+            index = cdr.block_extent(item[2])[0]
             if index > self.acked + 1:
                 return
             self._publish(item)

@@ -37,6 +37,16 @@ def register(sub) -> None:
     r.add_argument("--ground-response", default="",
                    help="--ground miniseed: the instrument response (StationXML, dataless SEED or RESP) that "
                         "takes the record from counts to metres (required)")
+    r.add_argument("--no-intra-process", action="store_true",
+                   help="composed: send every message through DDS (default: in-process delivery, DDS only for "
+                        "subscribers outside the process; the same bag)")
+    r.add_argument("--await-subscriber", action="append", default=[], metavar="TOPIC",
+                   help="start only once a subscriber outside the graph is matched on TOPIC (repeatable): it then "
+                        "sees every message")
+    r.add_argument("--rt-priority", type=int, metavar="N",
+                   help="SCHED_FIFO at priority N (1-99) for every process of the graph; refused: said once, run on")
+    r.add_argument("--cpus", default="", metavar="LIST",
+                   help="CPU affinity for every process of the graph, e.g. 1 or 0-1")
     r.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a random one)")
     r.add_argument("--allow-network", action="store_true",
                    help="let DDS discovery leave this machine (default: localhost only)")
@@ -89,7 +99,9 @@ def _cmd_sim(args) -> int:
         report = run_sim(args.config, args.filters, args.duration, args.fs, args.seed, args.bag, mode=args.mode,
                          processes=args.processes, window=args.window, allow_network=args.allow_network,
                          ground=args.ground, ground_path=args.ground_path, ground_response=args.ground_response,
-                         max_lag_s=args.max_lag,
+                         max_lag_s=args.max_lag, intra_process=not args.no_intra_process,
+                         await_subscribers=tuple(args.await_subscriber), rt_priority=args.rt_priority,
+                         cpus=_cpus(args.cpus),
                          domain_id=args.domain_id,
                          progress=progress, force=args.force)
     finally:
@@ -103,8 +115,12 @@ def _cmd_sim(args) -> int:
               f"{report['sim_s']:.1f} sim-s in {report['wall_s']:.2f} wall-s = {report['speed_sim_per_wall']:.2f}x real time")
         if report["mode"] == "realtime":
             lat = report["latency_ms"]
-            print(f"  missed deadlines {report['missed_deadlines']}; cycle latency median {lat['median']:.3f} ms, "
-                  f"p99 {lat['p99']:.3f} ms, max {lat['max']:.3f} ms")
+            if lat["median"] is not None:
+                print(f"  missed deadlines {report['missed_deadlines']}; cycle latency median {lat['median']:.3f} ms, "
+                      f"p99 {lat['p99']:.3f} ms, p99.9 {lat['p99.9']:.3f} ms, max {lat['max']:.3f} ms")
+            sched = report.get("scheduling") or {}
+            print(f"  scheduling: {sched.get('policy')} priority {sched.get('priority')}, CPUs {sched.get('cpus')}"
+                  + (f" (asked for more, refused: {sched['refused']})" if sched.get("refused") else ""))
         status = report["status"]
         print("  controller: " + (", ".join(f"{k} {v}" for k, v in status.items()) if isinstance(status, dict)
                                   else str(status)))
@@ -112,6 +128,17 @@ def _cmd_sim(args) -> int:
     if report.get("error"):
         print(f"etiso sim: error: {report['error']}", file=sys.stderr)
     return int(report.get("exit_code", 0))
+
+
+def _cpus(text: str):
+    if not text:
+        return None
+    from .realtime import parse_cpus
+
+    try:
+        return parse_cpus(text)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 def _cmd_replay(args) -> int:

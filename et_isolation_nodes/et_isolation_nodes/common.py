@@ -46,15 +46,74 @@ def fill_block(m, index: int, fs: float, values, n: int = 1):
 
 
 class BlockPublisher:
-    """A publisher of SampleBlocks with fixed channels and units, one reused message."""
+    """A publisher of SampleBlocks with fixed channels and units, one reused message.
+
+    In a composed run with an in-process bus (:mod:`intra_process`) that
+    carries ``topic``, the block goes to the in-process subscribers directly,
+    in a pooled :class:`~.intra_process.LocalBlock`, and on DDS only while a
+    subscriber outside the process is matched.
+    """
 
     def __init__(self, node, msg_type, topic: str, fs: float, channels, units, frame_id: str):
+        from . import cdr, intra_process
+
         self.pub = node.create_publisher(msg_type, topic, DATA_QOS)
+        self.topic = topic
         self.fs = float(fs)
         self.msg = make_block(msg_type, 0, fs, channels, units, [0.0] * len(channels), frame_id)
+        bus = intra_process.current()
+        self.bus = bus if bus is not None and bus.carries(topic) else None
+        if self.bus is not None:
+            self._encoder = cdr.BlockEncoder(frame_id, channels, units, self.fs)
+            self._pool: list = []
+            self._new_block = lambda: intra_process.LocalBlock(channels, units, self.fs, frame_id)
+            self._stamp_of = cdr.stamp_of
 
     def publish(self, index: int, values, n: int = 1) -> None:
-        self.pub.publish(fill_block(self.msg, index, self.fs, values, n))
+        bus = self.bus
+        if bus is None or self.pub.get_subscription_count():  # in-process, the count is of outside subscribers
+            self.pub.publish(fill_block(self.msg, index, self.fs, values, n))
+        if bus is None:
+            return
+        block = self._pool.pop() if self._pool else self._new_block()
+        block.first_index, block.samples_per_channel = index, n
+        block.stamp_ns = self._stamp_of(index, self.fs)
+        block.data[:] = map(float, values)
+        bus.publish(self.topic, block, self._encode, self._pool.append)
+
+    def _encode(self, block) -> bytes:
+        return self._encoder.encode(block.first_index, block.stamp_ns, block.samples_per_channel, block.data)
+
+
+class Publisher:
+    """A publisher of any message type that uses the in-process bus for the topics it carries (see BlockPublisher)."""
+
+    def __init__(self, node, msg_type, topic: str, qos=DATA_QOS):
+        from . import intra_process
+
+        self.pub = node.create_publisher(msg_type, topic, qos)
+        self.topic = topic
+        bus = intra_process.current()
+        self.bus = bus if bus is not None and bus.carries(topic) else None
+
+    def publish(self, msg) -> None:
+        if self.bus is None or self.pub.get_subscription_count():
+            self.pub.publish(msg)
+        if self.bus is not None:
+            from rclpy.serialization import serialize_message
+
+            self.bus.publish(self.topic, msg, serialize_message)
+
+
+def subscribe(node, msg_type, topic: str, callback, qos=DATA_QOS, raw: bool = False):
+    """node.create_subscription, or, for a topic that this process's in-process bus carries, a bus subscription."""
+    from . import intra_process
+
+    bus = intra_process.current()
+    if bus is not None and bus.carries(topic):
+        bus.subscribe(topic, callback, raw)
+        return None
+    return node.create_subscription(msg_type, topic, callback, qos, raw=raw)
 
 
 def block_samples(msg):
@@ -132,38 +191,6 @@ def spin_until(executor, future) -> None:
         _spinning.remove(stop)
 
 
-def block_extent(raw: bytes) -> tuple[int, int]:
-    """(first_index, samples_per_channel) of a serialised SampleBlock, read off the CDR without deserialising it.
-
-    Layout (little-endian CDR, alignment counted from the end of the 4-byte
-    encapsulation header): stamp (int32, uint32), frame_id (string), first_index
-    (uint64), sample_rate_hz (float64), channels and units (string[]),
-    samples_per_channel (uint32).
-    """
-    base = 4
-
-    def align(pos, n):
-        return pos + (-(pos - base)) % n
-
-    def u32(pos):
-        pos = align(pos, 4)
-        return int.from_bytes(raw[pos:pos + 4], "little"), pos + 4
-
-    pos = base + 8
-    n, pos = u32(pos)
-    pos += n
-    pos = align(pos, 8)
-    first = int.from_bytes(raw[pos:pos + 8], "little")
-    pos = align(pos + 8, 8) + 8
-    for _ in range(2):
-        count, pos = u32(pos)
-        for _ in range(count):
-            n, pos = u32(pos)
-            pos += n
-    samples, _ = u32(pos)
-    return first, samples
-
-
 def run_node(node_factory, args=None) -> int:
     """Init rclpy, spin one node on the EventsExecutor, shut down cleanly on SIGINT; the process's exit code."""
     from rclpy.executors import ExternalShutdownException
@@ -173,13 +200,19 @@ def run_node(node_factory, args=None) -> int:
     node = executor = None
     code = 0
     try:
+        from .realtime import QuietGC, scheduling_from_env
+
+        scheduling_from_env()  # the launcher's --rt-priority / --cpus, before the node's threads start
         node = node_factory()
         executor = EventsExecutor()
         executor.add_node(node)
         from rclpy.task import Future
 
+        quiet = QuietGC()
+        node.create_timer(0.1, quiet.collect)  # the young generations, between callbacks
         # EventsExecutor.spin() has the same flaw as an untimed spin_until_future_complete: spin in slices.
-        spin_until(executor, getattr(node, "done", None) or Future())
+        with quiet:
+            spin_until(executor, getattr(node, "done", None) or Future())
         code = int(getattr(node, "exit_code", 0))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

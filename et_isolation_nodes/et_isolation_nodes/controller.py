@@ -48,7 +48,7 @@ class Controller(LifecycleNode):
         self.index_gaps = self.duplicates = self.disordered = 0
         self.cmd_pub = common.BlockPublisher(self, SampleBlock, common.COMMAND, self.fs, ("force_x", "torque_y"),
                                              ("N", "N m"), "controller")
-        self.status_pub = self.create_publisher(ControllerStatus, common.STATUS, common.DATA_QOS)
+        self.status_pub = common.Publisher(self, ControllerStatus, common.STATUS)
         topics = common.sensor_topics(self.p["sensors"])
         self.slots = {common.HOQI: ((0, "x"), (1, "theta")),
                       topics["x"]: ((2, "x"),), topics["theta"]: ((3, "theta"),)}
@@ -56,8 +56,8 @@ class Controller(LifecycleNode):
             self.slots[topics["x"]] = ((2, "x"), (3, "theta"))
         qos = common.EXTERNAL_QOS if self.p["external_inputs"] else common.DATA_QOS
         for topic in self.slots:
-            self.create_subscription(SampleBlock, topic, lambda m, t=topic: self.on_sensor(t, m), qos)
-        self.create_subscription(Step, common.STEP, self.on_step, common.DATA_QOS)
+            common.subscribe(self, SampleBlock, topic, lambda m, t=topic: self.on_sensor(t, m), qos)
+        common.subscribe(self, Step, common.STEP, self.on_step)
         if self.p["autostart"]:
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                 raise RuntimeError(getattr(self, "configure_error", "configure failed"))

@@ -25,7 +25,7 @@ class NodeSpec:
 
 def build_graph(config: str, filters: str, bag: str, fs: float, seed: int, ground_source: str = "model",
                 ground_path: str = "", kind: str | None = None, mode: str = "lockstep",
-                ground_response: str = "") -> list[NodeSpec]:
+                ground_response: str = "", samples: int = 0) -> list[NodeSpec]:
     if kind is None:
         from offline_opt.models.configuration import load_configuration
 
@@ -51,7 +51,8 @@ def build_graph(config: str, filters: str, bag: str, fs: float, seed: int, groun
 
     run_info = json.dumps({"config": config, "filters": filters, "fs_hz": float(fs), "seed": int(seed), "mode": mode,
                            "sensors": kind, "ground_source": ground_source})
-    nodes.append(NodeSpec("recorder", {"bag": bag, "topics": list(recorded), "run_info": run_info}, (t.RECORDED,),
+    nodes.append(NodeSpec("recorder", {"bag": bag, "topics": list(recorded), "run_info": run_info,
+                                       "samples": int(samples)}, (t.RECORDED,),
                           recorded))
     return nodes
 
@@ -68,3 +69,15 @@ def expected_counts(nodes: list[NodeSpec]) -> dict[str, tuple[int, int]]:
     counts.setdefault(t.COMMAND, [0, 0])[1] += 1
     counts.setdefault(t.RECORDED, [0, 0])[1] += 1
     return {k: (v[0], v[1]) for k, v in counts.items()}
+
+
+def awaited_counts(expected: dict, await_subscribers, carried=frozenset()) -> dict:
+    """The runner's expected (publishers, subscribers) per topic, with one outside subscriber more on each awaited one.
+
+    A topic that the in-process bus carries has no DDS subscriber in the graph: only the outside one counts.
+    """
+    out = {t: c for t, c in expected.items() if t not in carried}
+    for topic in await_subscribers:
+        pubs, subs = expected.get(topic, (0, 0))
+        out[topic] = (pubs, 1 if topic in carried else subs + 1)
+    return out

@@ -32,7 +32,7 @@ class GroundPlayback(Node):
         self.next_index = 0
         self.pub = common.BlockPublisher(self, SampleBlock, common.GROUND, self.fs, ("x", "theta"), ("m", "rad"),
                                          "ground_playback")
-        self.create_subscription(Step, common.STEP, self.on_step, common.DATA_QOS)
+        common.subscribe(self, Step, common.STEP, self.on_step)
 
     def on_step(self, msg) -> None:
         # Everything granted goes out as one block (ground is exogenous: it may run ahead of the loop).

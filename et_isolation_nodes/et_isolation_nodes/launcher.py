@@ -15,6 +15,7 @@ There is no ``launch`` package here, so this does what we need of it:
 """
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -33,8 +34,9 @@ def _pump(name: str, stream, sink) -> None:
 
 
 class Launcher:
-    def __init__(self, nodes, log=None):
+    def __init__(self, nodes, log=None, env: dict | None = None):
         self.nodes = nodes
+        self.env = env or {}  #: added to each child's environment
         self.log = log or (lambda line: print(line, file=sys.stderr, flush=True))
         self.children: dict[str, subprocess.Popen] = {}
         self.threads: list[threading.Thread] = []
@@ -46,7 +48,8 @@ class Launcher:
             params.write_text(yaml.safe_dump({spec.name: {"ros__parameters": spec.params}}))
             cmd = [sys.executable, "-c", "import sys; from offline_opt.cli import main; sys.exit(main())",
                    "node", spec.name, "--ros-args", "--params-file", str(params)]
-            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
+            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
+                                    env={**os.environ, **self.env})
             self.children[spec.name] = proc
             t = threading.Thread(target=_pump, args=(spec.name, proc.stdout, self.log), daemon=True)
             t.start()
@@ -81,22 +84,30 @@ class Launcher:
 
 
 def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None, progress=None,
-                  max_lag_s: float = 0.5) -> dict:
+                  max_lag_s: float = 0.5, await_subscribers=(), rt_priority: int | None = None,
+                  cpus: set[int] | None = None) -> dict:
     from rclpy.experimental import EventsExecutor
 
     from . import common
-    from .graph import expected_counts
+    from .graph import awaited_counts, expected_counts
+    from .realtime import CPUS_ENV, PRIORITY_ENV, QuietGC
     from .sim_runner import SimRunner
 
-    launcher = Launcher(nodes, log)
+    env = {}  # every node process asks for the same scheduling (common.run_node)
+    if rt_priority is not None:
+        env[PRIORITY_ENV] = str(rt_priority)
+    if cpus:
+        env[CPUS_ENV] = ",".join(map(str, sorted(cpus)))
+    launcher = Launcher(nodes, log, env)
+    quiet = QuietGC()
     common.init_ros([])
     runner = executor = None
     failed = None
     t0 = time.perf_counter()
     try:
         launcher.start()
-        runner = SimRunner(n, fs, expected_counts(nodes), mode=mode, window=window, progress=progress,
-                           max_lag_s=max_lag_s)
+        runner = SimRunner(n, fs, awaited_counts(expected_counts(nodes), await_subscribers), mode=mode,
+                           window=window, progress=progress, max_lag_s=max_lag_s, collect_garbage=quiet.collect)
         executor = EventsExecutor()
         executor.add_node(runner)
 
@@ -107,13 +118,15 @@ def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None, pr
                 runner.fail(f"node {failed[0]} exited with code {failed[1]}")
 
         runner.create_timer(0.05, watch_children)
-        common.spin_until(executor, runner.done)
+        with quiet:
+            common.spin_until(executor, runner.done)
     finally:
         interrupted = common.interrupted()
         report = runner.report() if runner is not None else {"samples": n, "fs_hz": fs, "mode": mode}
         common.close_and_shutdown([runner] if runner is not None else [], executor)
         codes = launcher.stop()
-    report.update(processes=True, total_wall_s=time.perf_counter() - t0, exit_codes=codes, status={})
+    report.update(processes=True, total_wall_s=time.perf_counter() - t0, exit_codes=codes, status={},
+                  gc=quiet.report())
     if failed is not None:
         name, code = failed
         report["error"] = f"node {name} exited with code {code} before the run ended; the others were stopped"

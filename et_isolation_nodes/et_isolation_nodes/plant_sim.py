@@ -32,8 +32,8 @@ class PlantSim(Node):
         self.k = 0
         self.pub = common.BlockPublisher(self, SampleBlock, common.PLATFORM, self.fs, ("x", "theta"), ("m", "rad"),
                                          "plant_sim")
-        self.create_subscription(SampleBlock, common.GROUND, self.on_ground, common.DATA_QOS)
-        self.create_subscription(SampleBlock, common.COMMAND, self.on_command, common.DATA_QOS)
+        common.subscribe(self, SampleBlock, common.GROUND, self.on_ground)
+        common.subscribe(self, SampleBlock, common.COMMAND, self.on_command)
 
     def on_ground(self, msg) -> None:
         for i, v in common.block_samples(msg):

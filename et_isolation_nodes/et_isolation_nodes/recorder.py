@@ -10,8 +10,11 @@ the rest).  metadata.yaml is written only when the bag is closed (at the end,
 or on SIGINT/SIGTERM), so a bag cut short by a crash never looks whole.
 ``bag`` must not exist yet.  ``run_info`` (JSON: config, filters, fs, seed,
 mode) goes into metadata.yaml's custom_data for the analysis.  /sim/recorded
-reports how far every SampleBlock topic is written, so the runner can wait for
-the record.
+reports how far every SampleBlock topic is written (every 256 samples, at
+every flush, and at once for the last of ``samples``), so the runner can wait
+for the record.  Blocks are written with their alignment padding zeroed
+(:mod:`cdr`: Fast-CDR leaves it uninitialised), so a lockstep run's bag
+holds the same bytes for the same seed, over DDS or in-process.
 
 A SampleBlock whose samples are already written is dropped and counted
 (``duplicates``): with transient-local durability, a reader whose match with a
@@ -21,11 +24,13 @@ once.  A gap is written as it comes: the analysis names it.
 """
 from __future__ import annotations
 
+import struct
 from pathlib import Path
 
 from rclpy.node import Node
 
 from . import common
+from .cdr import BlockCanonicaliser
 
 TOPIC_TYPES = {t: full.rsplit("/", 1)[-1] for t, full in common.TOPIC_TYPES.items() if t != common.RECORDED}
 
@@ -33,7 +38,7 @@ TOPIC_TYPES = {t: full.rsplit("/", 1)[-1] for t, full in common.TOPIC_TYPES.item
 class Recorder(Node):
     DEFAULTS = {"bag": "", "topics": [common.GROUND, common.PLATFORM, common.HOQI, common.OMNISENS,
                                       common.COMMAND, common.STATUS], "flush_s": 0.5,
-                "run_info": ""}
+                "run_info": "", "samples": 0}
 
     def __init__(self, params: dict | None = None):
         super().__init__("recorder", parameter_overrides=common.overrides(params))
@@ -57,36 +62,53 @@ class Recorder(Node):
             self.writer.set_custom_data("et_isolation.run", p["run_info"])
         self.writer.open()
         self.path = path
+        self.samples = int(p["samples"])  #: samples the run will have (0: not known)
         self.connections = {}
+        self.store = store
+        #: topic -> its blocks with zeroed padding (Fast-CDR leaves padding uninitialised: see cdr)
+        self.canonical: dict[str, BlockCanonicaliser] = {}
         self.counts: dict[str, int] = {}  #: topic -> samples written (SampleBlock topics)
         self.duplicates: dict[str, int] = {}  #: topic -> re-delivered blocks dropped
         for topic in p["topics"]:
             type_name = TOPIC_TYPES[topic]
             conn = self.writer.add_connection(topic, f"msgs_schema/msg/{type_name}", typestore=store)
             self.connections[topic] = conn
+            sub = common.subscribe(self, getattr(schema, type_name), topic,
+                                   lambda raw, t=topic: self.on_message(t, raw), raw=True)
             if type_name == "SampleBlock":
                 self.counts[topic] = 0
-            self.create_subscription(getattr(schema, type_name), topic,
-                                     lambda raw, t=topic: self.on_message(t, raw), common.DATA_QOS, raw=True)
-        self.recorded_pub = self.create_publisher(schema.Step, common.RECORDED, common.DATA_QOS)
+                # in-process (sub is None), the bytes come from cdr.BlockEncoder: their padding is zero already
+                self.canonical[topic] = BlockCanonicaliser(zeroed=sub is None)
+        self.recorded_pub = common.Publisher(self, schema.Step, common.RECORDED)
+        from rclpy.serialization import serialize_message
+
+        for topic, type_name in ((t, TOPIC_TYPES[t]) for t in p["topics"] if t not in self.canonical):
+            # rosbags builds its (de)serialisers on first use: 12 ms at the controller's first status, a
+            # realtime run's deadline missed ten times over.  Built here, at configure time.
+            full = f"msgs_schema/msg/{type_name}"
+            store.serialize_cdr(store.deserialize_cdr(serialize_message(getattr(schema, type_name)()), full), full)
         self.Step = schema.Step
         self.create_timer(float(p["flush_s"]), self.flush)
         self._reported = -1
 
     def on_message(self, topic: str, raw: bytes) -> None:
-        block = common.block_extent(raw) if topic in self.counts else None
-        if block is not None and self.counts[topic] and block[0] < self.counts[topic]:
-            self.duplicates[topic] = self.duplicates.get(topic, 0) + 1
-            return
+        canonical = self.canonical.get(topic)
+        if canonical is not None:
+            raw, first, n = canonical(raw)
+            if self.counts[topic] and first < self.counts[topic]:
+                self.duplicates[topic] = self.duplicates.get(topic, 0) + 1
+                return
+        else:  # a rare message (the controller's status): rosbags' serialiser writes zero padding
+            type_name = f"msgs_schema/msg/{TOPIC_TYPES[topic]}"
+            raw = self.store.serialize_cdr(self.store.deserialize_cdr(raw, type_name), type_name)
         sec = int.from_bytes(raw[4:8], "little", signed=True)
         nsec = int.from_bytes(raw[8:12], "little")
-        self.writer.write(self.connections[topic], sec * 1_000_000_000 + nsec, raw)
-        if block is not None:
-            first, n = block
+        append_message(self.writer, self.connections[topic], sec * 1_000_000_000 + nsec, raw)
+        if canonical is not None:
             self.counts[topic] = first + n  # samples written so far on this topic
             done = min(self.counts.values()) - 1
-            if done >= self._reported + 256:
-                self.report(done)
+            if done >= self._reported + 256 or (done == self.samples - 1 and done > self._reported):
+                self.report(done)  # the last sample at once: the runner waits for it to end the run
 
     def report(self, done: int) -> None:
         m = self.Step()
@@ -111,6 +133,37 @@ class Recorder(Node):
                                       + ", ".join(f"{t} {n}" for t, n in sorted(self.duplicates.items())))
         if self.writer.storage is not None:
             self.writer.close()
+
+
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # MCAP Message record: opcode, length, channel, sequence, log and publish time
+
+
+def append_message(writer, connection, timestamp: int, data: bytes) -> None:
+    """What ``rosbags.rosbag2.Writer.write`` does for an MCAP bag without compression, in one pack.
+
+    rosbags 0.11.9 (pinned) spends about 14 us a message on checks and six
+    small writes; a recorder of a lockstep run writes four or five messages a
+    sample.  The same bookkeeping (counts, statistics, the chunk's index) and
+    the same bytes: ``tests/nodes/test_intra_process.py`` compares both
+    writers' files.
+    """
+    storage = writer.storage
+    cid = connection.id
+    storage.message_start_time = min(timestamp, storage.message_start_time)
+    storage.message_end_time = max(timestamp, storage.message_end_time)
+    storage.channel_stats[cid] += 1
+    chunk = storage.chunk
+    chunk.message_start_time = min(timestamp, chunk.message_start_time)
+    chunk.message_end_time = max(timestamp, chunk.message_end_time)
+    bio = chunk.bio
+    chunk.msgs[cid].append((timestamp, bio.tell()))
+    bio.write(_MESSAGE_HEAD.pack(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
+    bio.write(data)
+    writer.counts[cid] += 1
+    writer.min_timestamp = min(timestamp, writer.min_timestamp)
+    writer.max_timestamp = max(timestamp, writer.max_timestamp)
+    if bio.tell() > 2**20:
+        storage.close_chunk()
 
 
 def main(args=None) -> int:

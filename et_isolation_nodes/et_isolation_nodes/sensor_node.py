@@ -32,9 +32,9 @@ class SensorNode(Node):
         self.k = 0
         em = self.emulator
         self.pub = common.BlockPublisher(self, SampleBlock, self.topic, self.fs, em.channels, em.units, self.node_name)
-        self.create_subscription(SampleBlock, common.PLATFORM, self.on_platform, common.DATA_QOS)
+        common.subscribe(self, SampleBlock, common.PLATFORM, self.on_platform)
         if self.needs_ground:
-            self.create_subscription(SampleBlock, common.GROUND, self.on_ground, common.DATA_QOS)
+            common.subscribe(self, SampleBlock, common.GROUND, self.on_ground)
 
     def make_emulator(self, cfg, fs, seed, calibration):
         raise NotImplementedError

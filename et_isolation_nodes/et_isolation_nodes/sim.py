@@ -16,7 +16,7 @@ from offline_opt.errors import ConfigError
 
 from . import common
 from .domain import reserve_domain_id
-from .graph import build_graph, expected_counts
+from .graph import awaited_counts, build_graph, expected_counts
 
 
 def preflight(config: str, filters: str, bag: str, fs: float, duration: float, force: bool = False) -> None:
@@ -42,10 +42,15 @@ def preflight(config: str, filters: str, bag: str, fs: float, duration: float, f
 def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, bag: str, mode: str = "lockstep",
             processes: bool = False, window: int = 64, domain_id: int | None = None, allow_network: bool = False,
             log=None, ground: str = "model", ground_path: str = "", progress=None, force: bool = False,
-            ground_response: str = "", max_lag_s: float = 0.5) -> dict:
+            ground_response: str = "", max_lag_s: float = 0.5, intra_process: bool = True,
+            await_subscribers=(), rt_priority: int | None = None, cpus: set[int] | None = None) -> dict:
     """Run the graph for ``duration`` s of sim time and record the bag; the runner's report.
 
     ``progress(commands_in, n_samples)`` is called about 20 times a second.
+    ``intra_process`` (composed only): in-process delivery (:mod:`.intra_process`); False sends every
+    message through DDS.  ``await_subscribers``: topics on which a subscriber outside the graph must be
+    matched before the run starts (it then sees every message).  ``rt_priority``, ``cpus``: SCHED_FIFO
+    and CPU affinity for every process of the graph (:mod:`.realtime`; refused: said once, run on).
     """
     if not max_lag_s > 0:
         raise ConfigError(f"--max-lag: must be > 0 s, got {max_lag_s:g}")
@@ -58,9 +63,18 @@ def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, ba
                           f"(the record is in counts)")
     if ground_response and not Path(ground_response).is_file():
         raise ConfigError(f"--ground-response: {ground_response!r} does not exist")
+    from .common_topics import TOPIC_TYPES
+
+    unknown = [t for t in await_subscribers if t not in TOPIC_TYPES]
+    if unknown:
+        raise ConfigError(f"--await-subscriber: {', '.join(unknown)} is not a topic of the graph "
+                          f"({', '.join(sorted(TOPIC_TYPES))})")
+    if rt_priority is not None and not 1 <= rt_priority <= 99:
+        raise ConfigError(f"--rt-priority: expected 1 to 99 (SCHED_FIFO's range), got {rt_priority}")
     nodes = build_graph(config, str(Path(filters).resolve()), str(Path(bag).resolve()), fs, seed, mode=mode,
                         ground_source=ground, ground_path=str(Path(ground_path).resolve()) if ground_path else "",
-                        ground_response=str(Path(ground_response).resolve()) if ground_response else "")
+                        ground_response=str(Path(ground_response).resolve()) if ground_response else "",
+                        samples=int(round(duration * fs)))
     n = int(round(duration * fs))
     if domain_id is None:  # the caller's ROS_DOMAIN_ID if set (to meet real sensors), else one of our own
         env_id = os.environ.get("ROS_DOMAIN_ID", "")
@@ -68,36 +82,62 @@ def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, ba
     if not allow_network:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    from .realtime import request_scheduling
+
+    # before any node: the threads that DDS and the executor start inherit the policy
+    scheduling = request_scheduling(rt_priority, cpus, say=log)
     if processes:
         from .launcher import run_processes
 
-        return run_processes(nodes, n, fs, mode, window, log=log, progress=progress, max_lag_s=max_lag_s)
-    return _run_composed(nodes, n, fs, mode, window, progress, max_lag_s)
+        report = run_processes(nodes, n, fs, mode, window, log=log, progress=progress, max_lag_s=max_lag_s,
+                               await_subscribers=await_subscribers, rt_priority=rt_priority, cpus=cpus)
+    else:
+        report = _run_composed(nodes, n, fs, mode, window, progress, max_lag_s, intra_process, await_subscribers)
+    report["scheduling"] = scheduling
+    return report
 
 
-def _run_composed(nodes, n, fs, mode, window, progress=None, max_lag_s: float = 0.5) -> dict:
+def _run_composed(nodes, n, fs, mode, window, progress=None, max_lag_s: float = 0.5, use_bus: bool = True,
+                  await_subscribers=()) -> dict:
     from rclpy.experimental import EventsExecutor
 
+    from . import common_topics as topics
+    from .intra_process import Bus, installed
+    from .realtime import QuietGC
     from .registry import node_class
     from .sim_runner import SimRunner
 
+    bus = None
+    if use_bus:
+        # /sim/step only in lockstep: in realtime the runner's clock thread publishes it, and the callbacks must
+        # run in the executor's thread (over DDS they do).
+        carried = {t for spec in nodes for t in spec.publishes} | {topics.STEP}
+        if mode == "realtime":
+            carried.discard(topics.STEP)
+        bus = Bus(carried)
     common.init_ros([])
     built = []
     runner = executor = None
+    quiet = QuietGC()
     try:
-        for spec in nodes:
-            built.append(node_class(spec.name)(spec.params))
-        runner = SimRunner(n, fs, expected_counts(nodes), mode=mode, window=window, progress=progress,
-                           max_lag_s=max_lag_s)
+        with installed(bus):
+            for spec in nodes:
+                built.append(node_class(spec.name)(spec.params))
+            expected = awaited_counts(expected_counts(nodes), await_subscribers, bus.topics if bus else frozenset())
+            runner = SimRunner(n, fs, expected, mode=mode, window=window, progress=progress, max_lag_s=max_lag_s,
+                               collect_garbage=quiet.collect)
         executor = EventsExecutor()
         for node in built + [runner]:
             executor.add_node(node)
         t0 = time.perf_counter()
-        common.spin_until(executor, runner.done)
+        with quiet:
+            common.spin_until(executor, runner.done)
         report = runner.report()
         report["total_wall_s"] = time.perf_counter() - t0
         report["status"] = _controller_status(built)
         report["processes"] = False
+        report["intra_process"] = {"messages": bus.delivered} if bus is not None else None
+        report["gc"] = quiet.report()
         stopped_by = common.interrupted()
         if stopped_by:
             report["error"] = f"interrupted ({stopped_by}): the graph was stopped and the bag closed"

@@ -35,7 +35,7 @@ GRANT_RING = 1 << 16
 class SimRunner(Node):
     def __init__(self, n_samples: int, fs: float, expected: dict, mode: str = "lockstep", window: int = 1,
                  backlog: int = 8192, stall_timeout_s: float = 30.0, match_timeout_s: float = 60.0, progress=None,
-                 max_lag_s: float = 0.5):
+                 max_lag_s: float = 0.5, collect_garbage=None):
         super().__init__("sim_runner")
         from msgs_schema.msg import SampleBlock, Step
 
@@ -49,9 +49,9 @@ class SimRunner(Node):
             raise ValueError(f"max_lag_s must be > 0, got {max_lag_s}")
         self.max_lag_s = float(max_lag_s)
         self._rt_t0 = None  #: the realtime clock's start (perf_counter)
-        self.step_pub = self.create_publisher(Step, common.STEP, common.DATA_QOS)
-        self.create_subscription(SampleBlock, common.COMMAND, self.on_command, common.DATA_QOS)
-        self.create_subscription(Step, common.RECORDED, self.on_recorded, common.DATA_QOS)
+        self.step_pub = common.Publisher(self, Step, common.STEP)
+        common.subscribe(self, SampleBlock, common.COMMAND, self.on_command)
+        common.subscribe(self, Step, common.RECORDED, self.on_recorded)
         self.acked = -1
         self.recorded = -1
         self.granted = -1
@@ -74,7 +74,16 @@ class SimRunner(Node):
 
         self.done = Future()  #: completes when the run is over (spin_until_future_complete on it)
         self.progress = progress  #: called as progress(commands_in, n_samples) from the timer, if given
+        #: called from the timer, between callbacks: the young generations' collection (realtime.QuietGC)
+        self.collect_garbage = collect_garbage
         self._timer = self.create_timer(0.05, self.tick)
+        # On the in-process bus a grant's whole chain (ground, plant, sensors, controller, command) runs inside
+        # the call that publishes it; granting again from the command's callback would make the whole run one
+        # callback, and the timers (the recorder's flush, this tick) and a signal would wait for its end.  So
+        # there the next grant is the executor's next event: a cancelled timer, reset (about 4 us here).
+        self._in_process = self.step_pub.bus is not None
+        self._grant_timer = self.create_timer(1e-9, self._deferred_grant)
+        self._grant_timer.cancel()
         self._thread = None
 
     # -- start-up --------------------------------------------------------------------------------
@@ -115,6 +124,8 @@ class SimRunner(Node):
             return
         if self.progress is not None:
             self.progress(self.acked + 1, self.n)
+        if self.collect_garbage is not None:
+            self.collect_garbage()
         if self.acked >= self.n - 1 and self.recorded >= self.n - 1:
             self.finish()
         elif (self.mode == "realtime" and self._rt_t0 is not None and self.acked < self.n - 1
@@ -146,12 +157,17 @@ class SimRunner(Node):
         self.step_pub.publish(m)
 
     def grant(self) -> None:
-        # With a window of W, grants go out W/2 samples at a time (one step message each), so that the
-        # ground comes in blocks; with W = 1 this is the strict one-sample handshake.
-        target = min(self.acked + self.window, self.recorded + self.backlog, self.n - 1)
-        if target - self.granted >= max(1, self.window // 2) or (target == self.n - 1 and target > self.granted):
-            self.granted = target
-            self.publish_step(target)
+        # With a window of W, grants go out W/2 samples at a time, one step message each, so that the ground
+        # comes in blocks; with W = 1 this is the strict one-sample handshake.  Always the same quanta, however
+        # late the call: the ground's blocks (and so the bag) do not depend on when the grant is made.
+        limit = min(self.acked + self.window, self.recorded + self.backlog, self.n - 1)
+        quantum = max(1, self.window // 2)
+        while limit - self.granted >= quantum:
+            self.granted += quantum
+            self.publish_step(self.granted)
+        if limit == self.n - 1 and limit > self.granted:
+            self.granted = limit
+            self.publish_step(limit)
 
     def realtime_loop(self) -> None:
         period = 1.0 / self.fs
@@ -187,14 +203,24 @@ class SimRunner(Node):
                 self.max_abs_command = max(self.max_abs_command, max(abs(v) for v in values))
         self.last_progress = time.monotonic()
         if self.mode == "lockstep":
+            self._grant_soon()
+
+    def _grant_soon(self) -> None:
+        if not self._in_process:
             self.grant()
+        elif self._grant_timer.is_canceled():
+            self._grant_timer.reset()
+
+    def _deferred_grant(self) -> None:
+        self._grant_timer.cancel()
+        self.grant()
 
     def on_recorded(self, msg) -> None:
         if msg.node == "recorder":
             self.recorded = max(self.recorded, msg.index)
             self.last_progress = time.monotonic()
             if self.mode == "lockstep":
-                self.grant()
+                self._grant_soon()
 
     # -- the end ---------------------------------------------------------------------------------
     def finish(self) -> None:
@@ -225,5 +251,6 @@ class SimRunner(Node):
             out.update(missed_deadlines=self.missed,
                        latency_ms={"median": float(np.median(lat) * 1e3) if lat.size else None,
                                    "p99": float(np.percentile(lat, 99) * 1e3) if lat.size else None,
+                                   "p99.9": float(np.percentile(lat, 99.9) * 1e3) if lat.size else None,
                                    "max": float(np.max(lat) * 1e3) if lat.size else None})
         return out

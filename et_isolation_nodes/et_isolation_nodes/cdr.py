@@ -1,0 +1,197 @@
+"""cdr: a SampleBlock's serialised form (little-endian CDR, as rmw_fastrtps writes it), read and written without rclpy.
+
+Two things rclpy cannot do cheaply:
+
+* :class:`BlockLayout` finds where the fields of a serialised block sit, once
+  per layout (frame_id, channels, units), so the recorder reads a block's
+  index and length at fixed offsets and zeroes its alignment padding: Fast-CDR
+  leaves the padding bytes uninitialised (seen here: two processes serialise
+  the same message with different padding), which would make two bags of one
+  seed differ in bytes that carry nothing.
+* :class:`BlockEncoder` writes a block from its fields with zero padding: the
+  in-process path (:mod:`intra_process`) hands the recorder these bytes,
+  the same bytes the DDS path gives once its padding is zeroed.
+
+Layout (alignment counted from the end of the 4-byte encapsulation header):
+stamp (int32, uint32), frame_id (string), first_index (uint64),
+sample_rate_hz (float64), channels and units (string[]),
+samples_per_channel (uint32), data (float64[]).
+
+Examples
+--------
+>>> enc = BlockEncoder("plant_sim", ("x", "theta"), ("m", "rad"), 1024.0)
+>>> raw = enc.encode(5, stamp_of(5, 1024.0), 1, [1.0, 2.0])
+>>> layout = BlockLayout.of(raw)
+>>> layout.extent(raw)
+(5, 1)
+"""
+from __future__ import annotations
+
+import struct
+
+_BASE = 4  #: CDR alignment is counted from the end of the encapsulation header
+
+
+def _align(pos: int, n: int) -> int:
+    return pos + (-(pos - _BASE)) % n
+
+
+def _u32(raw, pos: int) -> tuple[int, int]:
+    return int.from_bytes(raw[pos:pos + 4], "little"), pos + 4
+
+
+class BlockLayout:
+    """Offsets of one SampleBlock layout: the fixed fields, the padding, where the data start.
+
+    ``key`` is every byte before the data that does not change from block to
+    block of one publisher (frame_id, the rate, channels and units, padding
+    zeroed): :meth:`matches` tells whether another block has this layout.
+    """
+
+    __slots__ = ("first_index_at", "samples_at", "count_at", "data_at", "padding", "key_spans", "key")
+
+    def __init__(self, first_index_at, samples_at, count_at, data_at, padding, key_spans, key):
+        self.first_index_at, self.samples_at, self.count_at, self.data_at = first_index_at, samples_at, count_at, data_at
+        self.padding, self.key_spans, self.key = padding, key_spans, key
+
+    @classmethod
+    def of(cls, raw) -> "BlockLayout":
+        """Walk one serialised block (the slow path: once per layout)."""
+        padding = []
+
+        def align(pos, n):
+            to = _align(pos, n)
+            if to > pos:
+                padding.append((pos, to))
+            return to
+
+        pos = _BASE + 8
+        n, pos = _u32(raw, pos)
+        pos += n
+        frame_end = pos
+        pos = align(pos, 8)
+        first_index_at = pos
+        pos += 8
+        rate_at = pos  # already 8-aligned after a uint64
+        pos += 8
+        for _ in range(2):
+            pos = align(pos, 4)
+            count, pos = _u32(raw, pos)
+            for _ in range(count):
+                pos = align(pos, 4)
+                n, pos = _u32(raw, pos)
+                pos += n
+        pos = align(pos, 4)
+        samples_at = pos
+        pos += 4
+        count_at = pos  # 4-aligned after a uint32
+        pos += 4
+        data_at = align(pos, 8)
+        padding = tuple(padding)
+        key_spans = ((_BASE + 8, frame_end), (rate_at, samples_at))
+        layout = cls(first_index_at, samples_at, count_at, data_at, padding, key_spans, b"")
+        layout.key = layout._key(layout.zero_padding(raw))
+        return layout
+
+    def _key(self, raw) -> bytes:
+        return b"".join(bytes(raw[a:b]) for a, b in self.key_spans)
+
+    def zero_padding(self, raw) -> bytearray:
+        """A copy of ``raw`` with every padding byte before the data set to 0."""
+        out = bytearray(raw)
+        for a, b in self.padding:
+            out[a:b] = bytes(b - a)
+        return out
+
+    def matches(self, canonical) -> bool:
+        """Whether a block (padding already zeroed) has this layout: same fixed bytes, enough data."""
+        if len(canonical) < self.data_at:
+            return False
+        if self._key(canonical) != self.key:
+            return False
+        count = int.from_bytes(canonical[self.count_at:self.count_at + 4], "little")
+        return len(canonical) == self.data_at + 8 * count
+
+    def extent(self, raw) -> tuple[int, int]:
+        """(first_index, samples_per_channel) of a block of this layout."""
+        return (int.from_bytes(raw[self.first_index_at:self.first_index_at + 8], "little"),
+                int.from_bytes(raw[self.samples_at:self.samples_at + 4], "little"))
+
+
+class BlockCanonicaliser:
+    """Blocks of one topic with their padding zeroed, the layout walked once per layout (not per block)."""
+
+    def __init__(self, zeroed: bool = False):
+        self.layout: BlockLayout | None = None
+        self.zeroed = zeroed  #: the blocks come from a BlockEncoder: padding is zero, only the extent is read
+
+    def __call__(self, raw) -> tuple[bytes, int, int]:
+        """(canonical bytes, first_index, samples_per_channel) of one serialised block."""
+        layout = self.layout
+        if self.zeroed and layout is not None:
+            first, n = layout.extent(raw)
+            return raw, first, n
+        if layout is not None:
+            out = layout.zero_padding(raw)
+            if layout.matches(out):
+                first, n = layout.extent(out)
+                return bytes(out), first, n
+        layout = self.layout = BlockLayout.of(raw)
+        out = layout.zero_padding(raw)
+        first, n = layout.extent(out)
+        return bytes(out), first, n
+
+
+def _string(s: str) -> bytes:
+    b = s.encode() + b"\0"
+    return struct.pack("<I", len(b)) + b
+
+
+class BlockEncoder:
+    """Serialise blocks of one publisher (fixed frame_id, channels, units) with zero padding."""
+
+    def __init__(self, frame_id: str, channels, units, sample_rate_hz: float):
+        out = bytearray(b"\x00\x01\x00\x00")  # CDR little-endian encapsulation
+        out += bytes(8)  # stamp
+        out += _string(frame_id)
+
+        def pad(n):
+            out.extend(bytes(_align(len(out), n) - len(out)))
+
+        pad(8)
+        self.first_index_at = len(out)
+        out += bytes(8)
+        out += struct.pack("<d", float(sample_rate_hz))
+        for seq in (channels, units):
+            pad(4)
+            out += struct.pack("<I", len(seq))
+            for s in seq:
+                pad(4)
+                out += _string(s)
+        pad(4)
+        self.samples_at = len(out)
+        out += bytes(4)
+        self.count_at = len(out)
+        out += bytes(4)
+        pad(8)
+        self.head = bytes(out)
+
+    def encode(self, first_index: int, stamp_ns: int, samples_per_channel: int, data) -> bytes:
+        """The bytes of one block (``data`` sample-major, as in the message)."""
+        head = bytearray(self.head)
+        sec, nsec = divmod(stamp_ns, 1_000_000_000)
+        struct.pack_into("<iI", head, _BASE, sec, nsec)
+        struct.pack_into("<Q", head, self.first_index_at, first_index)
+        struct.pack_into("<I", head, self.samples_at, samples_per_channel)
+        struct.pack_into("<I", head, self.count_at, len(data))
+        return bytes(head) + struct.pack(f"<{len(data)}d", *data)
+
+
+def stamp_of(index: int, fs: float) -> int:
+    """The stamp (ns) of sample ``index`` at ``fs``: exact for an integer rate."""
+    return (index * 1_000_000_000) // int(fs) if float(fs).is_integer() else int(round(index / fs * 1e9))
+
+
+def block_extent(raw) -> tuple[int, int]:
+    """(first_index, samples_per_channel) of one serialised SampleBlock, read off the CDR without deserialising it."""
+    return BlockLayout.of(raw).extent(raw)
