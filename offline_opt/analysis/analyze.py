@@ -191,6 +191,7 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
                                    f"{TRANSIENT_FLOOR_HZ:g} Hz (at least {MIN_DISCARD_S:g} s)" if auto_discard else "given"},
               "freq_hz": fpos.tolist()}
     agreement = {}
+    expected_by_band = _bands_expected(graph, pred, fs, seg, fpos, [sel[1:] for _lo, _hi, sel, _eff in chosen])
     for i, loop in enumerate(("x", "theta")):
         meas = (px if loop == "x" else pt)[1:]
         result[f"{loop}_measured"] = np.sqrt(meas).tolist()
@@ -198,9 +199,9 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
         result[f"{loop}_open"] = np.sqrt(open_loop[i]).tolist()
         result[f"{loop}_xi"] = models.xi(loop, fpos, weighted=False).tolist()  # the physical optimum
         rows = []
-        for lo, hi, sel, eff in bands(f, n_avg):
+        for b, (lo, hi, sel, eff) in enumerate(chosen):
             s = sel[1:]
-            expected = _band_expected(graph, i, fs, seg, fpos[s])
+            expected = expected_by_band[b][i]
             rows.append({"band_hz": [float(lo), float(hi)], "effective_averages": float(eff),
                          "db": float(10 * np.log10(np.mean(meas[s]) / expected))})
         d = np.array([r["db"] for r in rows])
@@ -281,21 +282,34 @@ def startup_transient_s(cfg, sos: dict, fs: float, decay_times: float = 10.0, fl
     return max(MIN_DISCARD_S, decay_times * slowest)
 
 
-def _band_expected(graph, i: int, fs: float, seg: int, f_bins) -> float:
-    """Mean over a band's bins of the Welch estimate the model predicts.
+NARROW_BAND_BINS = 1024  #: bands of up to this many bins go through the window's kernel (welch_expected)
 
-    Bands of up to 1024 bins through the window's kernel, bin by bin
-    (welch_expected); wider ones as the mean of the model at every bin, where
-    the kernel's few-bin smoothing only touches the edges.
+
+def _bands_expected(graph, pred, fs: float, seg: int, fpos, selections) -> list:
+    """Per band, the mean over its bins of the Welch estimate the model predicts: [[x, theta], ...].
+
+    Bands of up to NARROW_BAND_BINS bins through the window's kernel, bin by
+    bin (:class:`welch_expected.WelchKernel`: the model evaluated once, on the
+    kernel's grid, for every such band and both loops); wider ones as the mean
+    of the model ``pred`` at every bin, where the kernel's few-bin smoothing
+    only touches the edges.  What the window sees is the pre-whitened spectrum.
     """
     from .streaming_welch import difference_gain
-    from .welch_expected import expected_welch_psd
+    from .welch_expected import WelchKernel
 
-    psd = lambda g: graph.platform_psd(g)[i]
-    if f_bins.size <= 1024:  # what the window sees is the pre-whitened spectrum
-        white = lambda g: psd(g) * difference_gain(g, fs, PREWHITEN)
-        return float(np.mean(expected_welch_psd(white, fs, seg, f_bins) / difference_gain(f_bins, fs, PREWHITEN)))
-    return float(np.mean(psd(f_bins)))
+    narrow = [s for s in selections if 0 < np.count_nonzero(s) <= NARROW_BAND_BINS]
+    kernel = white = None
+    if narrow:
+        kernel = WelchKernel(fs, seg, max(float(fpos[s].max()) for s in narrow))
+        white = graph.platform_psd(kernel.grid_hz) * difference_gain(kernel.grid_hz, fs, PREWHITEN)
+    out = []
+    for s in selections:
+        if 0 < np.count_nonzero(s) <= NARROW_BAND_BINS:
+            e = kernel.expected(white, fpos[s]) / difference_gain(fpos[s], fs, PREWHITEN)
+            out.append([float(np.mean(e[0])), float(np.mean(e[1]))])
+        else:
+            out.append([float(np.mean(pred[0][s])), float(np.mean(pred[1][s]))])
+    return out
 
 
 def report_text(r: dict) -> str:

@@ -1,0 +1,184 @@
+"""Benchmark: a hardware-in-the-loop rig around the controller node alone.
+
+Run:  .venv/bin/python benchmarks/hil.py [--config omnisens] [--duration 60] [--rates 512 1024 2048 4096]
+                                        [--rt-priority N]
+
+What a HIL bench has: the controller runs in its own process
+(``etiso node controller`` with ``external_inputs: true``: volatile
+subscriptions, as for a real sensor's driver), and this process stands in for
+the hardware.  It is plain rclpy, none of our sensor nodes: a thread paced by
+the wall clock publishes sample k of the HoQI and of the inertial sensor(s)
+every 1/fs s (seeded noise at the sensors' level), and the executor's thread
+timestamps each command that comes back on /controller/command.
+
+Per rate it prints the misses (a command not back when the next sample is
+due, or never back) and the round trip from the last sensor message of
+sample k to its command (p50, p99, p99.9, max).  Goal: 1024 Hz with no miss
+in 60 s and a p99 round trip < 0.5 ms; moonshot 4096 Hz.  ``--rt-priority``:
+SCHED_FIFO for the controller and for the rig (said once where refused).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def start_controller(config: str, filters: Path, fs: float, env: dict, log: Path) -> subprocess.Popen:
+    params = {"filters": str(filters), "sensors": config, "fs": float(fs), "external_inputs": True,
+              "missing_after": 0}
+    args = [a for k, v in params.items() for a in ("-p", f"{k}:={json.dumps(v) if isinstance(v, str) else v}")]
+    cmd = [sys.executable, "-c", "import sys; from offline_opt.cli import main; sys.exit(main())",
+           "node", "controller", "--ros-args", *args]
+    return subprocess.Popen(cmd, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT, text=True)
+
+
+def wait_for(predicate, timeout_s: float, what: str, spin) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"hil: {what} after {timeout_s:g} s")
+        spin(0.05)
+
+
+def run_rate(config: str, fs: float, duration: float, filters: Path, env: dict, tmp: Path, rt_priority) -> dict:
+    import rclpy
+    from msgs_schema.msg import SampleBlock
+    from rclpy.experimental import EventsExecutor
+
+    from et_isolation_nodes import common
+    from et_isolation_nodes.common_topics import COMMAND, HOQI, sensor_topics
+
+    log = tmp / f"controller_{int(fs)}.log"
+    ctrl = start_controller(config, filters, fs, env, log)
+    rclpy.init()
+    node = rclpy.create_node("hil_rig")
+    executor = EventsExecutor()
+    executor.add_node(node)
+    n = int(round(duration * fs))
+    sent = np.full(n, np.nan)
+    back = np.full(n, np.nan)
+    try:
+        topics = [HOQI] + sorted(set(sensor_topics(config).values()))
+        channels = {t: ("x", "theta") for t in topics}
+        if config == "brs_t360":  # the T360 gives x, the BRS theta
+            channels = {HOQI: ("x", "theta"), "/sensors/t360": ("x",), "/sensors/brs": ("theta",)}
+        pubs = {t: node.create_publisher(SampleBlock, t, common.EXTERNAL_QOS) for t in topics}
+        msgs = {t: common.make_block(SampleBlock, 0, fs, channels[t], ["m" if c == "x" else "rad" for c in channels[t]],
+                                     [0.0] * len(channels[t]), "hil_rig") for t in topics}
+
+        def on_command(msg):
+            now = time.perf_counter()
+            for i in range(msg.first_index, msg.first_index + msg.samples_per_channel):
+                if 0 <= i < n and np.isnan(back[i]):
+                    back[i] = now
+
+        node.create_subscription(SampleBlock, COMMAND, on_command, common.EXTERNAL_QOS)
+
+        def spin(t):
+            executor.spin_once(timeout_sec=t)
+
+        wait_for(lambda: all(p.get_subscription_count() >= 1 for p in pubs.values())
+                 and node.count_publishers(COMMAND) >= 1, 60.0, "the controller's topics not matched", spin)
+        wait_for(lambda: "active:" in log.read_text(), 60.0, "the controller not active (see " + str(log) + ")", spin)
+        rng = np.random.default_rng(0)
+        noise = rng.normal(scale=1e-9, size=(n, 2))
+        period = 1.0 / fs
+
+        def rig():
+            if rt_priority is not None:
+                from et_isolation_nodes.realtime import request_scheduling
+
+                request_scheduling(rt_priority)
+            t0 = time.perf_counter() + 0.05
+            for k in range(n):
+                due = t0 + k * period
+                while True:
+                    now = time.perf_counter()
+                    if now >= due:
+                        break
+                    if due - now > 2e-4:
+                        time.sleep(due - now - 1e-4)
+                x, th = noise[k]
+                for t in topics:
+                    values = [x if c == "x" else th for c in channels[t]]
+                    pubs[t].publish(common.fill_block(msgs[t], k, fs, values, 1))
+                sent[k] = time.perf_counter()
+            rig.t0 = t0
+
+        thread = threading.Thread(target=rig, daemon=True)
+        thread.start()
+        while thread.is_alive():
+            spin(0.01)
+        end = time.monotonic() + 1.0  # the last commands
+        while time.monotonic() < end and np.isnan(back[-1]):
+            spin(0.01)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown()
+        ctrl.send_signal(2)
+        try:
+            ctrl.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            ctrl.kill()
+    t0 = rig.t0
+    next_due = t0 + (np.arange(n) + 1) * (1.0 / fs)
+    missed = int(np.sum(~(back <= next_due)))  # late, or never back
+    rtt = (back - sent)[np.isfinite(back)] * 1e3
+    pct = {p: float(np.percentile(rtt, p)) if rtt.size else None for p in (50, 99, 99.9)}
+    return {"fs": fs, "samples": n, "missed": missed, "never_back": int(np.sum(np.isnan(back))),
+            "rtt_ms": {"p50": pct[50], "p99": pct[99], "p99.9": pct[99.9], "max": float(rtt.max()) if rtt.size else None}}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--config", default="omnisens", choices=("omnisens", "brs_t360"))
+    ap.add_argument("--duration", type=float, default=60.0, help="s of wall time per rate")
+    ap.add_argument("--rates", type=float, nargs="+", default=[512.0, 1024.0, 2048.0, 4096.0])
+    ap.add_argument("--rt-priority", type=int)
+    args = ap.parse_args()
+    warnings.simplefilter("ignore")
+    from et_isolation_nodes.common import localhost_env
+    from et_isolation_nodes.domain import reserve_domain_id
+    from et_isolation_nodes.realtime import PRIORITY_ENV, request_scheduling
+    from offline_opt.export.nominal import nominal_filters_document
+
+    domain = reserve_domain_id()
+    os.environ.update(localhost_env(domain))
+    env = dict(os.environ)
+    if args.rt_priority is not None:
+        env[PRIORITY_ENV] = str(args.rt_priority)
+    sched = request_scheduling(args.rt_priority)
+    tmp = Path(tempfile.mkdtemp(prefix="etiso-hil-"))
+    print(f"HIL rig benchmark, {args.config}, nominal filters, controller in its own process; {os.cpu_count()} cores; "
+          f"rig {sched['policy']} (rt-priority {args.rt_priority or 'not asked'})", flush=True)
+    best, clean = None, True
+    for fs in sorted(args.rates):
+        filters = tmp / f"filters_{int(fs)}.json"
+        filters.write_text(json.dumps(nominal_filters_document(args.config, fs)))
+        r = run_rate(args.config, fs, args.duration, filters, env, tmp, args.rt_priority)
+        rtt = r["rtt_ms"]
+        print(f"HIL {fs:6.0f} Hz, {args.duration:g} s: missed {r['missed']} of {r['samples']} "
+              f"({r['never_back']} never back); round trip p50 {rtt['p50']:.3f} ms p99 {rtt['p99']:.3f} ms "
+              f"p99.9 {rtt['p99.9']:.3f} ms max {rtt['max']:.3f} ms", flush=True)
+        clean = clean and r["missed"] == 0  # the highest rate below which every rate was clean
+        best = fs if clean else best
+    print(f"HIL: highest fs with no miss in {args.duration:g} s: {best or 'none'} Hz "
+          f"(goal 1024 Hz with p99 < 0.5 ms, moonshot 4096 Hz)", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
