@@ -173,3 +173,22 @@ def test_the_streamed_mcap_reads_what_rosbags_reads(tmp_path):
     mcap.write_bytes(data[: len(data) // 2])
     with pytest.raises(ValueError, match="cut|past the end"):
         sum(1 for _ in stream_messages(bag, topics))
+
+
+@pytest.mark.parametrize("fs, nperseg", [(1024.0, 2**15), (64.0, 256)])
+def test_the_kernel_on_its_grid_gives_the_bin_by_bin_expected_welch_estimate(fs, nperseg):
+    """WelchKernel (the model once, on the kernel's grid) against expected_welch_psd (the model at every f - v)."""
+    from offline_opt.analysis.welch_expected import WelchKernel, expected_welch_psd
+
+    def psd(f):  # a sharp peak and a steep slope, where the window's smoothing matters
+        f = np.asarray(f, float)
+        return 1e-12 / (1 + ((f - 0.2) / 0.01) ** 2) + 1e-16 * (1 + (1.0 / f) ** 4)
+
+    df = fs / nperseg
+    f_bins = np.arange(1, 400) * df
+    kernel = WelchKernel(fs, nperseg, float(f_bins.max()))
+    got = kernel.expected(np.vstack([psd(kernel.grid_hz), 2 * psd(kernel.grid_hz)]), f_bins)
+    ref = expected_welch_psd(psd, fs, nperseg, f_bins)
+    assert np.allclose(got[0], ref, rtol=1e-12, atol=0) and np.allclose(got[1], 2 * ref, rtol=1e-12, atol=0)
+    with pytest.raises(ValueError, match="beyond the kernel's grid"):
+        kernel.expected(psd(kernel.grid_hz), [f_bins.max() + 20 * df])
