@@ -121,7 +121,7 @@ class Recorder(Node):
         storage = self.writer.storage
         if storage is not None:
             if storage.chunk.bio.tell():
-                storage.close_chunk()  # rosbags' MCAP writer keeps the chunk in memory until 1 MiB
+                close_chunk(storage)  # rosbags' MCAP writer keeps the chunk in memory until 1 MiB
             storage.bio.flush()
         if self.counts:
             self.report(min(self.counts.values()) - 1)
@@ -163,7 +163,59 @@ def append_message(writer, connection, timestamp: int, data: bytes) -> None:
     writer.min_timestamp = min(timestamp, writer.min_timestamp)
     writer.max_timestamp = max(timestamp, writer.max_timestamp)
     if bio.tell() > 2**20:
-        storage.close_chunk()
+        close_chunk(storage)
+
+
+def close_chunk(storage) -> None:
+    """``rosbags``' MCAP ``close_chunk`` (0.11.9), the message index packed in one call: the same bytes.
+
+    rosbags writes the index of a chunk two integers at a time (about 3 ms for
+    the 2,500 messages of half a second at 1024 Hz, a realtime run's deadline
+    missed three times over at every flush).
+    """
+    from collections import defaultdict
+    from io import BytesIO
+    from itertools import chain
+
+    from rosbags.rosbag2.storage_mcap import (PendingChunk, write_record, write_string, write_uint16, write_uint32,
+                                              write_uint64)
+
+    chunk = storage.chunk
+    rec = BytesIO()
+    write_uint64(rec, chunk.message_start_time)
+    write_uint64(rec, chunk.message_end_time)
+    write_uint64(rec, chunk.bio.tell())
+    write_uint32(rec, 0)
+    compressed = storage.compressor(chunk.bio.getvalue())
+    write_string(rec, storage.compression)
+    write_uint64(rec, len(compressed))
+    rec.write(compressed)
+    chunk_start = storage.bio.tell()
+    write_record(storage.bio, 0x06, rec)
+    chunk_end = storage.bio.tell()
+    offsets = []
+    for cid, msgs in chunk.msgs.items():
+        offsets.append((cid, storage.bio.tell()))
+        rec = BytesIO()
+        write_uint16(rec, cid)
+        write_uint32(rec, len(msgs) * 16)
+        rec.write(struct.pack(f"<{2 * len(msgs)}Q", *chain.from_iterable(msgs)))  # (log time, offset) pairs
+        write_record(storage.bio, 0x07, rec)
+    rec = BytesIO()
+    write_uint64(rec, chunk.message_start_time)
+    write_uint64(rec, chunk.message_end_time)
+    write_uint64(rec, chunk_start)
+    write_uint64(rec, chunk_end - chunk_start)
+    write_uint32(rec, len(offsets) * 10)
+    for cid, offset in offsets:
+        write_uint16(rec, cid)
+        write_uint64(rec, offset)
+    write_uint64(rec, storage.bio.tell() - chunk_end)
+    write_string(rec, storage.compression)
+    write_uint64(rec, len(compressed))
+    write_uint64(rec, chunk.bio.tell())
+    storage.chunks.append(rec)
+    storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
 
 
 def main(args=None) -> int:

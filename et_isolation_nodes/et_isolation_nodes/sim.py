@@ -109,11 +109,9 @@ def _run_composed(nodes, n, fs, mode, window, progress=None, max_lag_s: float = 
 
     bus = None
     if use_bus:
-        # /sim/step only in lockstep: in realtime the runner's clock thread publishes it, and the callbacks must
-        # run in the executor's thread (over DDS they do).
+        # /sim/step too: in realtime the runner's executor timer grants (sim_runner), so every callback runs
+        # in the executor's thread.
         carried = {t for spec in nodes for t in spec.publishes} | {topics.STEP}
-        if mode == "realtime":
-            carried.discard(topics.STEP)
         bus = Bus(carried)
     common.init_ros([])
     built = []

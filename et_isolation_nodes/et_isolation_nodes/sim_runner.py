@@ -5,9 +5,13 @@
   computes with the same inputs whatever the CPU's speed: the same seed gives
   the same payloads.  Grants never run more than ``backlog`` samples ahead of
   what the recorder has written.
-* realtime: a thread grants one sample every 1/fs s of wall time; a command
-  that is not in when the next grant is due is a missed deadline.  Cycle
-  latency: from a grant to its command.  A graph that cannot keep up does not
+* realtime: sample k is granted when it is due, at k / fs s of wall time; a
+  command that is not in when the next sample is due (or never comes) is a
+  missed deadline.  Cycle latency: from the time a sample was due to its
+  command.  Composed with the in-process bus, a timer of the executor grants
+  (the sample's whole chain then runs in that callback, in the executor's
+  thread); otherwise (``--processes``, ``--no-intra-process``) a thread of its
+  own paces the grants, which go out on DDS.  A graph that cannot keep up does not
   drift on with growing queues: once its last command is more than
   ``max_lag_s`` (0.5 s) behind the clock, the run stops and fails, saying so;
   so a realtime run ends within its duration plus ``max_lag_s``, whatever the
@@ -142,18 +146,24 @@ class SimRunner(Node):
         self.last_progress = time.monotonic()
         if self.mode == "lockstep":
             self.grant()
+        elif self._in_process:
+            self._rt_t0 = time.perf_counter()
+            self._rt_lag_samples = int(np.ceil(self.max_lag_s * self.fs))
+            # four ticks a sample (a tick finds nothing due in a few us): a sample is granted at most a quarter
+            # of a period after it is due; the callback grants everything due, however late it runs
+            self._rt_timer = self.create_timer(0.1 / self.fs, self._realtime_tick)
         else:
             self._thread = threading.Thread(target=self.realtime_loop, daemon=True)
             self._thread.start()
 
     # -- pacing ----------------------------------------------------------------------------------
-    def publish_step(self, k: int) -> None:
+    def publish_step(self, k: int, due: float | None = None) -> None:
         m = self.Step()
         m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(k * 1e9 / self.fs), 1_000_000_000)
         m.index = k
         m.node = "sim_runner"
         with self._lock:
-            self.grant_times[k % GRANT_RING] = time.perf_counter()
+            self.grant_times[k % GRANT_RING] = time.perf_counter() if due is None else due
         self.step_pub.publish(m)
 
     def grant(self) -> None:
@@ -182,16 +192,31 @@ class SimRunner(Node):
                 if due - now > 2e-4:
                     time.sleep(due - now - 1e-4)
             with self._lock:
-                if k > 0 and self.acked < k - 1:
-                    self.missed += 1
                 behind = k - 1 - self.acked
                 self.granted = k
             if behind > lag_samples:
                 self.fail(self._behind_message(k, behind))
                 return
-            self.publish_step(k)
+            self.publish_step(k, due)
             if self.finished:
                 return
+
+    def _realtime_tick(self) -> None:
+        if self.finished:
+            self._rt_timer.cancel()
+            return
+        now = time.perf_counter()
+        due_k = min(int((now - self._rt_t0) * self.fs), self.n - 1)
+        while self.granted < due_k and not self.finished:
+            k = self.granted + 1
+            behind = k - 1 - self.acked
+            if behind > self._rt_lag_samples:
+                self.fail(self._behind_message(k, behind))
+                return
+            self.granted = k
+            self.publish_step(k, self._rt_t0 + k / self.fs)  # the chain runs in this call
+        if self.granted >= self.n - 1:
+            self._rt_timer.cancel()
 
     def on_command(self, msg) -> None:
         now = time.perf_counter()
@@ -200,6 +225,8 @@ class SimRunner(Node):
                 self.acked = max(self.acked, i)
                 if 0 <= i < self.n and self.granted - i < GRANT_RING:
                     self.latency[i] = now - self.grant_times[i % GRANT_RING]
+                if self._rt_t0 is not None and now > self._rt_t0 + (i + 1) / self.fs:
+                    self.missed += 1  # in after the next sample was due
                 self.max_abs_command = max(self.max_abs_command, max(abs(v) for v in values))
         self.last_progress = time.monotonic()
         if self.mode == "lockstep":
@@ -248,7 +275,7 @@ class SimRunner(Node):
                "speed_sim_per_wall": sim_s / wall if wall > 0 else float("nan"),
                "commands": self.acked + 1, "max_abs_command": self.max_abs_command, "error": self.error}
         if self.mode == "realtime":
-            out.update(missed_deadlines=self.missed,
+            out.update(missed_deadlines=self.missed + max(self.granted - self.acked, 0),  # + granted, never in
                        latency_ms={"median": float(np.median(lat) * 1e3) if lat.size else None,
                                    "p99": float(np.percentile(lat, 99) * 1e3) if lat.size else None,
                                    "p99.9": float(np.percentile(lat, 99.9) * 1e3) if lat.size else None,

@@ -69,11 +69,11 @@ def test_the_bus_delivers_breadth_first_in_publishing_order_and_releases_each_me
         bus.subscribe("/c", print)
 
 
-def test_the_recorders_write_gives_the_file_that_rosbags_gives(tmp_path):
+def test_the_recorders_write_and_flush_give_the_file_that_rosbags_gives(tmp_path):
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     from et_isolation_nodes import cdr
-    from et_isolation_nodes.recorder import append_message
+    from et_isolation_nodes.recorder import append_message, close_chunk
     from offline_opt.analysis.bag_io import typestore_with_schema
 
     store = typestore_with_schema()
@@ -87,6 +87,10 @@ def test_the_recorders_write_gives_the_file_that_rosbags_gives(tmp_path):
         conn = w.add_connection("/platform/motion", "msgs_schema/msg/SampleBlock", typestore=store)
         for k, raw in enumerate(msgs):
             write(w, conn, cdr.stamp_of(k, FS), raw)
+            if name == "ours" and k % 5000 == 4999:  # the recorder's flush
+                close_chunk(w.storage)
+            elif k % 5000 == 4999:
+                w.storage.close_chunk()
         w.close()
         files.append(((tmp_path / name / "bag" / "bag.mcap").read_bytes(),
                       (tmp_path / name / "bag" / "metadata.yaml").read_text()))
