@@ -10,7 +10,8 @@ Run:  .venv/bin/python benchmarks/graph.py [--config omnisens] [--lockstep-s 20]
 * realtime: for fs in 256, 512, 1024, 2048, 4096 Hz, the missed deadlines over
   --realtime-s of wall time and the cycle latency (p50, p99, p99.9, max); the
   highest fs with none.  Goals: 1024 Hz composed, 512 Hz with --processes.
-* --rt-priority N: every run asks for SCHED_FIFO at N (the policy it got is printed).
+* --rt-priority N: every realtime run asks for SCHED_FIFO at N (the policy it got is printed); lockstep
+  runs do not (a busy SCHED_FIFO loop starves the threads it waits on).
 * --profile: where a composed lockstep run's time goes (cProfile, top 20 by own time).
 
 The filters are each configuration's nominal design (offline_opt.export.nominal), so
@@ -39,7 +40,7 @@ def main() -> int:
     ap.add_argument("--skip-realtime", action="store_true")
     ap.add_argument("--skip-lockstep", action="store_true")
     ap.add_argument("--profile", action="store_true")
-    ap.add_argument("--rt-priority", type=int, help="SCHED_FIFO priority for every run (refused: said, run on)")
+    ap.add_argument("--rt-priority", type=int, help="SCHED_FIFO priority for the realtime runs (refused: said, run on)")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -68,7 +69,7 @@ def main() -> int:
                 "processes": ({"processes": True}, "--processes", 3, 5)}
     for key in (() if args.skip_lockstep else lockstep):
         kw, label, goal, moon = lockstep[key]
-        speeds = [run(duration=args.lockstep_s, rt_priority=args.rt_priority, **kw)["speed_sim_per_wall"]
+        speeds = [run(duration=args.lockstep_s, **kw)["speed_sim_per_wall"]
                   for _ in range(args.repeats)]
         target = f"goal >= {goal}x, moonshot >= {moon}x" if goal else "the old path, for the ratio"
         print(f"lockstep 1024 Hz {label}: median {statistics.median(speeds):.2f}x real time "

@@ -101,6 +101,8 @@ def _cmd_ground_asd(args) -> int:
 
 
 JOBS_HELP = "worker processes for the starts (at most the cores; results do not depend on it)"
+SCHEDULER_HELP = ("a Dask distributed scheduler, e.g. tcp://10.0.0.5:8786: the starts run as tasks on its workers "
+                  "instead of --jobs local processes (same seed, same design)")
 SEED_HELP = "start k is drawn from numpy.random.default_rng([seed, k]): same seed, same design"
 
 
@@ -110,6 +112,7 @@ def _design_study(sub, name: str, help_text: str, starts: int, starts_help: str,
     p.add_argument("config", help="omnisens, brs_t360 or a YAML path")
     p.add_argument("--starts", type=int, default=starts, help=starts_help)
     p.add_argument("--jobs", type=int, default=1, help=JOBS_HELP)
+    p.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
     p.add_argument("--seed", type=int, default=0, help=SEED_HELP)
     p.add_argument("--fs", type=float, default=1024.0, help="node rate of the sampled check")
     p.add_argument("--out", required=True, help=out_help)
@@ -121,7 +124,8 @@ def _design_study(sub, name: str, help_text: str, starts: int, starts_help: str,
 def _cmd_sweep(args) -> int:
     from offline_opt.synthesis.order_sweep import run_sweep
 
-    run_sweep(args.config, args.starts, args.jobs, args.seed, args.out, args.fs, args.force, tol=args.tol)
+    run_sweep(args.config, args.starts, args.jobs, args.seed, args.out, args.fs, args.force, tol=args.tol,
+              scheduler=args.scheduler)
     print(f"wrote {args.out}")
     return 0
 
@@ -130,7 +134,8 @@ def _cmd_siso_mimo(args) -> int:
     from offline_opt.synthesis.siso_mimo import run_siso_mimo
 
     try:
-        doc = run_siso_mimo(args.config, args.starts, args.jobs, args.seed, args.out, args.fs, args.force)
+        doc = run_siso_mimo(args.config, args.starts, args.jobs, args.seed, args.out, args.fs, args.force,
+                            scheduler=args.scheduler)
     except RuntimeError as exc:
         print(f"etiso siso-mimo: {exc}", file=sys.stderr)
         return 3
@@ -144,7 +149,7 @@ def _cmd_optimize(args) -> int:
 
     try:
         s = run_optimize(args.config, args.starts, args.jobs, args.seed, args.out, args.fs, args.force,
-                         gamma=args.gamma, quiet=args.quiet)
+                         gamma=args.gamma, quiet=args.quiet, scheduler=args.scheduler)
     except DesignRejected as exc:
         print(f"etiso optimize: design rejected: {exc}", file=sys.stderr)
         return 3
@@ -235,6 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("config", help="omnisens, brs_t360 or a YAML path")
     o.add_argument("--starts", type=int, default=30, help="seeded starts of the multi-start; the best feasible one is exported")
     o.add_argument("--jobs", type=int, default=1, help=JOBS_HELP)
+    o.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
     o.add_argument("--seed", type=int, default=0, help=SEED_HELP)
     o.add_argument("--out", required=True, help="output folder")
     o.add_argument("--fs", type=float, default=1024.0, help="node rate for the discrete check and the SOS export")

@@ -21,7 +21,7 @@ class DesignRejected(RuntimeError):
 
 
 def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: float, force: bool,
-                 gamma: float | None = None, quiet: bool = False) -> dict:
+                 gamma: float | None = None, quiet: bool = False, scheduler: str | None = None) -> dict:
     from offline_opt.models.configuration import load_configuration
     from offline_opt.synthesis.discrete import discrete_check
     from offline_opt.export.design_files import filters_document, write_design
@@ -60,7 +60,7 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         bar.update(1)
 
     res = synthesise(gp_design, orders, gamma, starts=starts, jobs=jobs, seed=seed, constraints=Constraints.of(sp),
-                     max_iter=sp.max_iter, progress=progress, sampled=(gp, fs))
+                     max_iter=sp.max_iter, progress=progress, sampled=(gp, fs), scheduler=scheduler)
     if bar is not None:
         bar.close()
     costs = [r.cost for r in res.starts]
@@ -109,6 +109,7 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         "best_start": best.index,
         "seed": seed,
         "jobs": jobs,
+        "scheduler": scheduler,
         "wall_s": time.perf_counter() - t0,
         "synthesis_wall_s": res.wall_s,
         "evaluations": int(sum(r.nfev for r in res.starts)),

@@ -28,6 +28,6 @@ if sys.version_info < (3, 11):
 PY
 [ -x "$VENV/bin/python" ] || "$PYTHON" -m venv "$VENV"
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check --upgrade pip
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check -e ".[test,ros]"
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check -e ".[test,ros,cluster]"
 "$VENV/bin/python" scripts/build_msgs.py
 echo "setup: $VENV ready"

@@ -202,8 +202,10 @@ def run_node(node_factory, args=None) -> int:
     try:
         from .realtime import QuietGC, scheduling_from_env
 
-        scheduling_from_env()  # the launcher's --rt-priority / --cpus, before the node's threads start
         node = node_factory()
+        # the launcher's --rt-priority / --cpus (the controller's process): after the node's DDS threads,
+        # before the executor's (see sim._run_composed)
+        scheduling_from_env()
         executor = EventsExecutor()
         executor.add_node(node)
         from rclpy.task import Future

@@ -36,7 +36,7 @@ def _pump(name: str, stream, sink) -> None:
 class Launcher:
     def __init__(self, nodes, log=None, env: dict | None = None):
         self.nodes = nodes
-        self.env = env or {}  #: added to each child's environment
+        self.env = env or {}  #: node name -> variables added to that child's environment
         self.log = log or (lambda line: print(line, file=sys.stderr, flush=True))
         self.children: dict[str, subprocess.Popen] = {}
         self.threads: list[threading.Thread] = []
@@ -49,7 +49,7 @@ class Launcher:
             cmd = [sys.executable, "-c", "import sys; from offline_opt.cli import main; sys.exit(main())",
                    "node", spec.name, "--ros-args", "--params-file", str(params)]
             proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
-                                    env={**os.environ, **self.env})
+                                    env={**os.environ, **self.env.get(spec.name, {})})
             self.children[spec.name] = proc
             t = threading.Thread(target=_pump, args=(spec.name, proc.stdout, self.log), daemon=True)
             t.start()
@@ -90,24 +90,27 @@ def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None, pr
 
     from . import common
     from .graph import awaited_counts, expected_counts
-    from .realtime import CPUS_ENV, PRIORITY_ENV, QuietGC
+    from .realtime import CPUS_ENV, PRIORITY_ENV, QuietGC, request_scheduling
     from .sim_runner import SimRunner
 
-    env = {}  # every node process asks for the same scheduling (common.run_node)
+    # The controller's process alone asks for the scheduling (common.run_node): every node at SCHED_FIFO on two
+    # cores livelocked (two processes spinning at 95 % before the run had started).
+    env = {}
     if rt_priority is not None:
         env[PRIORITY_ENV] = str(rt_priority)
     if cpus:
         env[CPUS_ENV] = ",".join(map(str, sorted(cpus)))
-    launcher = Launcher(nodes, log, env)
+    launcher = Launcher(nodes, log, {"controller": env})
     quiet = QuietGC()
     common.init_ros([])
     runner = executor = None
-    failed = None
+    failed = scheduling = None
     t0 = time.perf_counter()
     try:
         launcher.start()
         runner = SimRunner(n, fs, awaited_counts(expected_counts(nodes), await_subscribers), mode=mode,
                            window=window, progress=progress, max_lag_s=max_lag_s, collect_garbage=quiet.collect)
+        scheduling = request_scheduling(rt_priority, cpus, say=log)  # the runner's process: its clock thread
         executor = EventsExecutor()
         executor.add_node(runner)
 
@@ -126,7 +129,7 @@ def run_processes(nodes, n: int, fs: float, mode: str, window: int, log=None, pr
         common.close_and_shutdown([runner] if runner is not None else [], executor)
         codes = launcher.stop()
     report.update(processes=True, total_wall_s=time.perf_counter() - t0, exit_codes=codes, status={},
-                  gc=quiet.report())
+                  gc=quiet.report(), scheduling=scheduling)
     if failed is not None:
         name, code = failed
         report["error"] = f"node {name} exited with code {code} before the run ended; the others were stopped"

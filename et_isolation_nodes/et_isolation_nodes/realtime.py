@@ -55,6 +55,9 @@ def request_scheduling(priority: int | None, cpus: set[int] | None = None, say=N
     """
     say = say or (lambda line: print(line, file=sys.stderr, flush=True))
     refused = []
+    global _before
+    if _before is None:
+        _before = (os.sched_getscheduler(0), os.sched_getparam(0), os.sched_getaffinity(0))
     if priority is not None:
         if not 1 <= int(priority) <= 99:
             raise ValueError(f"--rt-priority: expected 1 to 99 (SCHED_FIFO's range), got {priority}")
@@ -73,6 +76,24 @@ def request_scheduling(priority: int | None, cpus: set[int] | None = None, say=N
     policy = os.sched_getscheduler(0)
     return {"policy": _POLICIES.get(policy, str(policy)), "priority": os.sched_getparam(0).sched_priority,
             "cpus": sorted(os.sched_getaffinity(0)), "refused": "; ".join(refused) or None}
+
+
+_before = None  #: this process's scheduling before the first request_scheduling
+
+
+def restore_scheduling() -> None:
+    """Back to the policy, priority and CPUs this process had before :func:`request_scheduling` (a run inside a
+    longer-lived process, a benchmark's or a test's, leaves no SCHED_FIFO behind)."""
+    global _before
+    if _before is None:
+        return
+    policy, param, cpus = _before
+    _before = None
+    try:
+        os.sched_setscheduler(0, policy, param)
+        os.sched_setaffinity(0, cpus)
+    except OSError:  # lowering one's own policy is always allowed; an affinity may not be, and does no harm
+        pass
 
 
 def scheduling_from_env(say=None) -> dict | None:

@@ -82,28 +82,29 @@ def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, ba
     if not allow_network:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(domain_id)
-    from .realtime import request_scheduling
+    from .realtime import restore_scheduling
 
-    # before any node: the threads that DDS and the executor start inherit the policy
-    scheduling = request_scheduling(rt_priority, cpus, say=log)
-    if processes:
-        from .launcher import run_processes
+    try:
+        if processes:
+            from .launcher import run_processes
 
-        report = run_processes(nodes, n, fs, mode, window, log=log, progress=progress, max_lag_s=max_lag_s,
-                               await_subscribers=await_subscribers, rt_priority=rt_priority, cpus=cpus)
-    else:
-        report = _run_composed(nodes, n, fs, mode, window, progress, max_lag_s, intra_process, await_subscribers)
-    report["scheduling"] = scheduling
+            report = run_processes(nodes, n, fs, mode, window, log=log, progress=progress, max_lag_s=max_lag_s,
+                                   await_subscribers=await_subscribers, rt_priority=rt_priority, cpus=cpus)
+        else:
+            report = _run_composed(nodes, n, fs, mode, window, progress, max_lag_s, intra_process,
+                                   await_subscribers, rt_priority, cpus, log)
+    finally:
+        restore_scheduling()
     return report
 
 
 def _run_composed(nodes, n, fs, mode, window, progress=None, max_lag_s: float = 0.5, use_bus: bool = True,
-                  await_subscribers=()) -> dict:
+                  await_subscribers=(), rt_priority=None, cpus=None, log=None) -> dict:
     from rclpy.experimental import EventsExecutor
 
     from . import common_topics as topics
     from .intra_process import Bus, installed
-    from .realtime import QuietGC
+    from .realtime import QuietGC, request_scheduling
     from .registry import node_class
     from .sim_runner import SimRunner
 
@@ -124,6 +125,10 @@ def _run_composed(nodes, n, fs, mode, window, progress=None, max_lag_s: float = 
             expected = awaited_counts(expected_counts(nodes), await_subscribers, bus.topics if bus else frozenset())
             runner = SimRunner(n, fs, expected, mode=mode, window=window, progress=progress, max_lag_s=max_lag_s,
                                collect_garbage=quiet.collect)
+        # After the nodes (their DDS threads stay under the default policy: at SCHED_FIFO, Fast DDS threads that
+        # wait on each other spun at 95 % of both cores here and starved the graph), before the executor, whose
+        # timers thread inherits it with this one.
+        scheduling = request_scheduling(rt_priority, cpus, say=log)
         executor = EventsExecutor()
         for node in built + [runner]:
             executor.add_node(node)
@@ -136,6 +141,7 @@ def _run_composed(nodes, n, fs, mode, window, progress=None, max_lag_s: float = 
         report["processes"] = False
         report["intra_process"] = {"messages": bus.delivered} if bus is not None else None
         report["gc"] = quiet.report()
+        report["scheduling"] = scheduling
         stopped_by = common.interrupted()
         if stopped_by:
             report["error"] = f"interrupted ({stopped_by}): the graph was stopped and the bag closed"

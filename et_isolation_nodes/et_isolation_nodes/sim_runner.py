@@ -34,6 +34,8 @@ from . import common
 
 #: Grant times kept for the latest this many samples; far more than can be in flight (the backlog).
 GRANT_RING = 1 << 16
+#: In-process lockstep: grants made inside one executor callback for at most this long (see _grant_soon).
+GRANT_SLICE_S = 0.02
 
 
 class SimRunner(Node):
@@ -82,12 +84,15 @@ class SimRunner(Node):
         self.collect_garbage = collect_garbage
         self._timer = self.create_timer(0.05, self.tick)
         # On the in-process bus a grant's whole chain (ground, plant, sensors, controller, command) runs inside
-        # the call that publishes it; granting again from the command's callback would make the whole run one
-        # callback, and the timers (the recorder's flush, this tick) and a signal would wait for its end.  So
-        # there the next grant is the executor's next event: a cancelled timer, reset (about 4 us here).
+        # the call that publishes it; granting again from the command's callback all the time would make the
+        # whole run one callback, and the timers (the recorder's flush, this tick) and a signal would wait for
+        # its end.  So a grant is made at once while the executor's callback that began the chain has run less
+        # than GRANT_SLICE_S, and otherwise at the executor's next event: a cancelled timer, reset (a few us
+        # here, but now and then some ms: a slice of 20 ms makes that rare and cheap).
         self._in_process = self.step_pub.bus is not None
         self._grant_timer = self.create_timer(1e-9, self._deferred_grant)
         self._grant_timer.cancel()
+        self._slice_start = 0.0  #: when the executor callback that runs the current chain began
         self._thread = None
 
     # -- start-up --------------------------------------------------------------------------------
@@ -145,6 +150,7 @@ class SimRunner(Node):
         self.t_start = time.perf_counter()
         self.last_progress = time.monotonic()
         if self.mode == "lockstep":
+            self._slice_start = time.perf_counter()
             self.grant()
         elif self._in_process:
             self._rt_t0 = time.perf_counter()
@@ -233,13 +239,14 @@ class SimRunner(Node):
             self._grant_soon()
 
     def _grant_soon(self) -> None:
-        if not self._in_process:
-            self.grant()
+        if not self._in_process or time.perf_counter() - self._slice_start < GRANT_SLICE_S:
+            self.grant()  # on the bus: delivered once the message being delivered is done (breadth-first)
         elif self._grant_timer.is_canceled():
             self._grant_timer.reset()
 
     def _deferred_grant(self) -> None:
         self._grant_timer.cancel()
+        self._slice_start = time.perf_counter()
         self.grant()
 
     def on_recorded(self, msg) -> None:

@@ -29,7 +29,6 @@ import copy
 import dataclasses
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import scipy.optimize
@@ -418,8 +417,9 @@ class SynthesisResult:
 def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int = 30, jobs: int = 1,
                seed: int = 0, constraints: Constraints = Constraints(stability_margin=3e-4), max_iter: int = 100,
                progress=None, sampled: tuple[GeneralizedPlant, float] | None = None,
-               warm: list[list[TunableFilter]] | None = None) -> SynthesisResult:
-    """Run ``starts`` seeded local optimisations on ``jobs`` processes; keep the best feasible one.
+               warm: list[list[TunableFilter]] | None = None, scheduler: str | None = None) -> SynthesisResult:
+    """Run ``starts`` seeded local optimisations on ``jobs`` processes (or, with ``scheduler``, as tasks of a
+    Dask cluster: :mod:`backends`); keep the best feasible one.  The same seed gives the same result on any.
 
     ``constraints``: what every start must hold (usually ``Constraints.of(cfg.synthesis)``).
     ``sampled = (plant, fs)``: a start is feasible only if its filters also
@@ -432,23 +432,11 @@ def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int =
         got = Orders(**{name: flt.order for name, flt in zip(FILTER_NAMES, filters)})
         if got != orders:
             raise ValueError(f"a warm start has orders {got}, the synthesis {orders}")
-    args = (gp, orders, gamma, constraints, max_iter, seed, sampled, warm)
-    results: list[StartResult] = []
-    if jobs <= 1:
-        _init_worker(*args)
-        for i in range(starts):
-            results.append(_run_start(i))
-            if progress:
-                progress(results)
-    else:
-        import multiprocessing
+    from .backends import run_tasks
 
-        ctx = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker, initargs=args) as pool:
-            for res in pool.map(_run_start, range(starts)):
-                results.append(res)
-                if progress:
-                    progress(results)
+    args = (gp, orders, gamma, constraints, max_iter, seed, sampled, warm)
+    results: list[StartResult] = run_tasks(_init_worker, args, _run_start, range(starts), jobs=jobs,
+                                           scheduler=scheduler, progress=progress)
     results.sort(key=lambda r: r.index)
     feasible = [r for r in results if r.feasible]
     best = min(feasible, key=lambda r: r.h2_sq) if feasible else None

@@ -56,7 +56,7 @@ def _best_cost(res) -> float:
 def sweep_orders(gp_design, gamma: float, *, sampled, starts: int = 2, jobs: int = 1, seed: int = 0,
                  constraints: Constraints = Constraints(stability_margin=3e-4), max_iter: int = 100, tol: float = 0.02,
                  start: Orders = MINIMAL, max_order: int = 10, patience: int = 2,
-                 log=None) -> tuple[Orders, list[SweepStep]]:
+                 log=None, scheduler: str | None = None) -> tuple[Orders, list[SweepStep]]:
     """The chosen orders and every synthesis the sweep ran, in order."""
     def run(orders: Orders, raised: str, parent: SweepStep | None = None) -> SweepStep:
         t0 = time.perf_counter()
@@ -65,7 +65,7 @@ def sweep_orders(gp_design, gamma: float, *, sampled, starts: int = 2, jobs: int
             rng = np.random.default_rng([seed, 1, *orders.in_contract_order()])
             warm = continuation_starts(parent.filters, raised, starts, rng)
         res = synthesise(gp_design, orders, gamma, starts=starts, jobs=jobs, seed=seed, constraints=constraints,
-                         max_iter=max_iter, sampled=sampled, warm=warm)
+                         max_iter=max_iter, sampled=sampled, warm=warm, scheduler=scheduler)
         cost, filters, inherited = _best_cost(res), getattr(res.best, "filters", None), False
         if warm is not None and not cost <= parent.cost:  # the lower design, embedded, is still the best
             cost, filters, inherited = parent.cost, raised_filters(parent.filters, raised), True
@@ -120,7 +120,7 @@ PAPER_TABLE_2 = {"omnisens": (94, 6, 4, 6, 1), "brs_t360": (84, 8, 6, 7, 3)}
 
 
 def run_sweep(config: str, starts: int, jobs: int, seed: int, out: str, fs: float = 1024.0, force: bool = False,
-              tol: float = 0.02, log=print) -> dict:
+              tol: float = 0.02, log=print, scheduler: str | None = None) -> dict:
     """``etiso sweep``: the sweep on a configuration's design plant; writes ``out`` (JSON) and returns it."""
     import json
     from pathlib import Path
@@ -141,7 +141,7 @@ def run_sweep(config: str, starts: int, jobs: int, seed: int, out: str, fs: floa
     log(f"{cfg.name}: order sweep, {starts} start(s) per trial, stop below {100 * tol:g} % improvement")
     chosen, history = sweep_orders(gp_design, sp.gamma_theta, sampled=(gp, fs), starts=starts, jobs=jobs, seed=seed,
                                    constraints=Constraints.of(sp), max_iter=sp.max_iter,
-                                   tol=tol, log=log)
+                                   tol=tol, log=log, scheduler=scheduler)
     doc = {"config": cfg.name, "plant_states": gp.states, "chosen": dataclasses.asdict(chosen),
            "paper_table_2": dict(zip(("P", "K_x", "K_theta", "H_x", "H_theta"), PAPER_TABLE_2.get(cfg.name, ()))),
            "tol": tol, "starts_per_trial": starts, "seed": seed, "gamma_theta": sp.gamma_theta,

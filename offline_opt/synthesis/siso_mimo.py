@@ -16,7 +16,6 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -72,17 +71,12 @@ def _siso_start(index: int) -> dict:
 
 
 def siso_design(gp_design, gp_check, fs, orders: Orders, starts: int, jobs: int, seed: int, constraints: Constraints,
-                max_iter: int) -> list[dict]:
-    """Every SISO start's result (see the module docstring)."""
-    args = (gp_design, gp_check, fs, orders, constraints, max_iter, seed)
-    if jobs <= 1:
-        _init(*args)
-        return [_siso_start(i) for i in range(starts)]
-    import multiprocessing
+                max_iter: int, scheduler: str | None = None) -> list[dict]:
+    """Every SISO start's result (see the module docstring), on ``jobs`` processes or a Dask ``scheduler``."""
+    from .backends import run_tasks
 
-    ctx = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init, initargs=args) as pool:
-        return list(pool.map(_siso_start, range(starts)))
+    args = (gp_design, gp_check, fs, orders, constraints, max_iter, seed)
+    return run_tasks(_init, args, _siso_start, range(starts), jobs=jobs, scheduler=scheduler)
 
 
 def _theta_cost(gp_design, filters, constraints: Constraints) -> float:
@@ -91,7 +85,7 @@ def _theta_cost(gp_design, filters, constraints: Constraints) -> float:
 
 
 def run_siso_mimo(config: str, starts: int, jobs: int, seed: int, out: str, fs: float = 1024.0,
-                  force: bool = False, log=print) -> dict:
+                  force: bool = False, log=print, scheduler: str | None = None) -> dict:
     """``etiso siso-mimo``: both designs, their figures of merit, ``siso_mimo.json`` and ``siso_mimo.png``."""
     import json
     from pathlib import Path
@@ -116,10 +110,10 @@ def run_siso_mimo(config: str, starts: int, jobs: int, seed: int, out: str, fs: 
     t0 = time.perf_counter()
     log(f"{cfg.name}: SISO ({starts} starts: theta loop for z1, then x for z2) ...")
     constraints = Constraints.of(sp)
-    siso = siso_design(gp_design, gp, fs, orders, starts, jobs, seed, constraints, sp.max_iter)
+    siso = siso_design(gp_design, gp, fs, orders, starts, jobs, seed, constraints, sp.max_iter, scheduler)
     log(f"{cfg.name}: MIMO ({starts} starts: z2 subject to ||z1||_inf < {sp.gamma_theta:g}) ...")
     mimo = synthesise(gp_design, orders, sp.gamma_theta, starts=starts, jobs=jobs, seed=seed,
-                      constraints=constraints, max_iter=sp.max_iter, sampled=(gp, fs))
+                      constraints=constraints, max_iter=sp.max_iter, sampled=(gp, fs), scheduler=scheduler)
     good = [r for r in siso if r["feasible"]]
     if not good or mimo.best is None:
         raise RuntimeError(f"{cfg.name}: no feasible {'SISO' if not good else 'MIMO'} design in {starts} starts")

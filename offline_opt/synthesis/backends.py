@@ -1,0 +1,115 @@
+"""Where the starts of a design study run: in this process, a local process pool, or a Dask cluster.
+
+A start is a pure function of its index and of the problem (every start is
+seeded by (seed, index) alone: :mod:`multistart`), so the backend and the
+number of workers change how long a study takes, never what it finds.
+
+* ``jobs <= 1``, no scheduler: in this process, in order.
+* ``jobs > 1``: a local pool of forked processes (``ProcessPoolExecutor``).
+* ``scheduler="tcp://host:8786"``: the starts become tasks on a Dask
+  ``distributed`` scheduler started elsewhere (``dask scheduler``, with
+  ``dask worker`` processes on any machines that have this package).  The
+  problem is sent to every worker once (``Client.scatter``); each task
+  prepares its worker for the problem if it has not yet, then runs one start.
+
+``dask`` and ``distributed`` are an optional dependency (the ``cluster``
+extra, which ``make setup`` installs): without them ``--scheduler`` says so.
+
+Examples
+--------
+>>> run_tasks(_square_init, (3,), _square, range(4))
+[0, 3, 12, 27]
+"""
+from __future__ import annotations
+
+import threading
+import uuid
+
+from offline_opt.errors import ConfigError
+
+
+def run_tasks(init, init_args: tuple, task, indices, *, jobs: int = 1, scheduler: str | None = None,
+              progress=None) -> list:
+    """``[task(i) for i in indices]`` after ``init(*init_args)`` in every process that runs a task.
+
+    ``progress(done)`` is called with the list of results so far after each
+    one comes in (in completion order); the returned list is in the order of
+    ``indices``.
+    """
+    indices = list(indices)
+    if scheduler:
+        return _on_dask(scheduler, init, init_args, task, indices, progress)
+    results = []
+    if jobs <= 1:
+        init(*init_args)
+        for i in indices:
+            results.append(task(i))
+            if progress:
+                progress(results)
+        return results
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=init, initargs=init_args) as pool:
+        for res in pool.map(task, indices):
+            results.append(res)
+            if progress:
+                progress(results)
+    return results
+
+
+def dask_client(address: str):
+    """A ``distributed.Client`` connected to the scheduler at ``address``; a clear error if it cannot be."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ConfigError("--scheduler needs dask and distributed: pip install -e '.[cluster]' "
+                          "(make setup installs them)") from None
+    try:
+        return Client(address, timeout="20s", set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ConfigError(f"--scheduler {address}: no Dask scheduler reachable there ({exc})") from None
+
+
+def _on_dask(address: str, init, init_args, task, indices, progress) -> list:
+    from distributed import as_completed
+
+    client = dask_client(address)
+    try:
+        key = uuid.uuid4().hex  # this study: a worker prepared for another one prepares again
+        problem = client.scatter(init_args, broadcast=True)
+        futures = client.map(_remote_task, indices, key=[f"etiso-start-{key}-{i}" for i in indices],
+                             study=key, init=init, init_args=problem, task=task, pure=False)
+        position = {f.key: n for n, f in enumerate(futures)}
+        results: list = [None] * len(indices)
+        done = []
+        for future in as_completed(futures):
+            res = future.result()
+            results[position[future.key]] = res
+            done.append(res)
+            if progress:
+                progress(done)
+        return results
+    finally:
+        client.close()
+
+
+_prepared = {"study": None}
+_lock = threading.Lock()  #: a worker with several threads: one problem in the module globals at a time
+
+
+def _remote_task(index, study: str, init, init_args, task):
+    with _lock:
+        if _prepared["study"] != study:
+            init(*init_args)
+            _prepared["study"] = study
+        return task(index)
+
+
+def _square_init(k):  # the docstring's example
+    _prepared["k"] = k
+
+
+def _square(i):
+    return _prepared["k"] * i * i

@@ -1,0 +1,106 @@
+"""The starts on a Dask cluster started outside the process: the same results as --jobs 2 and as one process.
+
+The scheduler and two single-threaded workers are real ``dask scheduler`` /
+``dask worker`` processes on localhost, as the README starts them on other
+machines.
+"""
+import dataclasses
+import os
+import re
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from conftest import plant_for
+from offline_opt.synthesis.multistart import Orders, synthesise
+from offline_opt.synthesis.objective import Constraints
+
+pytest.importorskip("distributed", reason="the cluster extra is not installed")
+
+
+@pytest.fixture(scope="module")
+def scheduler(tmp_path_factory):
+    """A scheduler and two workers (one thread each), outside this process; its address."""
+    d = tmp_path_factory.mktemp("dask")
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "PYTHONPATH":
+           os.pathsep.join([str(d.parents[0]), *sys.path])}
+    bindir = os.path.dirname(sys.executable)
+    sched = subprocess.Popen([os.path.join(bindir, "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                              "--no-dashboard", "--scheduler-file", str(d / "s.json")],
+                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    procs = [sched]
+    try:
+        deadline = time.monotonic() + 60
+        while not (d / "s.json").exists():
+            assert time.monotonic() < deadline and sched.poll() is None, "the scheduler did not start"
+            time.sleep(0.2)
+        import json
+
+        address = json.loads((d / "s.json").read_text())["address"]
+        procs.append(subprocess.Popen([os.path.join(bindir, "dask"), "worker", address, "--nworkers", "2",
+                                       "--nthreads", "1", "--no-dashboard", "--memory-limit", "0"],
+                                      env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def _summary(res):
+    return [(r.index, r.feasible, r.h2_sq, r.theta.tobytes()) for r in res.starts]
+
+
+def test_the_same_seed_gives_the_same_starts_on_dask_as_on_two_local_processes_and_in_one(scheduler):
+    gp = plant_for("brs_t360")
+    cons = dataclasses.replace(Constraints.of(gp.config.synthesis), stability_margin=3e-4)
+    kw = dict(orders=Orders(K_x=2, K_theta=2, H_x=1, H_theta=1), gamma=30.0, starts=4, seed=5, constraints=cons,
+              max_iter=4)
+    on_dask = synthesise(gp, scheduler=scheduler, **kw)
+    local = synthesise(gp, jobs=2, **kw)
+    serial = synthesise(gp, jobs=1, **kw)
+    assert _summary(on_dask) == _summary(local) == _summary(serial)
+    assert [r.index for r in on_dask.starts] == [0, 1, 2, 3]
+    assert any(np.isfinite(r.h2_sq) for r in on_dask.starts)  # the comparison is of real results
+    # another seed is another result: the equality above is not of constants
+    assert _summary(synthesise(gp, scheduler=scheduler, **{**kw, "seed": 6})) != _summary(on_dask)
+
+
+def test_a_scheduler_that_is_not_there_is_a_clear_error(etiso, env, tmp_path):
+    res = subprocess.run(etiso + ["optimize", "brs_t360", "--starts", "1", "--scheduler", "tcp://127.0.0.1:9",
+                                  "--out", str(tmp_path / "o"), "--quiet"], capture_output=True, text=True, env=env,
+                         timeout=600)
+    assert res.returncode == 2 and "--scheduler tcp://127.0.0.1:9" in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "o" / "filters.json").exists()
+
+
+def test_the_backends_docstring_example():
+    from offline_opt.synthesis.backends import _square, _square_init, run_tasks
+
+    assert run_tasks(_square_init, (2,), _square, [3, 1], jobs=2) == [18, 2]
+
+
+@pytest.mark.slow
+def test_etiso_siso_mimo_on_the_cluster_gives_what_jobs_2_gives(scheduler, etiso, env, tmp_path):
+    import json
+
+    docs = []
+    for name, extra in (("dask", ["--scheduler", scheduler]), ("local", ["--jobs", "2"])):
+        out = tmp_path / name
+        res = subprocess.run(etiso + ["siso-mimo", "brs_t360", "--starts", "2", "--seed", "0", "--out", str(out),
+                                      *extra], capture_output=True, text=True, env=env, timeout=1800)
+        assert res.returncode in (0, 3), res.stderr[-2000:]
+        docs.append(json.loads((out / "siso_mimo.json").read_text()) if res.returncode == 0 else res.stderr)
+    strip = lambda d: re.sub(r'"wall_s": [0-9.e+-]+', "", json.dumps(d, sort_keys=True)) if isinstance(d, dict) else d
+    assert strip(docs[0]) == strip(docs[1])
