@@ -76,7 +76,7 @@ def main() -> int:
               f"(runs: {', '.join(f'{s:.2f}' for s in speeds)}; {target})", flush=True)
     if not args.skip_realtime:
         for processes in (False, True):
-            best = None
+            best, clean = None, True
             for fs in (256.0, 512.0, 1024.0, 2048.0, 4096.0):
                 try:
                     r = run(duration=args.realtime_s, fs=fs, mode="realtime", processes=processes,
@@ -91,9 +91,9 @@ def main() -> int:
                 print(f"realtime {'processes' if processes else 'composed '} {fs:6.0f} Hz: missed {r['missed_deadlines']}"
                       f" of {r['samples']}; {lat_text}; {sched.get('policy')}"
                       + (f"; stopped early: {r['error']}" if r.get("error") else ""), flush=True)
-                if r["missed_deadlines"] == 0 and not r.get("error"):
-                    best = fs
-                else:
+                clean = clean and r["missed_deadlines"] == 0 and not r.get("error")
+                best = fs if clean else best
+                if r.get("error"):  # fell behind: a higher rate will too
                     break
             goal, moon = ("512", "1024") if processes else ("1024", "4096")
             print(f"realtime {'processes' if processes else 'composed '}: highest fs with no missed deadline in "

@@ -1,7 +1,15 @@
 """Benchmark: 30 seeded starts per configuration on 2 processes; wall time, evaluations per second, spread.
 
-Run:  .venv/bin/python benchmarks/optimize.py [--starts 30] [--jobs 2] [--out DIR]
-The target (issue: multi-scale optimiser) is <= 60 s per configuration on this 2-core machine.
+Run:  .venv/bin/python benchmarks/optimize.py [--starts 30] [--jobs 2] [--out DIR] [--configs omnisens brs_t360]
+                                             [--constraint-costs N] [--profile]
+
+Per configuration, in one run: the synthesis wall time (goal <= 60 s) and the whole command's (goal <= 90 s),
+evaluations a second, the spread of the starts' costs, the ratio to the full-order bound (riccati_h2_cost;
+goals 1.3 OmniSens, 1.05 BRS-T360), the starts within 1 % of the best (goal >= 5) and the feasible ones (30/30).
+
+* ``--constraint-costs N``: the same design problem, N starts, with the shipped constraints, without
+  ``max_sensitivity`` and without the damping cones: the best cost of each and its ratio to the shipped one.
+* ``--profile``: where one start's time goes (cProfile, the top 15 by cumulative time).
 """
 from __future__ import annotations
 
@@ -20,11 +28,20 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=None)
+    ap.add_argument("--configs", nargs="+", default=["omnisens", "brs_t360"])
+    ap.add_argument("--constraint-costs", type=int, default=0, metavar="N")
+    ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--skip-main", action="store_true", help="only --constraint-costs / --profile")
     args = ap.parse_args()
+    if args.constraint_costs or args.profile:
+        for name in args.configs:
+            extras(name, args)
+    if args.skip_main:
+        return 0
     from offline_opt.optimize import DesignRejected, run_optimize
 
     out_root = Path(args.out or tempfile.mkdtemp(prefix="etiso-bench-"))
-    for name in ("omnisens", "brs_t360"):
+    for name in args.configs:
         t0 = time.perf_counter()
         try:
             s = run_optimize(name, args.starts, args.jobs, args.seed, str(out_root / name), 1024.0, True, quiet=True)
@@ -32,7 +49,8 @@ def main() -> int:
             wall, evals = s["synthesis_wall_s"], s["evaluations"]
             spread = s["cost_spread"]
             extra = (f"h2_cost {s['h2_cost']:.5g} hinf_theta {s['hinf_theta']:.4g}; feasible {s['feasible_starts']}/"
-                     f"{s['starts']}; cost min/median/max {spread['min']:.4g}/{spread['median']:.4g}/{spread['max']:.4g}; "
+                     f"{s['starts']} (goal all); within 1 % of the best {spread['within_1pct_of_best']} (goal >= 5); "
+                     f"cost min/median/max {spread['min']:.4g}/{spread['median']:.4g}/{spread['max']:.4g}; "
                      f"whole command {time.perf_counter() - t0:.1f} s (plant, synthesis, checks, bounds, export)")
             if s.get("riccati_h2_cost"):
                 extra += f"; full-order H2 infimum {s['riccati_h2_cost']:.5g} (ours {s['h2_cost'] / s['riccati_h2_cost']:.3g}x)"
@@ -44,6 +62,46 @@ def main() -> int:
         print(f"{name}: {status}; synthesis wall {wall:.1f} s (target 60 s); "
               f"{evals / wall if evals == evals else float('nan'):.1f} evaluations/s; {extra}")
     return 0
+
+
+def extras(name: str, args) -> None:
+    """--constraint-costs and --profile for one configuration."""
+    import cProfile
+    import dataclasses
+    import pstats
+
+    from offline_opt.models.configuration import load_configuration
+    from offline_opt.plant.genplant import design_plants
+    from offline_opt.synthesis.multistart import Orders, synthesise
+    from offline_opt.synthesis.objective import Constraints
+
+    cfg = load_configuration(name)
+    sp = cfg.synthesis
+    gp_design, gp = design_plants(cfg, 1024.0)
+    orders = Orders(**dataclasses.asdict(sp.orders))
+    shipped = Constraints.of(sp)
+    kw = dict(seed=args.seed, max_iter=sp.max_iter, sampled=(gp, 1024.0))
+    if args.profile:
+        prof = cProfile.Profile()
+        prof.enable()
+        res = synthesise(gp_design, orders, sp.gamma_theta, starts=1, jobs=1, constraints=shipped, **kw)
+        prof.disable()
+        print(f"{name}: profile of one start ({res.wall_s:.1f} s, {res.starts[0].nfev} evaluations), "
+              f"top 15 by cumulative time:")
+        pstats.Stats(prof).sort_stats("cumulative").print_stats(15)
+    if args.constraint_costs:
+        variants = {"shipped": shipped,
+                    "no max_sensitivity": dataclasses.replace(shipped, max_sensitivity=0.0),
+                    "no damping cones": dataclasses.replace(shipped, min_damping=0.0, coupled_min_damping=0.0)}
+        base = None
+        for label, cons in variants.items():
+            res = synthesise(gp_design, orders, sp.gamma_theta, starts=args.constraint_costs, jobs=args.jobs,
+                             constraints=cons, **kw)
+            cost = res.best.cost if res.best is not None else float("nan")
+            base = cost if base is None else base
+            print(f"{name}: constraints {label:>18}: best of {args.constraint_costs} starts {cost:.5g} "
+                  f"({cost / base:.3f}x the shipped), feasible {sum(r.feasible for r in res.starts)}/"
+                  f"{args.constraint_costs}, {res.wall_s:.1f} s", flush=True)
 
 
 if __name__ == "__main__":

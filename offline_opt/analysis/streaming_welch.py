@@ -62,7 +62,7 @@ class StreamingWelch:
         n_seg = (buf.size - self.nperseg) // self.step + 1 if buf.size >= self.nperseg else 0
         if n_seg > 0:
             idx = np.arange(self.nperseg)[None, :] + self.step * np.arange(n_seg)[:, None]
-            segs = scipy.signal.detrend(buf[idx], type="linear", axis=1) * self.window
+            segs = _detrend_linear(buf[idx]) * self.window
             spec = np.abs(np.fft.rfft(segs, axis=1)) ** 2
             self.sum += spec.sum(axis=0)
             self.averages += n_seg
@@ -83,6 +83,19 @@ class StreamingWelch:
             with np.errstate(divide="ignore", invalid="ignore"):
                 p = np.where(gain > 0, p / gain, 0.0)
         return f, p
+
+
+def _detrend_linear(segs: np.ndarray) -> np.ndarray:
+    """Each row less its least-squares line (scipy.signal.detrend(type="linear"), in closed form).
+
+    On a centred time axis the line's two coefficients are independent, the mean and sum(t x) / sum(t^2):
+    two matrix-vector products instead of one least-squares solve per call (a third of the analysis' time).
+    """
+    n = segs.shape[1]
+    t = np.arange(n) - (n - 1) / 2.0
+    mean = segs.mean(axis=1, keepdims=True)
+    slope = (segs @ t)[:, None] / float(t @ t)
+    return segs - mean - slope * t
 
 
 def difference_gain(f, fs: float, order: int) -> np.ndarray:
