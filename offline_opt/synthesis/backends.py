@@ -77,22 +77,27 @@ def _on_dask(address: str, init, init_args, task, indices, progress) -> list:
 
     client = dask_client(address)
     try:
-        key = uuid.uuid4().hex  # this study: a worker prepared for another one prepares again
-        problem = client.scatter(init_args, broadcast=True)
-        futures = client.map(_remote_task, indices, key=[f"etiso-start-{key}-{i}" for i in indices],
-                             study=key, init=init, init_args=problem, task=task, pure=False)
-        position = {f.key: n for n, f in enumerate(futures)}
-        results: list = [None] * len(indices)
-        done = []
-        for future in as_completed(futures):
-            res = future.result()
-            results[position[future.key]] = res
-            done.append(res)
-            if progress:
-                progress(done)
-        return results
+        with client.as_current():  # the futures' own calls look for a current client
+            return _gather_on(client, init, init_args, task, indices, progress, as_completed)
     finally:
         client.close()
+
+
+def _gather_on(client, init, init_args, task, indices, progress, as_completed) -> list:
+    study = uuid.uuid4().hex  # this study: a worker prepared for another one prepares again
+    problem = client.scatter(init_args, broadcast=True)
+    futures = client.map(_remote_task, indices, key=[f"etiso-start-{study}-{i}" for i in indices],
+                         study=study, init=init, init_args=problem, task=task, pure=False)
+    position = {f.key: n for n, f in enumerate(futures)}
+    results: list = [None] * len(indices)
+    done = []
+    for future in as_completed(futures):
+        res = future.result()
+        results[position[future.key]] = res
+        done.append(res)
+        if progress:
+            progress(done)
+    return results
 
 
 _prepared = {"study": None}

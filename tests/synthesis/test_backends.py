@@ -63,18 +63,19 @@ def _summary(res):
 
 
 def test_the_same_seed_gives_the_same_starts_on_dask_as_on_two_local_processes_and_in_one(scheduler):
-    gp = plant_for("brs_t360")
-    cons = dataclasses.replace(Constraints.of(gp.config.synthesis), stability_margin=3e-4)
-    kw = dict(orders=Orders(K_x=2, K_theta=2, H_x=1, H_theta=1), gamma=30.0, starts=4, seed=5, constraints=cons,
-              max_iter=4)
+    # as tests/synthesis/test_synthesis.py: seed 4, three iterations, two of three starts end stable
+    gp = plant_for("omnisens")
+    cons = dataclasses.replace(Constraints.of(gp.config.synthesis), stability_margin=3e-4, min_damping=0.0)
+    kw = dict(orders=Orders(K_x=4, K_theta=3, H_x=3, H_theta=1), gamma=1e6, starts=3, seed=4, constraints=cons,
+              max_iter=3)
     on_dask = synthesise(gp, scheduler=scheduler, **kw)
     local = synthesise(gp, jobs=2, **kw)
     serial = synthesise(gp, jobs=1, **kw)
     assert _summary(on_dask) == _summary(local) == _summary(serial)
-    assert [r.index for r in on_dask.starts] == [0, 1, 2, 3]
+    assert [r.index for r in on_dask.starts] == [0, 1, 2]
     assert any(np.isfinite(r.h2_sq) for r in on_dask.starts)  # the comparison is of real results
     # another seed is another result: the equality above is not of constants
-    assert _summary(synthesise(gp, scheduler=scheduler, **{**kw, "seed": 6})) != _summary(on_dask)
+    assert _summary(synthesise(gp, scheduler=scheduler, **{**kw, "seed": 5})) != _summary(on_dask)
 
 
 def test_a_scheduler_that_is_not_there_is_a_clear_error(etiso, env, tmp_path):
