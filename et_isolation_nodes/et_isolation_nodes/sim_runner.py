@@ -140,7 +140,8 @@ class SimRunner(Node):
         elif (self.mode == "realtime" and self._rt_t0 is not None and self.acked < self.n - 1
               and time.perf_counter() - self._rt_t0 > (self.n - 1) / self.fs + self.max_lag_s):
             # every grant is out and the last commands are still not in: as far behind as the loop allows
-            self.fail(self._behind_message(self.n, self.n - 1 - self.acked))
+            lag_s = time.perf_counter() - (self._rt_t0 + (self.acked + 1) / self.fs)  # since the next one was due
+            self.fail(self._behind_message(self.n, int(lag_s * self.fs)))
         elif now - self.last_progress > self.stall_timeout_s:
             self.fail(f"no progress for {self.stall_timeout_s:g} s: last command {self.acked}, "
                       f"last recorded {self.recorded} of {self.n} samples")
