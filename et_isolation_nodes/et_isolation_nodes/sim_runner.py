@@ -156,8 +156,8 @@ class SimRunner(Node):
         elif self._in_process:
             self._rt_t0 = time.perf_counter()
             self._rt_lag_samples = int(np.ceil(self.max_lag_s * self.fs))
-            # four ticks a sample (a tick finds nothing due in a few us): a sample is granted at most a quarter
-            # of a period after it is due; the callback grants everything due, however late it runs
+            # ten ticks a sample (a tick finds nothing due in a few us): a sample is granted at most a tenth of
+            # a period after it is due; the callback grants everything due, however late it runs
             self._rt_timer = self.create_timer(0.1 / self.fs, self._realtime_tick)
         else:
             self._thread = threading.Thread(target=self.realtime_loop, daemon=True)
