@@ -44,9 +44,10 @@ def register(sub) -> None:
                    help="start only once a subscriber outside the graph is matched on TOPIC (repeatable): it then "
                         "sees every message")
     r.add_argument("--rt-priority", type=int, metavar="N",
-                   help="SCHED_FIFO at priority N (1-99) for every process of the graph; refused: said once, run on")
+                   help="SCHED_FIFO at priority N (1-99) for the composed process's executor, or with --processes "
+                        "for the controller's and the runner's processes; refused: said once, run on")
     r.add_argument("--cpus", default="", metavar="LIST",
-                   help="CPU affinity for every process of the graph, e.g. 1 or 0-1")
+                   help="CPU affinity for what --rt-priority applies to, e.g. 1 or 0-1")
     r.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a random one)")
     r.add_argument("--allow-network", action="store_true",
                    help="let DDS discovery leave this machine (default: localhost only)")
