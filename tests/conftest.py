@@ -110,3 +110,47 @@ def ros_env(env):
     e["ROS_DOMAIN_ID"] = str(domain)
     yield e
     release_domain_id(domain)
+
+
+@pytest.fixture(scope="session")
+def dask_scheduler(tmp_path_factory):
+    """A Dask scheduler and two workers (one thread each), processes of their own on localhost; its address."""
+    pytest.importorskip("distributed", reason="the cluster extra is not installed")
+    import subprocess
+    import time
+
+    d = tmp_path_factory.mktemp("dask")
+    # the workers import this checkout's offline_opt, as the tests do
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+           "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    bindir = os.path.dirname(sys.executable)
+    log = open(d / "cluster.log", "w")  # the scheduler's and workers' chatter (a pipe nobody reads would fill)
+    sched = subprocess.Popen([os.path.join(bindir, "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                              "--no-dashboard", "--scheduler-file", str(d / "s.json")],
+                             env=env, stdout=log, stderr=subprocess.STDOUT)
+    procs = [sched]
+    try:
+        deadline = time.monotonic() + 60
+        while not (d / "s.json").exists():
+            assert time.monotonic() < deadline and sched.poll() is None, "the scheduler did not start"
+            time.sleep(0.2)
+        import json
+
+        address = json.loads((d / "s.json").read_text())["address"]
+        procs.append(subprocess.Popen([os.path.join(bindir, "dask"), "worker", address, "--nworkers", "2",
+                                       "--nthreads", "1", "--no-dashboard", "--memory-limit", "0"],
+                                      env=env, stdout=log, stderr=subprocess.STDOUT))
+        from distributed import Client
+
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        log.close()

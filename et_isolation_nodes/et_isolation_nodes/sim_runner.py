@@ -155,7 +155,6 @@ class SimRunner(Node):
             self.grant()
         elif self._in_process:
             self._rt_t0 = time.perf_counter()
-            self._rt_lag_samples = int(np.ceil(self.max_lag_s * self.fs))
             # ten ticks a sample (a tick finds nothing due in a few us): a sample is granted at most a tenth of
             # a period after it is due; the callback grants everything due, however late it runs
             self._rt_timer = self.create_timer(0.1 / self.fs, self._realtime_tick)
@@ -216,9 +215,11 @@ class SimRunner(Node):
         due_k = min(int((now - self._rt_t0) * self.fs), self.n - 1)
         while self.granted < due_k and not self.finished:
             k = self.granted + 1
-            behind = k - 1 - self.acked
-            if behind > self._rt_lag_samples:
-                self.fail(self._behind_message(k, behind))
+            # The chain runs in this callback, so no command is ever outstanding here: a graph that cannot
+            # keep up shows as samples granted late, and the lag is the time since sample k was due.
+            lag_s = time.perf_counter() - (self._rt_t0 + k / self.fs)
+            if lag_s > self.max_lag_s:
+                self.fail(self._behind_message(k, int(lag_s * self.fs)))
                 return
             self.granted = k
             self.publish_step(k, self._rt_t0 + k / self.fs)  # the chain runs in this call

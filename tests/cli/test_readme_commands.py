@@ -48,9 +48,9 @@ def test_a_readme_line_parses(line):
     assert args.command == argv[0]
 
 
-def _short(line: str, scratch, obspy_data, nominal) -> list[str]:
+def _short(line: str, scratch, obspy_data, nominal, scheduler=lambda: None) -> list[str]:
     """A README line made short and concrete: one start (siso-mimo: as written), 2 s runs, the placeholders
-    given real files."""
+    given real files and, for tcp://SCHEDULER:8786, the address of a real Dask scheduler (``scheduler()``)."""
     argv = shlex.split(line)[1:]
     out, dirs = [], iter(range(100))
     for i, a in enumerate(argv):
@@ -69,6 +69,8 @@ def _short(line: str, scratch, obspy_data, nominal) -> list[str]:
             a = str(nominal[argv[1]])
         elif prev == "--params-file":
             a = str(ROOT / a)
+        elif prev == "--scheduler":
+            a = scheduler()
         out.append(a)
     if argv[0] == "sweep":
         out += ["--tol", "1.0"]  # one round past the start: the line runs, the study is not the test's
@@ -79,7 +81,7 @@ def _short(line: str, scratch, obspy_data, nominal) -> list[str]:
 
 @pytest.mark.slow
 @pytest.mark.ros
-def test_every_readme_line_runs(tmp_path, etiso, ros_env, obspy_data, nominal_filters):
+def test_every_readme_line_runs(tmp_path, etiso, ros_env, obspy_data, nominal_filters, request):
     """The README's commands, in its order, in a scratch folder (each line's outputs are the next ones'
     inputs: the design, then the bag, then its analysis and replay), made short: every one exits 0 without
     a traceback, and what it says it writes is there.  The controller node is started, seen active, and
@@ -90,7 +92,7 @@ def test_every_readme_line_runs(tmp_path, etiso, ros_env, obspy_data, nominal_fi
 
     made = []
     for line in COMMANDS:
-        argv = _short(line, tmp_path, obspy_data, nominal_filters)
+        argv = _short(line, tmp_path, obspy_data, nominal_filters, lambda: request.getfixturevalue("dask_scheduler"))
         if argv[0] == "node":
             proc = subprocess.Popen(etiso + argv, cwd=tmp_path, env=ros_env, stdout=subprocess.PIPE,
                                     stderr=subprocess.STDOUT, text=True)

@@ -2,14 +2,11 @@
 
 The scheduler and two single-threaded workers are real ``dask scheduler`` /
 ``dask worker`` processes on localhost, as the README starts them on other
-machines.
+machines (the ``dask_scheduler`` fixture, tests/conftest.py).
 """
 import dataclasses
-import os
 import re
 import subprocess
-import sys
-import time
 
 import numpy as np
 import pytest
@@ -21,48 +18,12 @@ from offline_opt.synthesis.objective import Constraints
 pytest.importorskip("distributed", reason="the cluster extra is not installed")
 
 
-@pytest.fixture(scope="module")
-def scheduler(tmp_path_factory):
-    """A scheduler and two workers (one thread each), outside this process; its address."""
-    d = tmp_path_factory.mktemp("dask")
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "PYTHONPATH":
-           os.pathsep.join([str(d.parents[0]), *sys.path])}
-    bindir = os.path.dirname(sys.executable)
-    sched = subprocess.Popen([os.path.join(bindir, "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
-                              "--no-dashboard", "--scheduler-file", str(d / "s.json")],
-                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    procs = [sched]
-    try:
-        deadline = time.monotonic() + 60
-        while not (d / "s.json").exists():
-            assert time.monotonic() < deadline and sched.poll() is None, "the scheduler did not start"
-            time.sleep(0.2)
-        import json
-
-        address = json.loads((d / "s.json").read_text())["address"]
-        procs.append(subprocess.Popen([os.path.join(bindir, "dask"), "worker", address, "--nworkers", "2",
-                                       "--nthreads", "1", "--no-dashboard", "--memory-limit", "0"],
-                                      env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        from distributed import Client
-
-        with Client(address, timeout="30s") as client:
-            client.wait_for_workers(2, timeout=60)
-        yield address
-    finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-
-
 def _summary(res):
     return [(r.index, r.feasible, r.h2_sq, r.theta.tobytes()) for r in res.starts]
 
 
-def test_the_same_seed_gives_the_same_starts_on_dask_as_on_two_local_processes_and_in_one(scheduler):
+def test_the_same_seed_gives_the_same_starts_on_dask_as_on_two_local_processes_and_in_one(dask_scheduler):
+    scheduler = dask_scheduler
     # as tests/synthesis/test_synthesis.py: seed 4, three iterations, two of three starts end stable
     gp = plant_for("omnisens")
     cons = dataclasses.replace(Constraints.of(gp.config.synthesis), stability_margin=3e-4, min_damping=0.0)
@@ -93,7 +54,8 @@ def test_the_backends_docstring_example():
 
 
 @pytest.mark.slow
-def test_etiso_siso_mimo_on_the_cluster_gives_what_jobs_2_gives(scheduler, etiso, env, tmp_path):
+def test_etiso_siso_mimo_on_the_cluster_gives_what_jobs_2_gives(dask_scheduler, etiso, env, tmp_path):
+    scheduler = dask_scheduler
     import json
 
     docs = []
