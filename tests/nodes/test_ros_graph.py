@@ -398,28 +398,32 @@ def test_a_miniseed_ground_plays_the_record_in_metres(tmp_path, nominal_filters,
     assert 1e-9 < np.max(np.abs(x)) < 1e-3  # metres of a quiet GSN station, not counts
 
 
-def test_a_realtime_run_that_cannot_keep_up_stops_and_says_so(tmp_path, etiso, ros_env):
-    """Realtime at 4096 Hz for 600 s, with a CPU hog on every core: the graph cannot keep up, and the run
+@pytest.mark.parametrize("fs, extra", [(16384, []), (4096, ["--no-intra-process"])], ids=["in-process", "dds"])
+def test_a_realtime_run_that_cannot_keep_up_stops_and_says_so(tmp_path, etiso, ros_env, fs, extra):
+    """Realtime for 600 s, with a CPU hog on every core, at a rate the graph cannot keep up with: the run
     must not drift on with growing queues.  It stops once it is --max-lag (0.5 s) behind, exits 1 naming
-    the lag, the rate and the misses, and closes the bag whole.  (The timeout only turns a drift into a
-    failure: without the lag check this run went on far past its 600 s.)"""
+    the lag, the rate and the misses, and closes the bag whole.  Both pacers: the executor's timer of the
+    in-process graph (which keeps up at 4096 Hz even beside the hogs, so it is given 16384 Hz) and the
+    runner's thread over DDS.  (The timeout only turns a drift into a failure: without the lag check this
+    run went on far past its 600 s.)"""
     import sys
 
     from offline_opt.export.nominal import nominal_filters_document
 
-    filters = tmp_path / "filters_4096.json"
-    filters.write_text(json.dumps(nominal_filters_document("omnisens", 4096.0)))
+    filters = tmp_path / f"filters_{fs}.json"
+    filters.write_text(json.dumps(nominal_filters_document("omnisens", float(fs))))
     hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(os.cpu_count() or 2)]
     try:
         res = subprocess.run(etiso + ["sim", "omnisens", "--filters", str(filters), "--mode", "realtime", "--fs",
-                                      "4096", "--duration", "600", "--bag", str(tmp_path / "bag"), "--json"],
+                                      str(fs), "--duration", "600", "--bag", str(tmp_path / "bag"), "--json", *extra],
                              env=ros_env, capture_output=True, text=True, timeout=300)
     finally:
         for h in hogs:
             h.kill()
             h.wait()
     assert res.returncode == 1, res.stderr[-2000:]
-    assert "behind the clock" in res.stderr and "max_lag_s = 0.5 s" in res.stderr and "4096 Hz" in res.stderr
+    assert "behind the clock" in res.stderr and "max_lag_s = 0.5 s" in res.stderr and f"{fs} Hz" in res.stderr
     report = json.loads(res.stdout)
     assert report["sim_s"] < 600 and report["missed_deadlines"] > 0
+    assert (report["intra_process"] is None) == bool(extra)
     assert (tmp_path / "bag" / "metadata.yaml").exists()
