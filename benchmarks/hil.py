@@ -59,6 +59,7 @@ def run_rate(config: str, fs: float, duration: float, filters: Path, env: dict, 
 
     from et_isolation_nodes import common
     from et_isolation_nodes.common_topics import COMMAND, HOQI, sensor_topics
+    from et_isolation_nodes.realtime import wait_until
 
     log = tmp / f"controller_{int(fs)}.log"
     ctrl = start_controller(config, filters, fs, env, log)
@@ -103,13 +104,7 @@ def run_rate(config: str, fs: float, duration: float, filters: Path, env: dict, 
                 request_scheduling(rt_priority)
             t0 = time.perf_counter() + 0.05
             for k in range(n):
-                due = t0 + k * period
-                while True:
-                    now = time.perf_counter()
-                    if now >= due:
-                        break
-                    if due - now > 2e-4:
-                        time.sleep(due - now - 1e-4)
+                wait_until(t0 + k * period)
                 x, th = noise[k]
                 for t in topics:
                     values = [x if c == "x" else th for c in channels[t]]

@@ -96,6 +96,17 @@ def restore_scheduling() -> None:
         pass
 
 
+def wait_until(due: float) -> float:
+    """Return at ``time.perf_counter()`` >= ``due``, the time then: asleep until 0.1 ms before, spinning after
+    (a sleep alone wakes up to a scheduler tick late)."""
+    while True:
+        now = time.perf_counter()
+        if now >= due:
+            return now
+        if due - now > 2e-4:
+            time.sleep(due - now - 1e-4)
+
+
 def scheduling_from_env(say=None) -> dict | None:
     """request_scheduling with the launcher's environment variables, if it set them (else None)."""
     priority, cpus = os.environ.get(PRIORITY_ENV), os.environ.get(CPUS_ENV)

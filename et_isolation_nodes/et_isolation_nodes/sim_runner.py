@@ -30,6 +30,7 @@ import numpy as np
 from rclpy.node import Node
 
 from . import common
+from .realtime import wait_until
 
 
 #: Grant times kept for the latest this many samples; far more than can be in flight (the backlog).
@@ -191,12 +192,7 @@ class SimRunner(Node):
         lag_samples = int(np.ceil(self.max_lag_s * self.fs))
         for k in range(self.n):
             due = t0 + k * period
-            while True:
-                now = time.perf_counter()
-                if now >= due:
-                    break
-                if due - now > 2e-4:
-                    time.sleep(due - now - 1e-4)
+            wait_until(due)
             with self._lock:
                 behind = k - 1 - self.acked
                 self.granted = k
