@@ -10,6 +10,10 @@ goals 1.3 OmniSens, 1.05 BRS-T360), the starts within 1 % of the best (goal >= 5
 * ``--constraint-costs N``: the same design problem, N starts, with the shipped constraints, without
   ``max_sensitivity`` and without the damping cones: the best cost of each and its ratio to the shipped one.
 * ``--profile``: where one start's time goes (cProfile, the top 15 by cumulative time).
+* ``--no-screen``: every start runs the full ``max_iter`` (the optimiser before screen-and-polish).
+
+The bounds come from the on-disk cache when they were computed before (``ETISO_CACHE_DIR``): point it at an
+empty folder for a cold run; the line says which were cached and how long they took.
 """
 from __future__ import annotations
 
@@ -32,6 +36,7 @@ def main() -> int:
     ap.add_argument("--constraint-costs", type=int, default=0, metavar="N")
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--skip-main", action="store_true", help="only --constraint-costs / --profile")
+    ap.add_argument("--no-screen", action="store_true", help="every start runs max_iter (no screen and polish)")
     args = ap.parse_args()
     if args.constraint_costs or args.profile:
         for name in args.configs:
@@ -44,7 +49,8 @@ def main() -> int:
     for name in args.configs:
         t0 = time.perf_counter()
         try:
-            s = run_optimize(name, args.starts, args.jobs, args.seed, str(out_root / name), 1024.0, True, quiet=True)
+            s = run_optimize(name, args.starts, args.jobs, args.seed, str(out_root / name), 1024.0, True, quiet=True,
+                             **({"screen_iter": None} if args.no_screen else {}))
             status = "exported"
             wall, evals = s["synthesis_wall_s"], s["evaluations"]
             spread = s["cost_spread"]
@@ -54,6 +60,14 @@ def main() -> int:
                      f"whole command {time.perf_counter() - t0:.1f} s (plant, synthesis, checks, bounds, export)")
             if s.get("riccati_h2_cost"):
                 extra += f"; full-order H2 infimum {s['riccati_h2_cost']:.5g} (ours {s['h2_cost'] / s['riccati_h2_cost']:.3g}x)"
+            ny = s.get("h2_cost_at_nyquist")
+            if ny:
+                extra += (f"; split at fs/2 = {ny['nyquist_hz']:g} Hz: ours {ny['design_below']:.4g} below "
+                          f"(acausal bound {ny['acausal_below']:.4g}, {ny['design_below'] / ny['acausal_below']:.3g}x), "
+                          f"{ny['design_above']:.5g} above (open loop {ny['open_loop_above']:.5g})")
+            extra += (f"; bounds {s.get('bounds_wall_s', float('nan')):.1f} s "
+                      f"(from the cache: {', '.join(k for k, v in s.get('bounds_cached', {}).items() if v) or 'none'}); "
+                      f"polished {sum(s.get('polished_per_start') or [])} of {s['starts']}")
             if s.get("riccati_x_loop_h2_cost"):
                 extra += (f", x loop with our theta loop {s['riccati_x_loop_h2_cost']:.5g} "
                           f"({s['h2_cost'] / s['riccati_x_loop_h2_cost']:.3g}x)")

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import ConfigError
+from .synthesis.multistart import SCREEN_ITER
 
 
 class DesignRejected(RuntimeError):
@@ -21,7 +22,8 @@ class DesignRejected(RuntimeError):
 
 
 def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: float, force: bool,
-                 gamma: float | None = None, quiet: bool = False, scheduler: str | None = None) -> dict:
+                 gamma: float | None = None, quiet: bool = False, scheduler: str | None = None,
+                 screen_iter: int | None = SCREEN_ITER) -> dict:
     from offline_opt.models.configuration import load_configuration
     from offline_opt.synthesis.discrete import discrete_check
     from offline_opt.export.design_files import filters_document, write_design
@@ -60,7 +62,8 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         bar.update(1)
 
     res = synthesise(gp_design, orders, gamma, starts=starts, jobs=jobs, seed=seed, constraints=Constraints.of(sp),
-                     max_iter=sp.max_iter, progress=progress, sampled=(gp, fs), scheduler=scheduler)
+                     max_iter=sp.max_iter, progress=progress, sampled=(gp, fs), scheduler=scheduler,
+                     screen_iter=screen_iter)
     if bar is not None:
         bar.close()
     costs = [r.cost for r in res.starts]
@@ -105,6 +108,7 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         "costs_per_start": [c if np.isfinite(c) else None for c in costs],
         "feasible_per_start": [r.feasible for r in res.starts],
         "sampled_radius_per_start": [r.discrete_radius if np.isfinite(r.discrete_radius) else None for r in res.starts],
+        "polished_per_start": [r.polished for r in res.starts],
         "cost_spread": _spread([r.cost for r in res.starts if r.feasible]),
         "best_start": best.index,
         "seed": seed,
@@ -113,7 +117,8 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         "wall_s": time.perf_counter() - t0,
         "synthesis_wall_s": res.wall_s,
         "evaluations": int(sum(r.nfev for r in res.starts)),
-        **_riccati(gp_design, gp, filters_scaled, sp.delay_samples / fs),
+        **_riccati(gp_design, gp, filters_scaled, sp.delay_samples / fs, jobs=max(jobs, 1)),
+        "h2_cost_at_nyquist": nyquist_split(gp_design, res.filters, gamma, Constraints.of(sp), fs),
         "discrete": dcheck,
         **design_prediction(gp_design, filters_scaled),
         "fs_hz": fs,
@@ -153,13 +158,35 @@ def design_prediction(gp_design, filters_scaled) -> dict:
                                "ln(closed loop / xi)), 10 mHz-100 Hz"}
 
 
-def _riccati(gp_design, gp, filters_scaled, delay_s: float) -> dict:
+def nyquist_split(gp_design, filters, gamma: float, constraints, fs: float) -> dict:
+    """The design's H2 cost on z2 split at the node's Nyquist frequency fs/2, beside the open loop's and the
+    acausal bound's below it (grid integrals on 1 uHz-100 kHz, 200 points a decade).
+
+    No loop sampled at fs acts above fs/2, so there the cost of any design the graph can run is the open
+    loop's; the continuous-time bounds (riccati_h2_cost, acausal_h2_cost) do act there.
+    """
+    from offline_opt.synthesis.objective import DesignProblem
+    from offline_opt.synthesis.riccati import acausal_h2
+
+    f = np.logspace(-6, 5, 2201)
+    prob = DesignProblem(gp_design, filters, gamma, f_grid=f, constraints=constraints)
+    ours, open_loop = prob.output_power(prob.pack())[:, 1], prob.open_loop_power()[:, 1]
+    above = f >= fs / 2
+    part = lambda pw, m: float(np.sqrt(np.sum(prob.quad_w[m] * pw[m])))
+    return {"nyquist_hz": fs / 2, "design_below": part(ours, ~above), "design_above": part(ours, above),
+            "open_loop_below": part(open_loop, ~above), "open_loop_above": part(open_loop, above),
+            "acausal_below": acausal_h2(gp_design, np.logspace(-6, np.log10(fs / 2), 1301))}
+
+
+def _riccati(gp_design, gp, filters_scaled, delay_s: float, jobs: int = 2) -> dict:
     """The full-order H2 bounds on z2 (offline_opt.synthesis.riccati), and what python-control's h2syn makes of P.
 
     h2_cost is the design plant's (its Pade actuation delay included), so the bounds it is set
-    against are too; the physical plant's bound, without the delay, is given beside them.
+    against are too; the physical plant's bound, without the delay, is given beside them.  The bounds
+    come from the on-disk cache where they were computed before (:mod:`offline_opt.synthesis.bound_cache`).
     """
-    from offline_opt.synthesis.riccati import acausal_h2, full_order_h2, h2syn_baseline, x_loop_h2
+    from offline_opt.synthesis.bound_cache import design_bounds
+    from offline_opt.synthesis.riccati import acausal_h2, h2syn_baseline
 
     out = {}
     try:
@@ -168,15 +195,18 @@ def _riccati(gp_design, gp, filters_scaled, delay_s: float) -> dict:
                              else "h2syn (SB10HD): its controller does not stabilise P")
     except Exception as exc:  # slycot raises its own arithmetic errors when a Riccati equation fails
         out["h2syn_note"] = f"h2syn (SB10HD) failed: {str(exc).strip()[:300]}"
-    try:
-        full = full_order_h2(gp_design, delay_s)
-        no_delay = full_order_h2(gp)
-    except (ValueError, np.linalg.LinAlgError) as exc:
-        return out | {"riccati_h2_cost": None, "riccati_note": f"the full-order bound failed: {exc}"}
-    try:
-        x_loop = x_loop_h2(gp_design, filters_scaled, delay_s)["h2_cost"]
-    except (ValueError, np.linalg.LinAlgError) as exc:
-        x_loop, out["riccati_x_loop_note"] = None, f"the x loop's bound failed: {exc}"
+    t0 = time.perf_counter()
+    bounds = design_bounds(gp_design, gp, filters_scaled, delay_s, jobs=jobs)
+    out["bounds_wall_s"] = time.perf_counter() - t0
+    out["bounds_cached"] = {name: cached for name, (_, _, cached) in bounds.items()}
+    (full, full_error, _), (no_delay, no_delay_error, _) = bounds["full"], bounds["no_delay"]
+    if full is None or no_delay is None:
+        return out | {"riccati_h2_cost": None, "riccati_note": f"the full-order bound failed: {full_error or no_delay_error}"}
+    x_loop, x_loop_error, _ = bounds["x_loop"]
+    if x_loop is None:
+        out["riccati_x_loop_note"] = f"the x loop's bound failed: {x_loop_error}"
+    else:
+        x_loop = x_loop["h2_cost"]
     return out | {
         "riccati_h2_cost": full["h2_cost"],
         "riccati_states": gp_design.states,  # the full-order controller's order: P's (h2syn's would be)

@@ -34,15 +34,16 @@ PACKAGE = Path(__file__).resolve().parents[1]
 FORMAT = 1  #: bump when the entry's layout changes
 
 
-def cache_dir() -> Path | None:
-    """Where the entries live; None when ETISO_NO_CACHE is set."""
+def cache_dir(part: str = "fits") -> Path | None:
+    """Where the entries of ``part`` live ("fits"; "bounds": offline_opt.synthesis.bound_cache); None when
+    ETISO_NO_CACHE is set.  With ETISO_CACHE_DIR the fits are in it, every other part in a folder of it."""
     if os.environ.get("ETISO_NO_CACHE"):
         return None
     given = os.environ.get("ETISO_CACHE_DIR")
     if given:
-        return Path(given)
+        return Path(given) if part == "fits" else Path(given) / part
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "et-isolation" / "fits"
+    return Path(base) / "et-isolation" / part
 
 
 @functools.lru_cache(maxsize=1)

@@ -86,7 +86,7 @@ def _on_dask(address: str, init, init_args, task, indices, progress) -> list:
 def _gather_on(client, init, init_args, task, indices, progress, as_completed) -> list:
     study = uuid.uuid4().hex  # this study: a worker prepared for another one prepares again
     problem = client.scatter(init_args, broadcast=True)
-    futures = client.map(_remote_task, indices, key=[f"etiso-start-{study}-{i}" for i in indices],
+    futures = client.map(_remote_task, indices, key=[f"etiso-start-{study}-{n}" for n in range(len(indices))],
                          study=study, init=init, init_args=problem, task=task, pure=False)
     position = {f.key: n for n, f in enumerate(futures)}
     results: list = [None] * len(indices)

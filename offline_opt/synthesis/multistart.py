@@ -191,6 +191,8 @@ class StartResult:
     sensitivity_peaks: tuple = (float("nan"), float("nan"))
     #: how often the exact H-infinity peak was added to the constraint grid
     peak_refinements: int = 0
+    #: the start was among the best of the screen and ran on (:func:`synthesise`)
+    polished: bool = False
 
     @property
     def cost(self) -> float:
@@ -359,12 +361,17 @@ def problem_for(gp, gamma: float, constraints: Constraints, filters) -> DesignPr
     return DesignProblem(gp, filters, gamma, f_grid=design_grid(), constraints=constraints)
 
 
-def _run_start(index: int) -> StartResult:
+def _run_start(task) -> StartResult:
+    """One start: ``task`` is its index (drawn filters, the full iterations) or (index, max_iter, filters):
+    a screen (filters None: drawn) or a polish (the screen's filters, taken as they are)."""
     w = _WORKER
+    index, max_iter, given = (task, w["max_iter"], None) if isinstance(task, (int, np.integer)) else task
     rng = np.random.default_rng([w["seed"], index])
     warm = w.get("warm") or []
-    if index < len(warm):  # a given start (order continuation): taken as it is
-        problem = problem_for(w["gp"], w["gamma"], w["constraints"], copy.deepcopy(warm[index]))
+    if given is None and index < len(warm):  # a given start (order continuation): taken as it is
+        given = warm[index]
+    if given is not None:
+        problem = problem_for(w["gp"], w["gamma"], w["constraints"], copy.deepcopy(given))
     else:
         # Random starts are drawn until the closed loop is stable (at most 50 draws, all seeded).
         for _ in range(50):
@@ -372,7 +379,7 @@ def _run_start(index: int) -> StartResult:
             problem = problem_for(w["gp"], w["gamma"], w["constraints"], filters)
             if problem.abscissa(problem.pack()) < -problem.margin or index == 0:
                 break
-    result = optimise_start(problem, problem.pack(), index, w["max_iter"])
+    result = optimise_start(problem, problem.pack(), index, max_iter)
     for flt, th in zip(problem.filters, problem.split(result.theta)):
         flt.params = th
     result = dataclasses.replace(result, filters=problem.filters)
@@ -414,10 +421,35 @@ class SynthesisResult:
     wall_s: float
 
 
+#: Iterations of every start's screen; only the best few (:func:`polish_count`) then run on to ``max_iter``.
+#: Measured (OmniSens, 30 starts): after 25 iterations the best screens are within 0.4 % of where 150 more
+#: take them, while a start's full 100 iterations cost four times its screen.
+SCREEN_ITER = 25
+
+
+def polish_count(starts: int) -> int:
+    """How many of ``starts`` screened starts are polished: a fifth, at least two (30 -> 6, 4 -> 2)."""
+    return min(starts, max(2, -(-starts // 5)))
+
+
+def _rank(r: StartResult) -> tuple:
+    return (not r.feasible, r.h2_sq if np.isfinite(r.h2_sq) else np.inf, r.index)
+
+
+def _merged(screen: StartResult, polish: StartResult) -> StartResult:
+    """The polished start, with the screen's iterations and time counted; the screen if it stayed better."""
+    better = polish.feasible and (not screen.feasible or polish.h2_sq <= screen.h2_sq)
+    kept = polish if better or not screen.feasible else screen
+    return dataclasses.replace(kept, nit=screen.nit + polish.nit, nfev=screen.nfev + polish.nfev,
+                               wall_s=screen.wall_s + polish.wall_s,
+                               peak_refinements=screen.peak_refinements + polish.peak_refinements, polished=True)
+
+
 def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int = 30, jobs: int = 1,
                seed: int = 0, constraints: Constraints = Constraints(stability_margin=3e-4), max_iter: int = 100,
                progress=None, sampled: tuple[GeneralizedPlant, float] | None = None,
-               warm: list[list[TunableFilter]] | None = None, scheduler: str | None = None) -> SynthesisResult:
+               warm: list[list[TunableFilter]] | None = None, scheduler: str | None = None,
+               screen_iter: int | None = SCREEN_ITER, polish: int | None = None) -> SynthesisResult:
     """Run ``starts`` seeded local optimisations on ``jobs`` processes (or, with ``scheduler``, as tasks of a
     Dask cluster: :mod:`backends`); keep the best feasible one.  The same seed gives the same result on any.
 
@@ -426,6 +458,12 @@ def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int =
     keep ``plant`` stable when sampled at fs with a one-sample delay.
     ``warm``: the first len(warm) starts begin from these filters (contract order, of ``orders``) instead
     of drawn ones (:func:`continuation_starts`).
+
+    Screen, then polish (HIFOO's short runs from every start, then the best few run on): every start
+    first runs ``screen_iter`` iterations and is scored exactly and checked; the ``polish`` best of them
+    (default :func:`polish_count`; ranked by feasibility, then cost, then index, so on results alone and
+    never on timing) go on from there for ``max_iter`` more.  ``screen_iter=None``, or a screen as long as
+    ``max_iter``, or ``polish >= starts``: every start runs ``max_iter`` at once.
     """
     t0 = time.perf_counter()
     for filters in warm or []:
@@ -434,10 +472,19 @@ def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int =
             raise ValueError(f"a warm start has orders {got}, the synthesis {orders}")
     from .backends import run_tasks
 
+    polish = polish_count(starts) if polish is None else int(polish)
+    screened = screen_iter is not None and screen_iter < max_iter and 0 <= polish < starts
     args = (gp, orders, gamma, constraints, max_iter, seed, sampled, warm)
-    results: list[StartResult] = run_tasks(_init_worker, args, _run_start, range(starts), jobs=jobs,
+    tasks = [(i, int(screen_iter), None) for i in range(starts)] if screened else list(range(starts))
+    results: list[StartResult] = run_tasks(_init_worker, args, _run_start, tasks, jobs=jobs,
                                            scheduler=scheduler, progress=progress)
     results.sort(key=lambda r: r.index)
+    if screened and polish > 0:
+        chosen = sorted(results, key=_rank)[:polish]
+        polished = run_tasks(_init_worker, args, _run_start, [(r.index, max_iter, r.filters) for r in chosen],
+                             jobs=min(jobs, polish), scheduler=scheduler)
+        by_index = {r.index: r for r in polished}
+        results = [_merged(r, by_index[r.index]) if r.index in by_index else r for r in results]
     feasible = [r for r in results if r.feasible]
     best = min(feasible, key=lambda r: r.h2_sq) if feasible else None
     filters = best.filters if best is not None else initial_filters(gp, orders, np.random.default_rng([seed, 0]), 0)

@@ -101,8 +101,7 @@ class DesignProblem:
         self.margin = constraints.stability_margin
         self.min_damping = float(constraints.min_damping)
         self.f = np.logspace(-3, 3, 301) if f_grid is None else np.asarray(f_grid, float)
-        Pf = gp.freqresp(self.f)  # (6, 10, nf)
-        self.Pf = np.moveaxis(Pf, -1, 0)  # (nf, 6, 10)
+        self.Pf = _grid_response(gp, self.f)  # (nf, 6, 10)
         lnf = np.log(self.f)
         dl = np.diff(lnf)
         w = np.zeros(self.f.size)
@@ -154,6 +153,18 @@ class DesignProblem:
         self.Pf = np.concatenate([self.Pf, np.moveaxis(self.gp.freqresp(f_new), -1, 0)])
         self.quad_w = np.concatenate([self.quad_w, np.zeros(f_new.size)])
 
+    def output_power(self, theta) -> np.ndarray:
+        """|T_w->z(j w_k)|^2 summed over the noise inputs, shape (nf, 2): z1, z2 (the grid H2's integrand)."""
+        Kv = np.stack([flt.response_and_jac(th, self.f)[0] for flt, th in zip(self.filters, self.split(theta))], 1)
+        P = self.Pf
+        Kd = Kv[:, :, None] * np.eye(N_U)
+        T = P[:, :2, :6] + P[:, :2, 6:] @ Kd @ np.linalg.solve(np.eye(N_U) - P[:, 2:, 6:] @ Kd, P[:, 2:, :6])
+        return np.sum(np.abs(T) ** 2, axis=2)
+
+    def open_loop_power(self) -> np.ndarray:
+        """The same with every filter at zero, (nf, 2)."""
+        return np.sum(np.abs(self.Pf[:, :2, :6]) ** 2, axis=2)
+
     def grid(self, theta, grad: bool = True):
         """(J, dJ, c, dc): grid H2^2 of z2 (or z1: objective_output), and c_k = |T_z1(j w_k)|^2 / gamma^2 with Jacobian."""
         nf = self.f.size
@@ -190,7 +201,7 @@ class DesignProblem:
     def _loop_plants(self):
         """p_theta and p_x on the grid, computed again only when the grid has grown (peak refinement)."""
         if self._p_grid is None or self._p_grid[0].size != self.f.size:
-            self._p_grid = [self.gp.blocks[loop.plant].freqresp(self.f)[0, 0, :] for loop in SISO_LOOPS]
+            self._p_grid = _loop_plant_response(self.gp, self.f)
         return self._p_grid
 
     def sensitivity(self, theta):
@@ -364,6 +375,36 @@ class DesignProblem:
             dC = Cc[1:2].imag / h * S[None, :]
             g[j] = 2 * np.trace(Q @ dA @ W) + 2 * np.trace(B.T @ Q @ dB) + 2 * np.trace(C @ W @ dC.T)
         return J, g
+
+
+#: P's response on a grid, per plant object and grid: every start of a synthesis builds its problem on the same
+#: plant and grid (a ~90-state response on ~900 frequencies, 0.1-0.3 s each time otherwise).
+_RESPONSES: dict = {}
+
+
+def _cached(kind: str, gp, f: np.ndarray, compute):
+    key = (kind, id(gp), f.size, hash(f.tobytes()))
+    hit = _RESPONSES.get(key)
+    if hit is None or hit[0] is not gp:  # the id of a plant that is gone may be reused
+        if len(_RESPONSES) > 16:
+            _RESPONSES.clear()
+        hit = _RESPONSES[key] = (gp, compute())
+    return hit[1]
+
+
+def _grid_response(gp, f: np.ndarray) -> np.ndarray:
+    """P(j 2 pi f) as (nf, 6, 10), shared by the problems on one plant and grid (read only)."""
+    return _cached("P", gp, f, lambda: _read_only(np.moveaxis(gp.freqresp(f), -1, 0)))
+
+
+def _loop_plant_response(gp, f: np.ndarray) -> list:
+    """p_theta and p_x on f, shared likewise."""
+    return _cached("p", gp, f, lambda: [_read_only(gp.blocks[loop.plant].freqresp(f)[0, 0, :]) for loop in SISO_LOOPS])
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
 
 
 def si_filters(gp: GeneralizedPlant, filters) -> dict:

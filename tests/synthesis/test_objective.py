@@ -235,3 +235,22 @@ def test_the_sensitivity_constraint_and_its_gradient():
         e[i] = h
         fd = (prob.sensitivity(th + e)[0] - prob.sensitivity(th - e)[0]) / (2 * h)
         assert np.allclose(fd, dg[:, i], rtol=1e-4, atol=1e-6 * max(1.0, np.abs(dg).max()))
+
+
+def test_output_power_is_the_grid_h2_integrand_and_the_open_loop_is_p11():
+    """DesignProblem.output_power and open_loop_power (behind summary.json's h2_cost_at_nyquist) against grid()
+    and against P's own response, on a drawn design."""
+    from offline_opt.synthesis.multistart import design_grid
+
+    gp = plant_for("omnisens")
+    cons = dataclasses.replace(Constraints.of(gp.config.synthesis), stability_margin=3e-4)
+    filters = initial_filters(gp, Orders(K_x=4, K_theta=3, H_x=2, H_theta=3), np.random.default_rng(3), 1)
+    prob = DesignProblem(gp, filters, 30.0, f_grid=design_grid(), constraints=cons)
+    th = prob.pack()
+    pw = prob.output_power(th)
+    J, _, c, _ = prob.grid(th, grad=False)
+    assert np.isclose(np.sum(prob.quad_w * pw[:, 1]), J, rtol=1e-12)
+    assert np.allclose(pw[:, 0] / 30.0**2, c, rtol=1e-12)
+    p11 = gp.freqresp(prob.f)[:2, :6]
+    assert np.allclose(prob.open_loop_power(), np.sum(np.abs(p11) ** 2, axis=1).T, rtol=1e-12)
+    assert not np.allclose(prob.open_loop_power(), pw, rtol=1e-3)  # the loop does act

@@ -1,0 +1,58 @@
+"""Screen, then polish (multistart.synthesise): every start runs a short screen, the best few run on."""
+import dataclasses
+
+import numpy as np
+
+from conftest import plant_for
+from offline_opt.synthesis import multistart
+from offline_opt.synthesis.multistart import Orders, design_grid, polish_count, synthesise
+from offline_opt.synthesis.objective import Constraints, DesignProblem
+
+ORDERS = Orders(K_x=4, K_theta=3, H_x=3, H_theta=1)
+
+
+def _kw(gp, **given):
+    cons = dataclasses.replace(Constraints.of(gp.config.synthesis), stability_margin=3e-4, min_damping=0.0)
+    # seed 7: the starts' screens end at different costs, so the ranking below is of real results
+    return dict(orders=ORDERS, gamma=1e6, starts=4, seed=7, constraints=cons, max_iter=30, screen_iter=2) | given
+
+
+def _summary(res):
+    return [(r.index, r.feasible, r.polished, r.nit, r.h2_sq, r.theta.tobytes()) for r in res.starts]
+
+
+def test_the_polished_starts_are_the_best_screens_and_only_get_better():
+    gp = plant_for("omnisens")
+    screen = synthesise(gp, **_kw(gp, polish=0))  # the screens alone
+    both = synthesise(gp, **_kw(gp, polish=2))
+    assert not any(r.polished for r in screen.starts)
+    ranked = sorted(screen.starts, key=multistart._rank)
+    assert [r.index for r in both.starts if r.polished] == sorted(r.index for r in ranked[:2])
+    for s, b in zip(screen.starts, both.starts):
+        if b.polished:
+            assert b.nit > s.nit  # the screen's iterations and the polish's, counted together
+            assert s.feasible <= b.feasible
+            if s.feasible:
+                assert b.h2_sq <= s.h2_sq
+            # what it reports is what its filters score (the polish's filters, not the screen's)
+            prob = DesignProblem(gp, b.filters, gamma=1e6, f_grid=design_grid(), constraints=_kw(gp)["constraints"])
+            assert np.array_equal(prob.pack(), b.theta)
+        else:
+            assert (b.h2_sq, b.theta.tobytes(), b.nit) == (s.h2_sq, s.theta.tobytes(), s.nit)
+    # the polish did something: at least one polished start moved
+    assert any(b.theta.tobytes() != s.theta.tobytes() for s, b in zip(screen.starts, both.starts) if b.polished)
+
+
+def test_screen_and_polish_give_the_same_starts_on_one_and_on_two_processes():
+    gp = plant_for("omnisens")
+    assert _summary(synthesise(gp, jobs=1, **_kw(gp))) == _summary(synthesise(gp, jobs=2, **_kw(gp)))
+
+
+def test_a_screen_as_long_as_the_run_is_no_screen():
+    gp = plant_for("omnisens")
+    kw = _kw(gp, starts=2, max_iter=3, screen_iter=3)
+    assert _summary(synthesise(gp, **kw)) == _summary(synthesise(gp, **{**kw, "screen_iter": None}))
+
+
+def test_polish_count():
+    assert [polish_count(n) for n in (1, 2, 4, 10, 30)] == [1, 2, 2, 2, 6]
