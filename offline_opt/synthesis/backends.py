@@ -12,6 +12,11 @@ number of workers change how long a study takes, never what it finds.
   problem is sent to every worker once (``Client.scatter``); each task
   prepares its worker for the problem if it has not yet, then runs one start.
 
+Every start runs with one BLAS thread (:func:`one_blas_thread`, threadpoolctl): the starts are the
+parallelism, and two workers with two OpenBLAS threads each on two cores ran a screen at about half the
+speed (measured on this project's 2-core machine).  It also keeps the arithmetic the same in every
+backend.
+
 ``dask`` and ``distributed`` are an optional dependency (the ``cluster``
 extra, which ``make setup`` installs): without them ``--scheduler`` says so.
 
@@ -41,22 +46,40 @@ def run_tasks(init, init_args: tuple, task, indices, *, jobs: int = 1, scheduler
         return _on_dask(scheduler, init, init_args, task, indices, progress)
     results = []
     if jobs <= 1:
-        init(*init_args)
-        for i in indices:
-            results.append(task(i))
-            if progress:
-                progress(results)
+        with one_blas_thread():
+            init(*init_args)
+            for i in indices:
+                results.append(task(i))
+                if progress:
+                    progress(results)
         return results
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     ctx = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=init, initargs=init_args) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_one_blas_thread,
+                             initargs=(init, init_args)) as pool:
         for res in pool.map(task, indices):
             results.append(res)
             if progress:
                 progress(results)
     return results
+
+
+def one_blas_thread():
+    """A context in which BLAS and LAPACK use one thread (threadpoolctl; restored on exit)."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+_limit: list = []  #: a pool worker's or a Dask worker's limit, held for the process's life
+
+
+def _init_one_blas_thread(init, init_args):
+    if not _limit:
+        _limit.append(one_blas_thread())
+    init(*init_args)
 
 
 def dask_client(address: str):
@@ -107,7 +130,7 @@ _lock = threading.Lock()  #: a worker with several threads: one problem in the m
 def _remote_task(index, study: str, init, init_args, task):
     with _lock:
         if _prepared["study"] != study:
-            init(*init_args)
+            _init_one_blas_thread(init, init_args)
             _prepared["study"] = study
         return task(index)
 

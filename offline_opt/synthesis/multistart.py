@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import os
 import time
 
 import numpy as np
@@ -351,7 +350,6 @@ _WORKER: dict = {}
 
 
 def _init_worker(gp, orders, gamma, constraints, max_iter, seed, sampled=None, warm=None):
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     _WORKER.update(gp=gp, orders=orders, gamma=gamma, constraints=constraints, max_iter=max_iter, seed=seed,
                    sampled=sampled, warm=warm)
 

@@ -14,7 +14,6 @@ the same prediction ``etiso analyze`` sets beside a bag.
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 
 import numpy as np
@@ -29,7 +28,6 @@ _W: dict = {}
 
 
 def _init(gp, gp_check, fs, orders, constraints, max_iter, seed):
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     _W.update(gp=gp, gp_check=gp_check, fs=fs, orders=orders, constraints=constraints, max_iter=max_iter, seed=seed)
 
 

@@ -67,3 +67,27 @@ def test_etiso_siso_mimo_on_the_cluster_gives_what_jobs_2_gives(dask_scheduler, 
         docs.append(json.loads((out / "siso_mimo.json").read_text()) if res.returncode == 0 else res.stderr)
     strip = lambda d: re.sub(r'"wall_s": [0-9.e+-]+', "", json.dumps(d, sort_keys=True)) if isinstance(d, dict) else d
     assert strip(docs[0]) == strip(docs[1])
+
+
+def _blas_threads(_):
+    from threadpoolctl import threadpool_info
+
+    return sorted({pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"})
+
+
+def _nothing():
+    pass
+
+
+def test_every_start_runs_with_one_blas_thread_and_the_caller_gets_its_threads_back():
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from offline_opt.synthesis.backends import run_tasks
+
+    with threadpool_limits(limits=2, user_api="blas"):  # as numpy starts on this 2-core machine
+        before = _blas_threads(None)
+        assert before == [2]
+        assert run_tasks(_nothing, (), _blas_threads, range(2), jobs=1) == [[1], [1]]
+        assert run_tasks(_nothing, (), _blas_threads, range(3), jobs=2) == [[1], [1], [1]]
+        assert _blas_threads(None) == before
+    assert threadpool_info()
