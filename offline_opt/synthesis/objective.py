@@ -267,15 +267,26 @@ class DesignProblem:
     def loop_matrix(self, theta, loop: int):
         """A of SISO loop ``loop`` (0: theta, 1: x): p (with any design delay) under u = -K y (complex-step safe)."""
         (k_index,) = SISO_LOOPS[loop].filters
+        return self._loop_matrix_of(self.filters[k_index].ss(self.split(theta)[k_index]), loop)
+
+    def _loop_matrix_of(self, k, loop: int):
         p = self.gp.blocks[SISO_LOOPS[loop].plant]
-        k = self.filters[k_index].ss(self.split(theta)[k_index])
         Dk = k.D[0, 0]
         return np.block([[p.A - Dk * (p.B @ p.C), -p.B @ k.C], [k.B @ p.C, k.A]])
 
     def coupled_matrix(self, theta):
         """A of the loop on the coupled ISI, noise off (complex-step safe): :func:`coupled_loop_matrix`."""
-        ks = [flt.ss(th) for flt, th in zip(self.filters, self.split(theta))]
+        return self._coupled_matrix_of([flt.ss(th) for flt, th in zip(self.filters, self.split(theta))])
+
+    def _coupled_matrix_of(self, ks):
         return coupled_loop_matrix(self.gp.blocks, ks[K_THETA], ks[H_X], ks[K_X], self.tilt_subtraction)
+
+    def _matrix_of(self, ks, loop: Loop):
+        """``loop``'s matrix from the filters' state spaces ``ks`` (contract order)."""
+        if loop.plant is None:
+            return self._coupled_matrix_of(ks)
+        (k_index,) = loop.filters
+        return self._loop_matrix_of(ks[k_index], SISO_LOOPS.index(loop))
 
     def loop_abscissae(self, theta) -> np.ndarray:
         """Each loop's damped abscissa max(Re p + zeta_min |Im p|) over its poles p (rad/s): [theta, x
@@ -325,8 +336,11 @@ class DesignProblem:
         """Each loop's spectral abscissa and its gradient (simple eigenvalue: d lambda = v^H dA u / v^H u)."""
         values = np.zeros(len(self.loops))
         jac = np.zeros((len(self.loops), theta.size))
+        parts = self.split(theta)
+        ks = [flt.ss(th) for flt, th in zip(self.filters, parts)]
+        owner = {m: k for k, sl in enumerate(self.slices) for m in range(sl.start, sl.stop)}
         for i, loop in enumerate(self.loops):
-            A = np.real(self._matrix(theta, loop))
+            A = np.real(self._matrix_of(ks, loop))
             ev, vl, vr = scipy.linalg.eig(A, left=True, right=True)
             j = int(np.argmax(self._scored(ev, loop)))
             u, v = vr[:, j], vl[:, j]
@@ -334,9 +348,13 @@ class DesignProblem:
             values[i] = self._damped(ev[j], loop)
             sign = self._zeta(loop) * np.sign(ev[j].imag)
             for m in self._parameters_of(loop):
-                tc = theta.astype(complex)
-                tc[m] += 1j * h
-                dA = self._matrix(tc, loop).imag / h
+                # complex step in parameter m: only its filter's state space changes (the others are reused)
+                k = owner[m]
+                tc = parts[k].astype(complex)
+                tc[m - self.slices[k].start] += 1j * h
+                stepped = list(ks)
+                stepped[k] = self.filters[k].ss(tc)
+                dA = self._matrix_of(stepped, loop).imag / h
                 dlam = np.conj(v) @ dA @ u / denom
                 jac[i, m] = float(dlam.real + sign * dlam.imag)
         return values, jac
