@@ -161,6 +161,18 @@ class DesignProblem:
         T = P[:, :2, :6] + P[:, :2, 6:] @ Kd @ np.linalg.solve(np.eye(N_U) - P[:, 2:, 6:] @ Kd, P[:, 2:, :6])
         return np.sum(np.abs(T) ** 2, axis=2)
 
+    def _power_on(self, theta, f: np.ndarray) -> np.ndarray:
+        """The objective's |T|^2 on another grid f, from P's response there (computed once per plant and
+        grid) and the filters': what :func:`h2_squared`'s quadrature integrates, without ~4000 LU solves of
+        the whole closed loop (0.7 s a start)."""
+        Kv = np.stack([flt.response_and_jac(np.real(th), f)[0] for flt, th in zip(self.filters, self.split(theta))], 1)
+        P = _grid_response(self.gp, f)
+        Kd = Kv[:, :, None] * np.eye(N_U)
+        o = self.objective_output
+        T = P[:, o, :6] + np.einsum("kj,kjm->km", (P[:, o:o + 1, 6:] @ Kd)[:, 0],
+                                    np.linalg.solve(np.eye(N_U) - P[:, 2:, 6:] @ Kd, P[:, 2:, :6]))
+        return np.sum(np.abs(T) ** 2, axis=1)
+
     def open_loop_power(self) -> np.ndarray:
         """The same with every filter at zero, (nf, 2)."""
         return np.sum(np.abs(self.Pf[:, :2, :6]) ** 2, axis=2)
@@ -368,7 +380,7 @@ class DesignProblem:
         # Each norm on the part of the closed loop its output sees (structurally): another loop's slow,
         # lightly damped colouring poles are then no spurious peak of AB13DD and no round-off in the Gramians.
         objective = structural_subsystem(cl, [self.objective_output])
-        h2_sq, _method = h2_squared(objective, output=0)
+        h2_sq, _method = h2_squared(objective, output=0, power=lambda f: self._power_on(theta, f))
         z1 = structural_subsystem(cl, [0])
         peak, f_peak = hinf_norm(z1.A, z1.B, z1.C, z1.D, with_frequency=True)
         return Scores(h2_sq, peak, abscissa, f_peak)
@@ -504,7 +516,11 @@ def _tilt_subtracted_loop_matrix(p, k_theta, k_x):
     return A
 
 
-def h2_squared(cl, output: int, rtol: float = 1e-3) -> tuple[float, str]:
+#: The quadrature grid of :func:`h2_squared`'s fallback.
+QUADRATURE_HZ = np.logspace(-6, 5, 4000)
+
+
+def h2_squared(cl, output: int, rtol: float = 1e-3, power=None) -> tuple[float, str]:
     """||T_w->z_output||_2^2 of a stable closed loop, and how it was obtained.
 
     First the Lyapunov route (balanced Gramians, both expressions
@@ -512,7 +528,9 @@ def h2_squared(cl, output: int, rtol: float = 1e-3) -> tuple[float, str]:
     (a closed loop with poles near the stability margin and nearly
     non-minimal states can defeat Bartels-Stewart), the integral
     2 int ||T(j 2 pi f)||^2 df of the state-space response is taken instead,
-    by the trapezoid rule in ln f on 4000 points from 1 uHz to 100 kHz.
+    by the trapezoid rule in ln f on 4000 points from 1 uHz to 100 kHz (:data:`QUADRATURE_HZ`).
+    ``power(f)``, if given, is that output's summed |T(j 2 pi f)|^2 computed another way (a design
+    problem's, from P's cached response and the filters'); otherwise from ``cl``'s state space.
     """
     C, D = cl.C[output:output + 1], cl.D[output:output + 1]
     if np.any(D != 0):
@@ -525,8 +543,8 @@ def h2_squared(cl, output: int, rtol: float = 1e-3) -> tuple[float, str]:
 
     sub = StateSpace(cl.A, cl.B, C, D)
 
-    f = np.logspace(-6, 5, 4000)
-    pw = np.sum(np.abs(sub.freqresp(f)[0]) ** 2, axis=0)
+    f = QUADRATURE_HZ
+    pw = power(f) if power is not None else np.sum(np.abs(sub.freqresp(f)[0]) ** 2, axis=0)
     total = float(np.trapezoid(2 * f * pw, np.log(f)))
     return total, "quadrature"
 

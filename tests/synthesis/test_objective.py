@@ -254,3 +254,29 @@ def test_output_power_is_the_grid_h2_integrand_and_the_open_loop_is_p11():
     p11 = gp.freqresp(prob.f)[:2, :6]
     assert np.allclose(prob.open_loop_power(), np.sum(np.abs(p11) ** 2, axis=1).T, rtol=1e-12)
     assert not np.allclose(prob.open_loop_power(), pw, rtol=1e-3)  # the loop does act
+
+
+def test_the_exact_h2_quadrature_from_p_cached_response_equals_the_closed_loop_state_space():
+    """DesignProblem.exact falls back to a 4000-point quadrature on these closed loops (their two Lyapunov
+    expressions disagree); it takes |T|^2 from P's cached response and the filters' (_power_on) instead of
+    LU solves of the closed loop.  Same integrand, same grid: equal to round-off, for both outputs."""
+    from offline_opt.statespace import structural_subsystem
+    from offline_opt.synthesis.multistart import design_grid
+    from offline_opt.synthesis.objective import h2_squared
+
+    gp = plant_for("brs_t360")
+    cons = Constraints.of(gp.config.synthesis)
+    filters = initial_filters(gp, Orders(K_x=4, K_theta=4, H_x=2, H_theta=2), np.random.default_rng([0, 3]), 3)
+    for output in (0, 1):
+        prob = DesignProblem(gp, filters, 30.0, f_grid=design_grid(), constraints=cons, objective_output=output)
+        th = prob.pack()
+        assert prob.abscissa(th) < -prob.margin
+        sub = structural_subsystem(prob._scaled_closed_loop(th), [output])
+        by_state_space = h2_squared(sub, 0)
+        by_response = h2_squared(sub, 0, power=lambda f: prob._power_on(th, f))
+        assert by_state_space[1] == by_response[1] == "quadrature"
+        assert np.isclose(by_response[0], by_state_space[0], rtol=1e-6)
+        assert np.isclose(prob.exact(th).h2_sq, by_response[0], rtol=1e-12)
+    # the two outputs' integrals differ: the comparison is of the output asked for
+    assert not np.isclose(h2_squared(sub, 0)[0], DesignProblem(gp, filters, 30.0, f_grid=design_grid(),
+                                                               constraints=cons, objective_output=0).exact(th).h2_sq)
