@@ -153,25 +153,22 @@ class DesignProblem:
         self.Pf = np.concatenate([self.Pf, np.moveaxis(self.gp.freqresp(f_new), -1, 0)])
         self.quad_w = np.concatenate([self.quad_w, np.zeros(f_new.size)])
 
-    def output_power(self, theta) -> np.ndarray:
-        """|T_w->z(j w_k)|^2 summed over the noise inputs, shape (nf, 2): z1, z2 (the grid H2's integrand)."""
-        Kv = np.stack([flt.response_and_jac(th, self.f)[0] for flt, th in zip(self.filters, self.split(theta))], 1)
-        P = self.Pf
+    def _closed_loop_power(self, theta, f: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """sum over the noise inputs of |T_w->z(j 2 pi f)|^2, (nf, 2), from P's response P (nf, 6, 10) on f."""
+        Kv = np.stack([flt.response_and_jac(np.real(th), f)[0] for flt, th in zip(self.filters, self.split(theta))], 1)
         Kd = Kv[:, :, None] * np.eye(N_U)
         T = P[:, :2, :6] + P[:, :2, 6:] @ Kd @ np.linalg.solve(np.eye(N_U) - P[:, 2:, 6:] @ Kd, P[:, 2:, :6])
         return np.sum(np.abs(T) ** 2, axis=2)
+
+    def output_power(self, theta) -> np.ndarray:
+        """|T_w->z(j w_k)|^2 summed over the noise inputs, shape (nf, 2): z1, z2 (the grid H2's integrand)."""
+        return self._closed_loop_power(theta, self.f, self.Pf)
 
     def _power_on(self, theta, f: np.ndarray) -> np.ndarray:
         """The objective's |T|^2 on another grid f, from P's response there (computed once per plant and
         grid) and the filters': what :func:`h2_squared`'s quadrature integrates, without ~4000 LU solves of
         the whole closed loop (0.7 s a start)."""
-        Kv = np.stack([flt.response_and_jac(np.real(th), f)[0] for flt, th in zip(self.filters, self.split(theta))], 1)
-        P = _grid_response(self.gp, f)
-        Kd = Kv[:, :, None] * np.eye(N_U)
-        o = self.objective_output
-        T = P[:, o, :6] + np.einsum("kj,kjm->km", (P[:, o:o + 1, 6:] @ Kd)[:, 0],
-                                    np.linalg.solve(np.eye(N_U) - P[:, 2:, 6:] @ Kd, P[:, 2:, :6]))
-        return np.sum(np.abs(T) ** 2, axis=1)
+        return self._closed_loop_power(theta, f, _grid_response(self.gp, f))[:, self.objective_output]
 
     def open_loop_power(self) -> np.ndarray:
         """The same with every filter at zero, (nf, 2)."""

@@ -76,7 +76,7 @@ def _blas_threads(_):
 
 
 def _nothing():
-    pass
+    """A study with nothing to prepare: the task only reads the process's BLAS threads."""
 
 
 def test_every_start_runs_with_one_blas_thread_and_the_caller_gets_its_threads_back():
