@@ -11,6 +11,8 @@ goals 1.3 OmniSens, 1.05 BRS-T360), the starts within 1 % of the best (goal >= 5
   ``max_sensitivity`` and without the damping cones: the best cost of each and its ratio to the shipped one.
 * ``--profile``: where one start's time goes (cProfile, the top 15 by cumulative time).
 * ``--no-screen``: every start runs the full ``max_iter`` (the optimiser before screen-and-polish).
+* ``--no-shipped-start``: start 0 from the nominal design, not the configuration's shipped warm start (the
+  random starts alone).
 
 The bounds come from the on-disk cache when they were computed before (``ETISO_CACHE_DIR``): point it at an
 empty folder for a cold run; the line says which were cached and how long they took.
@@ -37,6 +39,7 @@ def main() -> int:
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--skip-main", action="store_true", help="only --constraint-costs / --profile")
     ap.add_argument("--no-screen", action="store_true", help="every start runs max_iter (no screen and polish)")
+    ap.add_argument("--no-shipped-start", action="store_true", help="start 0 from the nominal design")
     args = ap.parse_args()
     if args.constraint_costs or args.profile:
         for name in args.configs:
@@ -50,6 +53,7 @@ def main() -> int:
         t0 = time.perf_counter()
         try:
             s = run_optimize(name, args.starts, args.jobs, args.seed, str(out_root / name), 1024.0, True, quiet=True,
+                             shipped_start=not args.no_shipped_start,
                              **({"screen_iter": None} if args.no_screen else {}))
             status = "exported"
             wall, evals = s["synthesis_wall_s"], s["evaluations"]
@@ -60,6 +64,12 @@ def main() -> int:
                      f"whole command {time.perf_counter() - t0:.1f} s (plant, synthesis, checks, bounds, export)")
             if s.get("riccati_h2_cost"):
                 extra += f"; full-order H2 infimum {s['riccati_h2_cost']:.5g} (ours {s['h2_cost'] / s['riccati_h2_cost']:.3g}x)"
+            if s.get("sampled_h2_bound"):
+                extra += (f"; sampled_h2_bound {s['sampled_h2_bound']:.5g} (floor {s['sampled_h2_bound_floor']:.5g}; "
+                          f"ours {s['h2_cost_over_sampled_bound']:.3g}x, goal 1.3 OmniSens, 1.1 BRS-T360)")
+            extra += (f"; feasible {s['feasible_starts']}/{s['starts']} (goal >= 27/30), within 1 % of the best "
+                      f"{spread['within_1pct_of_best']} (goal >= 10/30); start 0: {s.get('start_0')}; restarts "
+                      f"{s.get('restart_costs')}")
             ny = s.get("h2_cost_at_nyquist")
             if ny:
                 extra += (f"; split at fs/2 = {ny['nyquist_hz']:g} Hz: ours {ny['design_below']:.4g} below "

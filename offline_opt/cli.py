@@ -149,7 +149,8 @@ def _cmd_optimize(args) -> int:
 
     try:
         s = run_optimize(args.config, args.starts, args.jobs, args.seed, args.out, args.fs, args.force,
-                         gamma=args.gamma, quiet=args.quiet, scheduler=args.scheduler)
+                         gamma=args.gamma, quiet=args.quiet, scheduler=args.scheduler, start=args.start,
+                         shipped_start=not args.no_shipped_start)
     except DesignRejected as exc:
         print(f"etiso optimize: design rejected: {exc}", file=sys.stderr)
         return 3
@@ -171,6 +172,16 @@ def _cmd_optimize(args) -> int:
               f"(ours {s['h2_cost'] / s['riccati_h2_cost']:.3g}x), {x_text}; acausal bound {s['acausal_h2_cost']:.5g}")
     else:
         print(f"  full-order H2 bound: {s.get('riccati_note')}")
+    if s.get("sampled_h2_bound"):
+        print(f"  sampled at {s['fs_hz']:g} Hz (ZOH, one-sample delay, full order, y1..y4): bound {s['sampled_h2_bound']:.5g} "
+              f"(floor {s['sampled_h2_bound_floor']:.5g}); ours {s['h2_cost_over_sampled_bound']:.3g}x")
+    elif "sampled_h2_bound_note" in s:
+        print(f"  sampled bound: {s['sampled_h2_bound_note']}")
+    hf = s["high_frequency_rule"]
+    if hf["bound"]:
+        print(f"  high-frequency rule, {hf['from_hz']:g}-{hf['to_hz']:g} Hz in 1/3-octave bands: closed / open loop at "
+              f"most {hf['worst']['x']:.3f} (x), {hf['worst']['theta']:.3f} (theta), bound {hf['bound']:g}; the paper's "
+              f"weight's cost {s['h2_cost_paper_weight']:.5g}")
     for path in s["written"]:
         print(f"  wrote {path}")
     return 0
@@ -247,6 +258,11 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--gamma", type=float, help="override the config's gamma_theta")
     o.add_argument("--force", action="store_true", help="overwrite an existing design in --out")
     o.add_argument("--quiet", action="store_true", help="no progress bar")
+    o.add_argument("--start", metavar="START_JSON",
+                   help="begin start 0 from this warm start (the start.json an earlier run wrote) and polish it")
+    o.add_argument("--no-shipped-start", action="store_true",
+                   help="start 0 from the nominal design, not the shipped configuration's warm start "
+                        "(offline_opt/configs/starts/)")
     o.set_defaults(func=_cmd_optimize)
 
     w = _design_study(sub, "sweep", "order sweep: raise the filters' orders until the cost improves by less than 2 percent",

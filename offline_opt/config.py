@@ -83,9 +83,15 @@ def _require_sources(obj, where: str, prefix: str) -> None:
     for key in sources.as_dict():
         if key not in names:
             raise _fail(where, f"{dotted}.{key}", f"no such field to source (fields: {', '.join(sorted(names))})")
+    # A value the file does not set takes its default's source from the code (the class's DEFAULT_SOURCES).
+    fields = {f.name: f for f in dataclasses.fields(obj)}
+    code_sources = getattr(type(obj), "DEFAULT_SOURCES", {})
     for name in sorted(names):
         value = getattr(obj, name)
         nested = dataclasses.is_dataclass(value) and not any(f.name == "sources" for f in dataclasses.fields(value))
+        at_default = fields[name].default is not dataclasses.MISSING and value == fields[name].default
+        if name in code_sources and at_default:
+            continue
         if (_is_number_like(value) or nested) and name not in sources:
             raise _fail(where, f"{dotted}.{name}", "missing: every number says where it comes from ('checked: ...' "
                                                    "with the public figure read, or 'assumed: ...' with the reason)")

@@ -23,7 +23,13 @@ class DesignRejected(RuntimeError):
 
 def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: float, force: bool,
                  gamma: float | None = None, quiet: bool = False, scheduler: str | None = None,
-                 screen_iter: int | None = SCREEN_ITER) -> dict:
+                 screen_iter: int | None = SCREEN_ITER, start: str | None = None, shipped_start: bool = True) -> dict:
+    """Synthesise, check and export one design (``etiso optimize``).
+
+    Start 0 begins from the warm start ``start`` (a ``start.json`` an earlier run wrote), else, with
+    ``shipped_start``, from the configuration's shipped one (:mod:`offline_opt.synthesis.warm_start`), else
+    from the nominal design; the other starts are drawn from the seed.
+    """
     from offline_opt.models.configuration import load_configuration
     from offline_opt.synthesis.discrete import discrete_check
     from offline_opt.export.design_files import filters_document, write_design
@@ -33,7 +39,8 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
     from offline_opt.synthesis.objective import Constraints
 
     out_dir = Path(out)
-    targets = [out_dir / n for n in ("filters.json", "filters_foton.txt", "plant.npz", "summary.json", "bode.png")]
+    targets = [out_dir / n for n in ("filters.json", "filters_foton.txt", "plant.npz", "summary.json", "start.json",
+                                     "bode.png")]
     existing = [str(t) for t in targets if t.exists()]
     if existing and not force:
         raise FileExistsError(f"{', '.join(existing)} already exist(s) (pass --force to overwrite)")
@@ -47,6 +54,18 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
     t0 = time.perf_counter()
     gp_design, gp = design_plants(cfg, fs)
     orders = Orders(**dataclasses.asdict(sp.orders))
+    from offline_opt.synthesis import warm_start
+
+    if start is not None:
+        warm, warm_from = warm_start.load_start(start), str(start)
+        got = [f.order for f in warm]
+        if got != orders.in_contract_order():
+            raise ConfigError(f"{start}: orders {got} (H_theta, K_theta, H_x, K_x), the configuration's "
+                              f"{orders.in_contract_order()}")
+    else:
+        warm = warm_start.shipped_start(cfg.name, orders) if shipped_start and cfg.path == str(
+            warm_start.SHIPPED_DIR.parent / f"{cfg.name}.yaml") else None
+        warm_from = f"shipped: {warm_start.SHIPPED_DIR.name}/{cfg.name}.json" if warm is not None else None
 
     bar = None
     if not quiet:
@@ -61,9 +80,9 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         bar.set_postfix_str(f"best {min(feas):.4g}" if feas else "no feasible start yet")
         bar.update(1)
 
-    res = synthesise(gp_design, orders, gamma, starts=starts, jobs=jobs, seed=seed, constraints=Constraints.of(sp),
+    res = synthesise(gp_design, orders, gamma, starts=starts, jobs=jobs, seed=seed, constraints=Constraints.of(sp, fs=fs),
                      max_iter=sp.max_iter, progress=progress, sampled=(gp, fs), scheduler=scheduler,
-                     screen_iter=screen_iter)
+                     screen_iter=screen_iter, warm=[warm] if warm is not None else None)
     if bar is not None:
         bar.close()
     costs = [r.cost for r in res.starts]
@@ -92,7 +111,14 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
     summary = {
         "config": cfg.name,
         "h2_cost": best.cost,
+        "h2_cost_method": best.h2_method,
         "h2_cost_grid": float(np.sqrt(best.h2_sq_grid)),
+        "h2_cost_note": (f"H2 norm of z2 with the f^-alpha weight rolled off above weights.rolloff_hz = "
+                         f"{cfg.weights.rolloff_hz:g} Hz (order {cfg.weights.rolloff_order}): what the sampled loop "
+                         "can change; h2_cost_paper_weight is the same design's with the paper's weight, flat "
+                         "beyond the Oustaloup band"),
+        **paper_weight_cost(cfg, gp_design, res.filters, gamma, Constraints.of(sp, fs=fs), fs),
+        "high_frequency_rule": high_frequency_report(gp_design, res.filters, gamma, Constraints.of(sp, fs=fs)),
         "hinf_theta": best.hinf_theta,
         "gamma_theta": gamma,
         "orders": dataclasses.asdict(orders),
@@ -105,25 +131,38 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         "sensitivity_peaks_design": {"theta": best.sensitivity_peaks[0], "x": best.sensitivity_peaks[1]},
         "starts": starts,
         "feasible_starts": sum(r.feasible for r in res.starts),
+        "unstable_starts": sum(r.unstable_start for r in res.starts),  # began on an unstable loop (50 draws failed)
         "costs_per_start": [c if np.isfinite(c) else None for c in costs],
         "feasible_per_start": [r.feasible for r in res.starts],
         "sampled_radius_per_start": [r.discrete_radius if np.isfinite(r.discrete_radius) else None for r in res.starts],
         "polished_per_start": [r.polished for r in res.starts],
+        "restart_costs": [r.cost if np.isfinite(r.cost) else None for r in res.restarts],
+        "best_is_restart": best.index >= starts,
         "cost_spread": _spread([r.cost for r in res.starts if r.feasible]),
         "best_start": best.index,
+        "warm_start": warm_from,
+        "start_0": "the warm start" if warm_from else "the nominal design",
         "seed": seed,
         "jobs": jobs,
         "scheduler": scheduler,
         "wall_s": time.perf_counter() - t0,
         "synthesis_wall_s": res.wall_s,
-        "evaluations": int(sum(r.nfev for r in res.starts)),
-        **_riccati(gp_design, gp, filters_scaled, sp.delay_samples / fs, jobs=max(jobs, 1)),
-        "h2_cost_at_nyquist": nyquist_split(gp_design, res.filters, gamma, Constraints.of(sp), fs),
+        "evaluations": int(sum(r.nfev for r in res.starts + res.restarts)),
+        **_riccati(gp_design, gp, filters_scaled, sp.delay_samples / fs, jobs=max(jobs, 1), fs=fs, cost=best.cost),
+        "h2_cost_at_nyquist": nyquist_split(gp_design, res.filters, gamma, Constraints.of(sp, fs=fs), fs),
         "discrete": dcheck,
         **design_prediction(gp_design, filters_scaled),
         "fs_hz": fs,
     }
     write_design(out_dir, gp, doc, summary, overwrite=force)
+    from offline_opt.atomic import write_text_atomic
+    import json
+
+    write_text_atomic(out_dir / "start.json", json.dumps(warm_start.start_document(
+        res.filters, cfg.name, dataclasses.asdict(orders),
+        f"etiso optimize {config} --starts {starts} --seed {seed}: start {best.index}, h2_cost {best.cost:.6g}",
+        best.cost),
+        indent=1), overwrite=force)
     from .plotting import plot_design
 
     figure = plot_design(gp, filters_scaled, out_dir / "bode.png", overwrite=force,
@@ -158,6 +197,33 @@ def design_prediction(gp_design, filters_scaled) -> dict:
                                "ln(closed loop / xi)), 10 mHz-100 Hz"}
 
 
+def paper_weight_cost(cfg, gp_design, filters, gamma: float, constraints, fs: float) -> dict:
+    """The design's H2 cost of z2 under the paper's weight (no roll-off: flat beyond the Oustaloup band, where
+    the open loop's weighted motion above a sampled loop's reach is ~99 % of it), for the reproduction."""
+    from offline_opt.plant.genplant import build_generalized_plant
+    from offline_opt.synthesis.objective import DesignProblem
+
+    gp_paper = build_generalized_plant(cfg, fits=gp_design.fits, actuation_delay_s=cfg.synthesis.delay_samples / fs,
+                                       weight_rolloff=False)
+    prob = DesignProblem(gp_paper, filters, gamma, constraints=constraints)
+    scores = prob.exact(prob.pack())
+    return {"h2_cost_paper_weight": float(np.sqrt(scores.h2_sq)), "h2_cost_paper_weight_method": scores.h2_method}
+
+
+def high_frequency_report(gp_design, filters, gamma: float, constraints) -> dict:
+    """The paper's finite-UGF rule on the design plant: closed over open loop, band RMS, per 1/3-octave band."""
+    from offline_opt.synthesis.multistart import design_grid
+    from offline_opt.synthesis.objective import DesignProblem, third_octave_bands
+
+    prob = DesignProblem(gp_design, filters, gamma, f_grid=design_grid(), constraints=constraints)
+    ratios = prob.hf_ratios(prob.pack())
+    bands = third_octave_bands(constraints.hf_from_hz, constraints.hf_to_hz)
+    return {"bound": constraints.hf_ratio, "from_hz": constraints.hf_from_hz, "to_hz": constraints.hf_to_hz,
+            "worst": {"theta": float(ratios[:, 0].max()), "x": float(ratios[:, 1].max())},
+            "bands_hz": [[float(lo), float(hi)] for lo, hi in bands],
+            "theta": [float(r) for r in ratios[:, 0]], "x": [float(r) for r in ratios[:, 1]]}
+
+
 def nyquist_split(gp_design, filters, gamma: float, constraints, fs: float) -> dict:
     """The design's H2 cost on z2 split at the node's Nyquist frequency fs/2, beside the open loop's and the
     acausal bound's below it (grid integrals on 1 uHz-100 kHz, 200 points a decade).
@@ -178,7 +244,8 @@ def nyquist_split(gp_design, filters, gamma: float, constraints, fs: float) -> d
             "acausal_below": acausal_h2(gp_design, np.logspace(-6, np.log10(fs / 2), 1301))}
 
 
-def _riccati(gp_design, gp, filters_scaled, delay_s: float, jobs: int = 2) -> dict:
+def _riccati(gp_design, gp, filters_scaled, delay_s: float, jobs: int = 2, fs: float | None = None,
+             cost: float | None = None) -> dict:
     """The full-order H2 bounds on z2 (offline_opt.synthesis.riccati), and what python-control's h2syn makes of P.
 
     h2_cost is the design plant's (its Pade actuation delay included), so the bounds it is set
@@ -196,9 +263,24 @@ def _riccati(gp_design, gp, filters_scaled, delay_s: float, jobs: int = 2) -> di
     except Exception as exc:  # slycot raises its own arithmetic errors when a Riccati equation fails
         out["h2syn_note"] = f"h2syn (SB10HD) failed: {str(exc).strip()[:300]}"
     t0 = time.perf_counter()
-    bounds = design_bounds(gp_design, gp, filters_scaled, delay_s, jobs=jobs)
+    bounds = design_bounds(gp_design, gp, filters_scaled, delay_s, jobs=jobs, fs=fs)
     out["bounds_wall_s"] = time.perf_counter() - t0
     out["bounds_cached"] = {name: cached for name, (_, _, cached) in bounds.items()}
+    if "sampled" in bounds:
+        sampled, sampled_error, _ = bounds["sampled"]
+        if sampled is None:
+            out["sampled_h2_bound"] = None
+            out["sampled_h2_bound_note"] = f"the sampled loop's bound failed: {sampled_error}"
+        else:
+            out |= {"sampled_h2_bound": sampled["h2_cost"], "sampled_h2_bound_floor": sampled["floor"],
+                    "h2_cost_over_sampled_bound": (cost / sampled["h2_cost"]) if cost else None,
+                    "sampled_h2_bound_detail": sampled,
+                    "sampled_h2_bound_note": (
+                        "full-order H2 on z2 of the loop as the node runs it (offline_opt/synthesis/sampled_bound.py): "
+                        "P sampled with a ZOH at fs, held noise, the command from samples up to k applied from k+1, "
+                        "all four measurements, no H-infinity bound or high-frequency rule; sampled_h2_bound is a "
+                        "realised LQG controller's cost at a vanishing control penalty (an upper bound of the "
+                        "infimum), sampled_h2_bound_floor the one-step prediction error of z2 (a lower bound)")}
     (full, full_error, _), (no_delay, no_delay_error, _) = bounds["full"], bounds["no_delay"]
     if full is None or no_delay is None:
         return out | {"riccati_h2_cost": None, "riccati_note": f"the full-order bound failed: {full_error or no_delay_error}"}

@@ -119,7 +119,9 @@ def table(out: Path) -> str:
     def row(label, fmt):
         lines.append(f"| {label} | " + " | ".join(fmt(rows[c]) for c in CONFIGS) + " |")
 
-    row("h2_cost", lambda r: f"{r['summary']['h2_cost']:.4g}")
+    row("h2_cost (in band); / sampled_h2_bound", lambda r: f"{r['summary']['h2_cost']:.4g}; "
+        + (f"{r['summary']['h2_cost_over_sampled_bound']:.3g}" if r["summary"].get("h2_cost_over_sampled_bound") else "-"))
+    row("h2_cost with the paper's weight", lambda r: f"{r['summary'].get('h2_cost_paper_weight', float('nan')):.4g}")
     row("hinf_theta / gamma", lambda r: f"{r['summary']['hinf_theta']:.4g} / {r['summary']['gamma_theta']:g}")
     row("orders K_x, K_theta, H_x, H_theta",
         lambda r: ", ".join(str(r["summary"]["orders"][k]) for k in ("K_x", "K_theta", "H_x", "H_theta")))
@@ -130,8 +132,10 @@ def table(out: Path) -> str:
             lambda r, lp=loop: f"{r['asd']['agreement'][lp]['median_db']:+.2f} / {r['asd']['agreement'][lp]['worst_db']:+.2f}")
         row("  over (Hz)", lambda r, lp=loop: "{:.3g}-{:.3g}".format(*r["asd"]["agreement"][lp]["band_hz"]))
     lines.append("")
+    xi = [rows[c]["asd"]["band_rms"]["x"]["0.1-0.5"]["xi"] for c in CONFIGS]
     lines.append(f"BRS-T360 / OmniSens platform x, RMS over {MICROSEISM_HZ[0]}-{MICROSEISM_HZ[1]} Hz: "
-                 f"measured {ratio['measured']:.3g}, predicted {ratio['predicted']:.3g}")
+                 f"measured {ratio['measured']:.3g}, predicted {ratio['predicted']:.3g}; xi allows {xi[1] / xi[0]:.3g} "
+                 f"(measured / xi's: {ratio['measured'] / (xi[1] / xi[0]):.3g})")
     lines += band_table(rows)
     lines += targets_table(rows)
     lines += ["", "Plots:"]
@@ -161,7 +165,11 @@ def band_table(rows: dict) -> list[str]:
     return lines
 
 
-HIGH_BANDS_HZ = ((10.0, 20.0), (20.0, 50.0), (50.0, 100.0), (100.0, 200.0), (200.0, 450.0))
+def high_bands_hz(fs: float) -> list[tuple[float, float]]:
+    """The high-frequency rule's 1/3-octave bands from 10 Hz, up to 0.45 fs (the Welch estimate's top)."""
+    from offline_opt.synthesis.objective import third_octave_bands
+
+    return third_octave_bands(10.0, 0.45 * fs)
 
 
 def _band_ratio(asd: dict, num: str, den: str, lo: float, hi: float) -> float:
@@ -222,10 +230,11 @@ def targets_table(rows: dict) -> list[str]:
         ratio = s.get("xi_log_ratio", {})
         add("xi_log_ratio x, theta (design plant)", ", ".join(f"{ratio[k]:.3g}" for k in ("x", "theta"))
             if ratio else "-")
-        nyquist = 0.45 * float(a["fs_hz"])
-        high = [(max(_band_ratio(a, f"{loop}_measured", f"{loop}_open", lo, min(hi, nyquist)) for loop in ("x", "theta")),
-                 f"{lo:g}-{min(hi, nyquist):g} Hz") for lo, hi in HIGH_BANDS_HZ if lo < nyquist]
-        add("closed / open loop above 10 Hz, worst band (bag)", "{:.3g} ({})".format(*max(high)))
+        high = [(max(_band_ratio(a, f"{loop}_measured", f"{loop}_open", lo, hi) for loop in ("x", "theta")),
+                 f"{lo:.3g}-{hi:.3g} Hz") for lo, hi in high_bands_hz(float(a["fs_hz"]))]
+        add("closed / open loop above 10 Hz, worst 1/3-octave band (bag)", "{:.3g} ({})".format(*max(high)))
+        hf = s.get("high_frequency_rule", {}).get("worst")
+        add("the same on the design plant, x, theta", f"{hf['x']:.3g}, {hf['theta']:.3g}" if hf else "-")
         add("hinf_theta / gamma_theta", f"{s['hinf_theta']:.3g} / {s['gamma_theta']:g}"
             + (" (met)" if s["hinf_theta"] <= s["gamma_theta"] else " (NOT met)"))
     lines += [f"| {label} | " + " | ".join(values) + " |" for label, values in cells.items()]

@@ -1,4 +1,5 @@
 import functools
+import contextlib
 import os
 import sys
 from pathlib import Path
@@ -112,38 +113,41 @@ def ros_env(env):
     release_domain_id(domain)
 
 
-@pytest.fixture(scope="session")
-def dask_scheduler(tmp_path_factory):
-    """A Dask scheduler and two workers (one thread each), processes of their own on localhost; its address."""
-    pytest.importorskip("distributed", reason="the cluster extra is not installed")
+@contextlib.contextmanager
+def dask_cluster(folder, worker_envs: list[dict]):
+    """A Dask scheduler on localhost and, for each of ``worker_envs``, ``dask worker`` processes with that
+    environment added (``{"nworkers": N}`` in it sets how many; one thread each); yields the address."""
+    import json
     import subprocess
     import time
 
-    d = tmp_path_factory.mktemp("dask")
     # the workers import this checkout's offline_opt, as the tests do
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+    env = {**os.environ, "OMP_NUM_THREADS": "1",
            "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     bindir = os.path.dirname(sys.executable)
-    log = open(d / "cluster.log", "w")  # the scheduler's and workers' chatter (a pipe nobody reads would fill)
+    log = open(folder / "cluster.log", "w")  # the scheduler's and workers' chatter (a pipe nobody reads would fill)
     sched = subprocess.Popen([os.path.join(bindir, "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
-                              "--no-dashboard", "--scheduler-file", str(d / "s.json")],
+                              "--no-dashboard", "--scheduler-file", str(folder / "s.json")],
                              env=env, stdout=log, stderr=subprocess.STDOUT)
     procs = [sched]
     try:
         deadline = time.monotonic() + 60
-        while not (d / "s.json").exists():
+        while not (folder / "s.json").exists():
             assert time.monotonic() < deadline and sched.poll() is None, "the scheduler did not start"
             time.sleep(0.2)
-        import json
-
-        address = json.loads((d / "s.json").read_text())["address"]
-        procs.append(subprocess.Popen([os.path.join(bindir, "dask"), "worker", address, "--nworkers", "2",
-                                       "--nthreads", "1", "--no-dashboard", "--memory-limit", "0"],
-                                      env=env, stdout=log, stderr=subprocess.STDOUT))
+        address = json.loads((folder / "s.json").read_text())["address"]
+        total = 0
+        for extra in worker_envs:
+            extra = dict(extra)
+            n = int(extra.pop("nworkers", 1))
+            total += n
+            procs.append(subprocess.Popen([os.path.join(bindir, "dask"), "worker", address, "--nworkers", str(n),
+                                           "--nthreads", "1", "--no-dashboard", "--memory-limit", "0"],
+                                          env={**env, **extra}, stdout=log, stderr=subprocess.STDOUT))
         from distributed import Client
 
         with Client(address, timeout="30s") as client:
-            client.wait_for_workers(2, timeout=60)
+            client.wait_for_workers(total, timeout=60)
         yield address
     finally:
         for p in reversed(procs):
@@ -154,3 +158,11 @@ def dask_scheduler(tmp_path_factory):
             except subprocess.TimeoutExpired:
                 p.kill()
         log.close()
+
+
+@pytest.fixture(scope="session")
+def dask_scheduler(tmp_path_factory):
+    """A Dask scheduler and two workers (one thread each), processes of their own on localhost; its address."""
+    pytest.importorskip("distributed", reason="the cluster extra is not installed")
+    with dask_cluster(tmp_path_factory.mktemp("dask"), [{"nworkers": 2}]) as address:
+        yield address

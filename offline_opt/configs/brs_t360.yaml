@@ -69,11 +69,15 @@ weights:
   oustaloup_sections_per_decade: 1.5
   lambda_pole_hz: 0.05
   lambda_zero_hz: 0.5
+  rolloff_hz: 100.0
+  rolloff_order: 4
   sources:
     alpha: "checked: paper, Sec. 3 (alpha = 0.5, the value used in the study)"
     oustaloup_sections_per_decade: "assumed: 1.5 sections a decade keeps the weight within 0.1 dB of f^-alpha in band (Oustaloup 2000; etiso models reports it)"
     lambda_pole_hz: "assumed: the paper puts lambda_x's pole below the table resonance and gives no number; 0.05 Hz"
     lambda_zero_hz: "assumed: lambda_x's zero at 0.5 Hz, a DC gain of 10 on the open-loop motion below the pole"
+    rolloff_hz: "assumed: the f^-alpha emphasis holds up to the design band's top, 100 Hz (fs/10 at the node's 1024 Hz: the 1.5-sample delay costs 53 deg there), and is rolled off beyond it, so the cost is what the sampled loop can change (docs/optimiser.md, The cost)"
+    rolloff_order: "assumed: a 4th-order Butterworth: beyond 100 Hz the weighted open loop falls as f^-8, so the part of the cost no controller changes stays a few per cent"
 fit:
   band_hz: [1.0e-2, 1.0e+2]
   target_db: 1.0
@@ -104,7 +108,11 @@ synthesis:
   design_plant: coupled
   tilt_subtraction: true
   actuator_decoupling: true
+  high_frequency_ratio: 2.0
+  high_frequency_from_hz: 10.0
   sources:
+    high_frequency_ratio: "checked: the paper's finite-UGF rule (Sec. 3: the loops must not inject sensing noise where it lies above the ground motion); its 'at most 2x the open loop' in each 1/3-octave band is ours (assumed), as the issue of the design on any machine sets it"
+    high_frequency_from_hz: "assumed: from 10 Hz, above the platform modes and the microseism, up to the node's Nyquist frequency"
     design_plant: "assumed: the coupled ISI the node graph runs (Appendix B's K with its cross terms), with its own xi; the paper's diagonal P stays an option (docs/coupled.md compares them on the graph)"
     tilt_subtraction: "assumed: the x inertial sensor corrected as x_in - T theta_in before the blend (BRS tilt-subtraction practice): on the graph, 4 starts, x 0.1-0.5 Hz / xi 1.29 with both options, 309 with neither (2 of 4 starts stable), every start unstable with actuator decoupling alone (docs/coupled.md)"
     actuator_decoupling: "assumed: actuation in the ISI's static Cartesian basis (LIGO ISI practice), together with tilt subtraction: on the graph, 4 starts, theta 0.1-0.5 Hz / xi 3.8 and 4 of 4 starts stable with it, 7.9 and 3 of 4 with tilt subtraction alone (x 1.29 against 1.07); alone it leaves every start unstable on the graph (docs/coupled.md)"

@@ -12,6 +12,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import typing
 from pathlib import Path
 from typing import Literal
 
@@ -52,10 +53,20 @@ class WeightsParams:
     oustaloup_sections_per_decade: float
     lambda_pole_hz: float  #: lambda_x = (s + w_z)/(s + w_p): its pole (below the table resonance)
     lambda_zero_hz: float  #: and its zero; DC gain w_z/w_p
+    #: the z2 weight rolled off beyond the band a loop at the node's rate acts on (a Butterworth low-pass of
+    #: this corner and order; order 0: none, the paper's weight, flat beyond the Oustaloup band)
+    rolloff_hz: float = 100.0
+    rolloff_order: int = 4
     sources: Sources = Sources()
+    DEFAULT_SOURCES: typing.ClassVar[dict] = {
+        "rolloff_hz": "assumed: the default, the design band's top (100 Hz, fs/10 at 1024 Hz); docs/optimiser.md, The cost",
+        "rolloff_order": "assumed: the default, a 4th-order Butterworth roll-off"}
 
     def validate(self, where: str, prefix: str) -> None:
-        require_positive(where, prefix, self, "alpha", "oustaloup_sections_per_decade", "lambda_pole_hz", "lambda_zero_hz")
+        require_positive(where, prefix, self, "alpha", "oustaloup_sections_per_decade", "lambda_pole_hz", "lambda_zero_hz",
+                         "rolloff_hz")
+        if not 0 <= self.rolloff_order <= 8:
+            raise ConfigError(f"{where}: {prefix}.rolloff_order: must be 0 (none) to 8, got {self.rolloff_order}")
         if not self.alpha < 1:
             raise ConfigError(f"{where}: {prefix}.alpha: must be < 1, got {self.alpha}")
         if not self.lambda_pole_hz < self.lambda_zero_hz:
@@ -120,7 +131,14 @@ class SynthesisParams:
     #: actuate in the ISI's static Cartesian basis: the x command is a force with the torque F h that keeps the
     #: platform level at DC, the theta command a torque with the force that keeps it in place (LIGO ISI practice)
     actuator_decoupling: bool = False
+    #: the paper's finite-UGF rule as a constraint: the closed loop's x and theta at most this times the open
+    #: loop's in every 1/3-octave band from high_frequency_from_hz to the node's Nyquist frequency (0: off)
+    high_frequency_ratio: float = 0.0
+    high_frequency_from_hz: float = 10.0
     sources: Sources = Sources()
+    DEFAULT_SOURCES: typing.ClassVar[dict] = {
+        "high_frequency_ratio": "assumed: the default, 0: no high-frequency rule",
+        "high_frequency_from_hz": "assumed: the default, 10 Hz (used only with a high_frequency_ratio)"}
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "gamma_theta", "stability_margin", "max_iter")
@@ -132,6 +150,9 @@ class SynthesisParams:
             raise ConfigError(f"{where}: {prefix}.max_sensitivity: must be 0 (off) or > 1, got {self.max_sensitivity}")
         if self.delay_samples < 0:
             raise ConfigError(f"{where}: {prefix}.delay_samples: must be >= 0, got {self.delay_samples}")
+        if not (self.high_frequency_ratio == 0 or self.high_frequency_ratio >= 1):
+            raise ConfigError(f"{where}: {prefix}.high_frequency_ratio: must be 0 (off) or >= 1, got {self.high_frequency_ratio}")
+        require_positive(where, prefix, self, "high_frequency_from_hz")
         if not 0 <= self.min_damping < 1:
             raise ConfigError(f"{where}: {prefix}.min_damping: must be in [0, 1), got {self.min_damping}")
 

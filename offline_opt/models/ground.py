@@ -36,6 +36,7 @@ True
 from __future__ import annotations
 
 import dataclasses
+import typing
 import json
 from pathlib import Path
 from typing import Literal
@@ -81,6 +82,9 @@ class GroundParams:
     #: measured spectra's narrow lines and 0.1-Hz steps would otherwise need colouring filters of 20 states
     smoothing_decades: float = 0.0
     sources: Sources = Sources()
+    #: the sources of the defaults a file leaves out (offline_opt.config: a value not written takes these)
+    DEFAULT_SOURCES: typing.ClassVar[dict] = {
+        "smoothing_decades": "assumed: the default, 0: the table as it is, unsmoothed"}
 
     def validate(self, where: str, prefix: str) -> None:
         if not 0 <= self.smoothing_decades <= 0.5:

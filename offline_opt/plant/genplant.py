@@ -363,7 +363,8 @@ def _times_s_squared(fit: AsdFit, f_lo_hz: float, also: OustaloupWeight | None =
     a, b = 2 * np.pi * f_lo_hz, 2 * np.pi * f_lo_hz * 1.3
     zeros, poles, gain = np.concatenate([fit.zeros, [-a, -b]]), fit.poles, fit.gain
     if also is not None:  # one cascade for the product (a series of two loses digits)
-        zeros, poles, gain = np.concatenate([zeros, also.zeros]), np.concatenate([poles, also.poles]), gain * also.gain
+        zeros, poles, gain = (np.concatenate([zeros, also.zeros]), np.concatenate([poles, also.all_poles]),
+                              gain * also.total_gain)
     return zpk_to_ss(zeros, poles, gain).series(zpk_to_ss([0.0, 0.0], [-a, -b], 1.0))
 
 
@@ -383,7 +384,7 @@ def actuation_delay(delay_s: float) -> StateSpace:
 
 
 def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None = None,
-                            actuation_delay_s: float = 0.0) -> GeneralizedPlant:
+                            actuation_delay_s: float = 0.0, weight_rolloff: bool = True) -> GeneralizedPlant:
     """Assemble P (Appendix C) for a configuration, prescaled for conditioning.
 
     ``actuation_delay_s`` > 0 puts a first-order Pade delay on the actuator
@@ -391,6 +392,8 @@ def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None =
     zero-order hold), so that a design made on P keeps its margins at the
     node rate.  The blending inputs u1 and u3 are computed in the same
     sample as the blend they join, so they are not delayed.
+    ``weight_rolloff=False`` leaves the z2 weight's roll-off (``weights.rolloff_hz``) out: the paper's
+    weight, flat beyond the Oustaloup band, whose H2 cost ``summary.json`` reports as ``h2_cost_paper_weight``.
     """
     models = NoiseModels(cfg)
     fits = fits or fit_colouring_filters(cfg)
@@ -399,7 +402,9 @@ def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None =
     act = isi.actuator_to_platform()
     w = cfg.weights
     lam = zpk_to_ss([-2 * np.pi * w.lambda_zero_hz], [-2 * np.pi * w.lambda_pole_hz], 1.0)
-    oust = OustaloupWeight(w.alpha, cfg.fit.band_hz, w.oustaloup_sections_per_decade)
+    oust = OustaloupWeight(w.alpha, cfg.fit.band_hz, w.oustaloup_sections_per_decade,
+                           rolloff_hz=w.rolloff_hz if weight_rolloff else 0.0,
+                           rolloff_order=w.rolloff_order if weight_rolloff else 0)
     blocks = {
         "eta_theta_dist": fits["g_theta"].ss().series(g2p.select([1], [1])),
         "eta_x_dist": fits["g_x"].ss().series(lam).series(g2p.select([0], [0])),

@@ -13,6 +13,11 @@ The approximation is built on a band one decade wider than the design band
 on each side (the recursion is least accurate at its own edges) and is
 normalised to 1 at ``f_norm_hz``, so that W(f) = (f / f_norm)^-alpha.
 
+Beyond the band the loop can act on, the weight is rolled off (``rolloff_hz``,
+an n-th order Butterworth low-pass B(s)): W(f) = (f / f_norm)^-alpha |B(f)|.
+Without it the weighted open-loop motion above a sampled loop's reach, which no
+controller changes, dominated the H2 cost (docs/optimiser.md, "The cost").
+
 Examples
 --------
 >>> import numpy as np
@@ -32,7 +37,8 @@ class OustaloupWeight:
     """W(s) ~ (s / (2 pi f_norm))^-alpha on ``band_hz``."""
 
     def __init__(self, alpha: float, band_hz: tuple[float, float], sections_per_decade: float = 1.5,
-                 widen_decades: float = 1.0, f_norm_hz: float = 1.0):
+                 widen_decades: float = 1.0, f_norm_hz: float = 1.0, rolloff_hz: float = 0.0,
+                 rolloff_order: int = 0):
         if not 0 < alpha < 1:
             raise ValueError(f"alpha must be in (0, 1), got {alpha}")
         self.alpha = alpha
@@ -46,25 +52,61 @@ class OustaloupWeight:
         k = np.arange(-N, N + 1)
         self.zeros = -wb * (wh / wb) ** ((k + N + (1 - gamma) / 2) / (2 * N + 1))
         self.poles = -wb * (wh / wb) ** ((k + N + (1 + gamma) / 2) / (2 * N + 1))
+        self.rolloff_hz, self.rolloff_order = float(rolloff_hz), int(rolloff_order)
+        self.rolloff_poles = butterworth_poles(self.rolloff_order, 2 * np.pi * self.rolloff_hz) if self.rolloff_order else np.zeros(0)
         gain = wh**gamma
         s0 = 2j * np.pi * f_norm_hz
         raw = gain * np.prod(s0 - self.zeros) / np.prod(s0 - self.poles)
         self.gain = float(gain / abs(raw))
+        #: the roll-off's unit DC gain (prod |p|), folded into the zpk gain
+        self.rolloff_gain = float(np.real(np.prod(-self.rolloff_poles))) if self.rolloff_order else 1.0
+
+    @property
+    def all_poles(self) -> np.ndarray:
+        """The Oustaloup sections' poles and the roll-off's."""
+        return np.concatenate([self.poles, self.rolloff_poles])
+
+    @property
+    def total_gain(self) -> float:
+        """The zpk gain of the whole weight (the roll-off's unit DC gain included)."""
+        return self.gain * self.rolloff_gain
 
     @property
     def order(self) -> int:
-        return len(self.poles)
+        return len(self.poles) + len(self.rolloff_poles)
+
+    def rolloff(self, f_hz) -> np.ndarray:
+        """B(j 2 pi f), the Butterworth roll-off (1 without one)."""
+        s = 2j * np.pi * np.asarray(f_hz, dtype=float)
+        if not self.rolloff_order:
+            return np.ones(s.shape, complex)
+        return self.rolloff_gain / np.prod(s[..., None] - self.rolloff_poles, axis=-1)
 
     def response(self, f_hz) -> np.ndarray:
         s = 2j * np.pi * np.asarray(f_hz, dtype=float)
-        return self.gain * np.prod(s[..., None] - self.zeros, axis=-1) / np.prod(s[..., None] - self.poles, axis=-1)
+        sections = self.gain * np.prod(s[..., None] - self.zeros, axis=-1) / np.prod(s[..., None] - self.poles, axis=-1)
+        return sections * self.rolloff(f_hz)
 
     def ideal(self, f_hz) -> np.ndarray:
-        return (np.asarray(f_hz, dtype=float) / self.f_norm_hz) ** -self.alpha
+        """(f / f_norm)^-alpha |B(f)|: what the sections approximate, times the roll-off."""
+        return (np.asarray(f_hz, dtype=float) / self.f_norm_hz) ** -self.alpha * np.abs(self.rolloff(f_hz))
 
     def worst_db(self, f_hz) -> float:
         """Worst magnitude error against (f/f_norm)^-alpha, dB."""
         return float(np.max(np.abs(20 * np.log10(np.abs(self.response(f_hz)) / self.ideal(f_hz)))))
 
     def ss(self) -> StateSpace:
-        return zpk_to_ss(self.zeros, self.poles, self.gain)
+        return zpk_to_ss(self.zeros, self.all_poles, self.total_gain)
+
+
+def butterworth_poles(order: int, w_c: float) -> np.ndarray:
+    """The left-half-plane poles of an ``order``-th order Butterworth low-pass with corner ``w_c`` (rad/s):
+    w_c exp(j pi (2k + n - 1) / (2n)), k = 1..n (Butterworth 1930; any filter-design text).
+
+    >>> p = butterworth_poles(2, 1.0)
+    >>> np.allclose(sorted(p.imag), [-np.sqrt(0.5), np.sqrt(0.5)]), np.allclose(p.real, -np.sqrt(0.5))
+    (True, True)
+    """
+    k = np.arange(1, order + 1)
+    p = w_c * np.exp(1j * np.pi * (2 * k + order - 1) / (2 * order))
+    return np.where(np.abs(p.imag) < 1e-12 * w_c, p.real + 0j, p)

@@ -22,7 +22,6 @@ Examples
 """
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
 import sys
@@ -33,15 +32,15 @@ import numpy as np
 from offline_opt.atomic import write_text_atomic
 from offline_opt.plant.fit_cache import cache_dir
 
-HERE = Path(__file__).resolve().parent
 
 
-@functools.lru_cache(maxsize=1)
 def _code_digest() -> str:
-    h = hashlib.sha256()
-    for name in ("bound_cache.py", "riccati.py"):
-        h.update((HERE / name).read_bytes())
-    return h.hexdigest()
+    """The package's code, as the fits' cache hashes it: a bound depends on riccati and sampled_bound, and
+    through the plant on statespace, genplant and the models (only these two files, once, missed a change
+    of statespace)."""
+    from offline_opt.plant.fit_cache import _code_digest as package_digest
+
+    return package_digest()
 
 
 def entry_key(kind: str, arrays, params: dict) -> str:
@@ -89,13 +88,15 @@ def _call(job):
         return None, str(exc)
 
 
-def design_bounds(gp_design, gp, filters_scaled, delay_s: float, jobs: int = 2) -> dict:
-    """{name: (result dict or None, error or None, cached)} for "full", "no_delay" and "x_loop".
+def design_bounds(gp_design, gp, filters_scaled, delay_s: float, jobs: int = 2, fs: float | None = None) -> dict:
+    """{name: (result dict or None, error or None, cached)} for "full", "no_delay", "x_loop" and, given the
+    node rate ``fs``, "sampled" (:func:`offline_opt.synthesis.sampled_bound.sampled_h2_bound` on ``gp``).
 
     ``filters_scaled`` = [H_theta, K_theta, H_x, K_x] in P's units; the x loop's bound sees the first two.
     Those not in the cache run in up to ``jobs`` forked processes at once.
     """
     from .riccati import PREC_BITS, full_order_h2, x_loop_h2
+    from .sampled_bound import sampled_h2_bound
 
     plan = {  # the longest first (OmniSens: 64, 31 and 13 s), so two processes finish together
         "x_loop": (x_loop_h2, (gp_design, filters_scaled, delay_s),
@@ -103,9 +104,13 @@ def design_bounds(gp_design, gp, filters_scaled, delay_s: float, jobs: int = 2) 
         "full": (full_order_h2, (gp_design, delay_s), _plant_arrays(gp_design)),
         "no_delay": (full_order_h2, (gp,), _plant_arrays(gp)),
     }
+    if fs is not None:
+        plan["sampled"] = (sampled_h2_bound, (gp, fs), _plant_arrays(gp))
     out, todo, root = {}, [], cache_dir("bounds")
     for name, (fn, args, arrays) in plan.items():
         params = {"delay_s": 0.0 if name == "no_delay" else float(delay_s), "prec_bits": PREC_BITS}
+        if name == "sampled":
+            params = {"fs": float(fs), "prec_bits": PREC_BITS}
         path = None if root is None else root / f"{name}-{entry_key(name, arrays, params)}.json"
         value = None if path is None else _read(path)
         if value is not None:

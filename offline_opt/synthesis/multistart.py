@@ -2,9 +2,12 @@
 
 Each start is a local optimisation of the frequency-grid problem
 
-    minimise   ||T_w->z2||_2^2                       (grid, analytic gradient)
+    minimise   ln ||T_w->z2||_2^2                    (grid, analytic gradient; z2 weighted in band)
     subject to |T_w->z1(j w_k)| <= gamma  for every grid frequency w_k
-               spectral abscissa of each loop (K_theta p_theta, K_x p_x) <= -margin
+               damped spectral abscissa of each loop (K_theta p_theta, K_x p_x, and the loop the
+               coupled ISI's cross terms close) <= -margin
+               |1 / (1 + K p)| <= max_sensitivity on each SISO loop
+               closed / open loop <= high_frequency_ratio in every 1/3-octave band above 10 Hz
 
 (the H-infinity constraint discretised on a grid that is dense around the
 platform modes, the paper's constraint set K of Sec. 3), solved by SLSQP
@@ -111,8 +114,16 @@ def _h_initial(order: int, f_b: float, rng, jitter: float, zeros_at_origin: int)
     return TunableFilter.blend_from_poles(poles, zeros_at_origin=zeros_at_origin)
 
 
-def initial_filters(gp: GeneralizedPlant, orders: Orders, rng, start_index: int) -> list[TunableFilter]:
-    """Start 0: the nominal polynomial-blending design; others: random perturbations of it."""
+#: The random starts' unity-gain frequencies are drawn from 2 Hz to this (log-uniform).  With the high-frequency
+#: rule (closed loop <= 2x the open loop above 10 Hz) a loop crossing at 20-30 Hz injects the blended noise
+#: above 10 Hz, and its screen ended infeasible (OmniSens, 30 starts: 21 of them).
+F_U_MAX_HZ = 12.0
+
+
+def initial_filters(gp: GeneralizedPlant, orders: Orders, rng, start_index: int,
+                    f_u_max_hz: float = F_U_MAX_HZ) -> list[TunableFilter]:
+    """Start 0: the nominal polynomial-blending design; others: random perturbations of it, their unity-gain
+    frequencies drawn from 2 Hz to ``f_u_max_hz``."""
     from offline_opt.models.noise_models import NoiseModels
 
     models = NoiseModels(gp.config)
@@ -120,12 +131,10 @@ def initial_filters(gp: GeneralizedPlant, orders: Orders, rng, start_index: int)
     jitter = 0.0 if nominal else 0.5
     p_theta = lambda f: gp.blocks["p_theta"].freqresp([f])[0, 0, 0]
     p_x = lambda f: gp.blocks["p_x"].freqresp([f])[0, 0, 0]
-    f_ut = 2.0 if nominal else float(np.exp(rng.uniform(np.log(2.0), np.log(30.0))))
-    # The x loop's random starts reach up to 30 Hz and put the boost anywhere below 0.3 Hz: the best
-    # designs cross over at 20-36 Hz and need their gain in the microseism (0.1-0.5 Hz), which starts
-    # from 0.5-6 Hz and a boost below 0.05 Hz rarely reached (OmniSens, 8 starts: 244 against 1 164
-    # for the old range's best of 30).
-    f_ux = 2.0 if nominal else float(np.exp(rng.uniform(np.log(2.0), np.log(30.0))))
+    f_ut = 2.0 if nominal else float(np.exp(rng.uniform(np.log(2.0), np.log(f_u_max_hz))))
+    # The x loop's boost anywhere below 0.3 Hz: the good designs need their gain in the microseism
+    # (0.1-0.5 Hz), which a boost below 0.05 Hz rarely reached (OmniSens, 8 starts: 244 against 1 164).
+    f_ux = 2.0 if nominal else float(np.exp(rng.uniform(np.log(2.0), np.log(f_u_max_hz))))
     f_lo = 0.01 if nominal else float(np.exp(rng.uniform(np.log(0.002), np.log(0.3))))
     m_t = max(1, orders.H_theta // 2) if nominal else int(rng.integers(1, orders.H_theta + 1))
     m_x = max(1, orders.H_x // 2) if nominal else int(rng.integers(1, orders.H_x + 1))
@@ -192,6 +201,10 @@ class StartResult:
     peak_refinements: int = 0
     #: the start was among the best of the screen and ran on (:func:`synthesise`)
     polished: bool = False
+    #: the worst closed/open band RMS of the high-frequency rule on the design grid (nan: no rule)
+    hf_ratio: float = float("nan")
+    h2_method: str = ""  #: how h2_sq was scored (DesignProblem.exact)
+    unstable_start: bool = False  #: the local search began on an unstable loop (every seeded draw was)
 
     @property
     def cost(self) -> float:
@@ -241,6 +254,10 @@ class _Evaluations:
     def sensitivity(self, th):
         return self._get("sens", th, self.problem.sensitivity)
 
+    def high_frequency(self, th):
+        """(g, dg) of the high-frequency rule (DesignProblem.hf_constraint)."""
+        return self._get("hf", th, self.problem.hf_constraint)
+
     def abscissa(self, th) -> float:
         return float(np.max(self.loops(th)[0]))
 
@@ -267,6 +284,8 @@ class _LocalSearch:
         violation = max(float(np.max(c)) * scale - 1.0, 0.0)
         if self.problem.max_sensitivity > 0:
             violation = max(violation, -float(np.min(self.evals.sensitivity(th)[0])))
+        if self.problem.hf_ratio > 0:
+            violation = max(violation, -float(np.min(self.evals.high_frequency(th)[0])))
         return violation
 
     def _constraints(self, scale: float) -> list[dict]:
@@ -276,7 +295,17 @@ class _LocalSearch:
                 "jac": lambda th: -e.loops(th)[1] / MARGIN_UNIT}]
         if prob.max_sensitivity > 0:
             out.append({"type": "ineq", "fun": lambda th: e.sensitivity(th)[0], "jac": lambda th: e.sensitivity(th)[1]})
+        if prob.hf_ratio > 0:
+            out.append({"type": "ineq", "fun": lambda th: e.high_frequency(th)[0], "jac": lambda th: e.high_frequency(th)[1]})
         return out
+
+    def _log_cost(self, th):
+        """ln(J / J0) and its gradient: a cost that spans decades between a start and a good design stays well
+        scaled for SLSQP's quasi-Newton model and its ftol all the way down (J / J0 shrank to 1e-4 and stalled)."""
+        J, dJ = self.evals.grid(th)[:2]
+        if not J > 0:
+            return np.inf, np.zeros_like(th)
+        return float(np.log(J / self.J0)), dJ / J
 
     def _round(self) -> None:
         """One SLSQP run from self.theta; keeps the best stable iterate it visited, ranked by (violation, cost)
@@ -290,8 +319,7 @@ class _LocalSearch:
                 best.update(key=key, theta=th.copy())
 
         track(self.theta)
-        res = scipy.optimize.minimize(
-            lambda th: (self.evals.grid(th)[0] / self.J0, self.evals.grid(th)[1] / self.J0), self.theta, jac=True,
+        res = scipy.optimize.minimize(self._log_cost, self.theta, jac=True,
             method="SLSQP", bounds=self.problem.bounds(), constraints=self._constraints(scale),
             options={"maxiter": self.max_iter, "ftol": 1e-9}, callback=track)
         self.nit += int(res.nit)
@@ -324,12 +352,14 @@ class _LocalSearch:
         theta = self.theta
         J_grid = prob.grid(theta, grad=False)[0]
         peaks = prob.sensitivity_peaks(theta)
+        hf = float(np.max(prob.hf_ratios(theta))) if prob.hf_ratio > 0 else float("nan")
         feasible = bool(exact.abscissa < -prob.margin and exact.z1_peak <= prob.gamma * (1 + 1e-6)
                         and np.isfinite(exact.h2_sq) and exact.h2_sq > 0 and np.all(np.isfinite(theta))
-                        and (prob.max_sensitivity == 0 or max(peaks) <= prob.max_sensitivity * (1 + 1e-3)))
+                        and (prob.max_sensitivity == 0 or max(peaks) <= prob.max_sensitivity * (1 + 1e-3))
+                        and (prob.hf_ratio == 0 or hf <= prob.hf_ratio * (1 + 1e-3)))
         return StartResult(index, theta, J_grid, exact.h2_sq, exact.z1_peak, exact.abscissa, feasible, self.nit,
                            self.nfev, self.message, time.perf_counter() - t0, sensitivity_peaks=peaks,
-                           peak_refinements=refinements)
+                           peak_refinements=refinements, hf_ratio=hf, h2_method=exact.h2_method)
 
 
 def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_iter: int = 100) -> StartResult:
@@ -371,13 +401,16 @@ def _run_start(task) -> StartResult:
     if given is not None:
         problem = problem_for(w["gp"], w["gamma"], w["constraints"], copy.deepcopy(given))
     else:
-        # Random starts are drawn until the closed loop is stable (at most 50 draws, all seeded).
+        # Random starts are drawn until the closed loop is stable (at most 50 draws, all seeded); a start
+        # whose 50 draws were all unstable goes on from the last one, and says so (unstable_start).
         for _ in range(50):
             filters = initial_filters(w["gp"], w["orders"], rng, index)
             problem = problem_for(w["gp"], w["gamma"], w["constraints"], filters)
             if problem.abscissa(problem.pack()) < -problem.margin or index == 0:
                 break
+    unstable_start = bool(problem.abscissa(problem.pack()) >= -problem.margin)
     result = optimise_start(problem, problem.pack(), index, max_iter)
+    result = dataclasses.replace(result, unstable_start=unstable_start)
     for flt, th in zip(problem.filters, problem.split(result.theta)):
         flt.params = th
     result = dataclasses.replace(result, filters=problem.filters)
@@ -417,6 +450,22 @@ class SynthesisResult:
     starts: list[StartResult]
     filters: list[TunableFilter]  #: the best start's filters (start 0's initial ones if none is feasible)
     wall_s: float
+    #: the restarts around the best start (:func:`restart_filters`); ``best`` may be one of them
+    restarts: list[StartResult] = dataclasses.field(default_factory=list)
+
+
+#: Restarts around the best polished start: its parameters moved by this fraction of their scale, then a full
+#: local search.  SLSQP ends where its iteration limit or a constraint's kink stops it; a perturbed restart
+#: from there finds the lower neighbouring stationary points (basin hopping, Wales and Doye 1997).
+RESTART_SPREAD = 0.03
+
+
+def restart_filters(filters: list[TunableFilter], rng, spread: float = RESTART_SPREAD) -> list[TunableFilter]:
+    """A copy of ``filters`` with every parameter moved by ``spread`` times max(|p|, 1), seeded by ``rng``."""
+    out = [copy.deepcopy(f) for f in filters]
+    for flt in out:
+        flt.params = flt.params + spread * rng.standard_normal(flt.params.size) * np.maximum(np.abs(flt.params), 1.0)
+    return out
 
 
 #: Iterations of every start's screen; only the best few (:func:`polish_count`) then run on to ``max_iter``.
@@ -430,8 +479,29 @@ def polish_count(starts: int) -> int:
     return min(starts, max(2, -(-starts // 5)))
 
 
-def _rank(r: StartResult) -> tuple:
-    return (not r.feasible, r.h2_sq if np.isfinite(r.h2_sq) else np.inf, r.index)
+#: A screened start within this fraction of every bound (H-infinity, sensitivity, the high-frequency rule), stable
+#: and stable when sampled-checkable, ranks with the feasible ones for the polish: a screen of 25 iterations
+#: often ends just outside a bound next to the best cost, while feasible screens can be poor (OmniSens, 30
+#: starts on an AVX2 machine: seven near-feasible screens at 167-171 against feasible ones at 264-35 161).
+NEAR_FEASIBLE = 0.10
+
+
+def _near_feasible(r: StartResult, constraints: Constraints | None, gamma: float | None) -> bool:
+    if r.feasible:
+        return True
+    if constraints is None or gamma is None or not (np.isfinite(r.h2_sq) and r.abscissa < -constraints.stability_margin):
+        return False
+    if np.isfinite(r.discrete_radius) and r.discrete_radius >= 1.0:
+        return False  # unstable when sampled: no polish of the continuous problem repairs that reliably
+    room = 1 + NEAR_FEASIBLE
+    return bool(r.hinf_theta <= gamma * room
+                and (constraints.max_sensitivity == 0 or max(r.sensitivity_peaks) <= constraints.max_sensitivity * room)
+                and (constraints.hf_ratio == 0 or not np.isfinite(r.hf_ratio) or r.hf_ratio <= constraints.hf_ratio * room))
+
+
+def _rank(r: StartResult, constraints: Constraints | None = None, gamma: float | None = None) -> tuple:
+    """Feasible or near-feasible first (NEAR_FEASIBLE), then by cost, then by index: on results alone."""
+    return (not _near_feasible(r, constraints, gamma), r.h2_sq if np.isfinite(r.h2_sq) else np.inf, r.index)
 
 
 def _merged(screen: StartResult, polish: StartResult) -> StartResult:
@@ -447,7 +517,8 @@ def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int =
                seed: int = 0, constraints: Constraints = Constraints(stability_margin=3e-4), max_iter: int = 100,
                progress=None, sampled: tuple[GeneralizedPlant, float] | None = None,
                warm: list[list[TunableFilter]] | None = None, scheduler: str | None = None,
-               screen_iter: int | None = SCREEN_ITER, polish: int | None = None) -> SynthesisResult:
+               screen_iter: int | None = SCREEN_ITER, polish: int | None = None,
+               restarts: int | None = None) -> SynthesisResult:
     """Run ``starts`` seeded local optimisations on ``jobs`` processes (or, with ``scheduler``, as tasks of a
     Dask cluster: :mod:`backends`); keep the best feasible one.  The same seed gives the same result on any.
 
@@ -478,12 +549,23 @@ def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int =
                                            scheduler=scheduler, progress=progress)
     results.sort(key=lambda r: r.index)
     if screened and polish > 0:
-        chosen = sorted(results, key=_rank)[:polish]
+        chosen = sorted(results, key=lambda r: _rank(r, constraints, gamma))[:polish]
         polished = run_tasks(_init_worker, args, _run_start, [(r.index, max_iter, r.filters) for r in chosen],
                              jobs=min(jobs, polish), scheduler=scheduler)
         by_index = {r.index: r for r in polished}
         results = [_merged(r, by_index[r.index]) if r.index in by_index else r for r in results]
     feasible = [r for r in results if r.feasible]
     best = min(feasible, key=lambda r: r.h2_sq) if feasible else None
+    restarts = polish if restarts is None else int(restarts)
+    restarted: list[StartResult] = []
+    if best is not None and restarts > 0 and screened:
+        # seeded by (seed, starts + j): independent of the number of jobs, and of any other start's
+        tasks = [(starts + j, max_iter, restart_filters(best.filters, np.random.default_rng([seed, starts + j])))
+                 for j in range(restarts)]
+        restarted = sorted(run_tasks(_init_worker, args, _run_start, tasks, jobs=min(jobs, restarts),
+                                     scheduler=scheduler), key=lambda r: r.index)
+        better = [r for r in restarted if r.feasible and r.h2_sq < best.h2_sq]
+        if better:
+            best = min(better, key=lambda r: r.h2_sq)
     filters = best.filters if best is not None else initial_filters(gp, orders, np.random.default_rng([seed, 0]), 0)
-    return SynthesisResult(orders, gamma, best, results, filters, time.perf_counter() - t0)
+    return SynthesisResult(orders, gamma, best, results, filters, time.perf_counter() - t0, restarts=restarted)

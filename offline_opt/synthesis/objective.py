@@ -8,10 +8,11 @@ parameter vector:
   optimiser), with analytic gradients: for u = K y,
   T = P11 + P12 K (I - P22 K)^-1 P21 and dT/dK_i = (P12 N e_i)(e_i^T M P21),
   M = (I - P22 K)^-1, N = (I - K P22)^-1;
-* exactly, on the closed-loop state-space model: the H2 norm from a Lyapunov
-  equation, its gradient from the adjoint equation, the H-infinity norm from
-  slycot's AB13DD (Bruinsma-Steinbuch Hamiltonian method), the spectral
-  abscissa from the eigenvalues.  The figures we report are these.
+* exactly (:meth:`DesignProblem.exact`, the figures we report): the H2 norm from a Lyapunov equation
+  when its two expressions agree to 1e-6, else (most designs here) the quadrature of P's accurate
+  block-by-block response on a grid refined around the closed loop's lightly damped poles; the
+  H-infinity norm as the accurate response's peak, AB13DD's (Bruinsma-Steinbuch) frequency checked on it;
+  the spectral abscissa from each loop's eigenvalues.
 
 Grid H2: ||T||_2^2 = (1/pi) int_0^inf ||T(jw)||_F^2 dw = 2 int_0^inf ||T||_F^2 df,
 integrated by the trapezoid rule in ln f.
@@ -48,11 +49,30 @@ class Constraints:
     #: loops never see its poles, and a stable but lightly damped one is a resonance of the real platform
     #: that no H2 cost on a diagonal P counts
     coupled_min_damping: float = 0.0
+    #: the paper's finite-UGF rule: in every 1/3-octave band from hf_from_hz up to hf_to_hz, the closed loop's
+    #: platform motion (x and theta) at most this times the open loop's, in band RMS (0: no bound)
+    hf_ratio: float = 0.0
+    hf_from_hz: float = 10.0
+    hf_to_hz: float = 512.0  #: the node's Nyquist frequency (``of(..., fs=)``)
 
     @classmethod
-    def of(cls, synthesis) -> "Constraints":
+    def of(cls, synthesis, fs: float | None = None) -> "Constraints":
+        """From a configuration's synthesis section; ``fs``, the node rate, sets the top of the high-frequency bands."""
+        extra = {} if fs is None else {"hf_to_hz": fs / 2}
         return cls(stability_margin=synthesis.stability_margin, min_damping=synthesis.min_damping,
-                   max_sensitivity=synthesis.max_sensitivity, coupled_min_damping=synthesis.coupled_min_damping)
+                   max_sensitivity=synthesis.max_sensitivity, coupled_min_damping=synthesis.coupled_min_damping,
+                   hf_ratio=synthesis.high_frequency_ratio, hf_from_hz=synthesis.high_frequency_from_hz, **extra)
+
+
+def third_octave_bands(f_lo: float, f_hi: float) -> list[tuple[float, float]]:
+    """Contiguous 1/3-octave bands f_lo 2^(k/3) .. f_lo 2^((k+1)/3) that lie within [f_lo, f_hi] (Hz).
+
+    >>> [tuple(round(float(e), 2) for e in b) for b in third_octave_bands(10.0, 20.0)]
+    [(10.0, 12.6), (12.6, 15.87), (15.87, 20.0)]
+    """
+    n = int(np.floor(3 * np.log2(f_hi / f_lo) + 1e-9))
+    edges = f_lo * 2.0 ** (np.arange(n + 1) / 3)
+    return list(zip(edges[:-1], edges[1:]))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,6 +98,7 @@ class Scores:
     z1_peak: float  #: max over the grid (or exact) of ||T_w->z1(jw)||
     abscissa: float  #: largest real part of the closed-loop poles (rad/s)
     z1_peak_hz: float = float("nan")  #: where the exact peak is
+    h2_method: str = ""  #: how h2_sq was obtained: "lyapunov", "quadrature" or "quadrature-refined"
 
 
 class DesignProblem:
@@ -128,6 +149,65 @@ class DesignProblem:
         self.max_sensitivity = float(constraints.max_sensitivity)
         self.coupled_min_damping = max(self.min_damping, float(constraints.coupled_min_damping))
         self._p_grid = None
+        self.hf_ratio = float(constraints.hf_ratio)
+        self._hf_bands = None
+
+    # -- the high-frequency rule -----------------------------------------------------------------------
+    def hf_band_matrix(self) -> np.ndarray:
+        """(bands, nf): row b holds the H2 quadrature weights of the grid frequencies in 1/3-octave band b of the
+        high-frequency rule (each grid point in one band, by its own frequency), rebuilt when the grid grows."""
+        if self._hf_bands is None or self._hf_bands.shape[1] != self.f.size:
+            c = self.constraints
+            bands = third_octave_bands(c.hf_from_hz, c.hf_to_hz)
+            # the design grid's points; the H-infinity refinement's (zero weight) do not count
+            w = np.where(self.quad_w > 0, self.quad_w, 0.0)
+            self._hf_bands = np.array([np.where((self.f >= lo) & (self.f < hi), w, 0.0) for lo, hi in bands])
+        return self._hf_bands
+
+    def hf_ratios(self, theta) -> np.ndarray:
+        """(bands, 2): closed over open loop, band RMS, of z1 (theta) and z2 (x) in each band of the rule."""
+        B = self.hf_band_matrix()
+        return np.sqrt((B @ self.output_power(theta)) / (B @ self.open_loop_power()))
+
+    def hf_constraint(self, theta):
+        """(g, dg): g = ln(ratio^2 P_open) - ln(P_closed) >= 0 per band, theta's bands then x's."""
+        B = self.hf_band_matrix()
+        pw, dpw = self.grid_power_jacobian(theta)
+        ol = B @ self.open_loop_power()
+        g, dg = [], []
+        for r in (0, 1):
+            cl = B @ pw[:, r]
+            g.append(np.log(self.hf_ratio**2 * ol[:, r]) - np.log(cl))
+            dg.append(-(B @ dpw[r]) / cl[:, None])
+        return np.concatenate(g), np.vstack(dg)
+
+    def grid_power_jacobian(self, theta):
+        """|T_z|^2 on the grid, (nf, 2), and its Jacobian for z1 and z2, each (nf, n_params)."""
+        nf = self.f.size
+        Kv = np.empty((nf, N_U), complex)
+        dK = []
+        for i, (flt, th) in enumerate(zip(self.filters, self.split(theta))):
+            r, J = flt.response_and_jac(th, self.f)
+            Kv[:, i] = r
+            dK.append(J)
+        T, a, b = self._lft_parts(Kv)
+        pw = np.sum(np.abs(T) ** 2, axis=2)
+        dpw = [np.zeros((nf, self.n_params)), np.zeros((nf, self.n_params))]
+        for i, sl in enumerate(self.slices):
+            g = a[:, :, i] * np.einsum("kj,krj->kr", b[:, i, :], np.conj(T))
+            for r in (0, 1):
+                dpw[r][:, sl] = 2 * np.real(g[:, r][:, None] * dK[i])
+        return pw, dpw
+
+    def _lft_parts(self, Kv):
+        """T = P11 + P12 K M P21 on the grid, a = P12 N, b = M P21 (M = (I - P22 K)^-1, N = (I - K P22)^-1)."""
+        P = self.Pf
+        P11, P12, P21, P22 = P[:, :2, :6], P[:, :2, 6:], P[:, 2:, :6], P[:, 2:, 6:]
+        eye = np.eye(N_U)
+        Kd = Kv[:, :, None] * eye
+        M = np.linalg.inv(eye - P22 @ Kd)
+        N = np.linalg.inv(eye - Kd @ P22)
+        return P11 + P12 @ Kd @ M @ P21, P12 @ N, M @ P21
 
     # -- parameters ------------------------------------------------------------------------------
     def pack(self) -> np.ndarray:
@@ -368,19 +448,78 @@ class DesignProblem:
                 jac[i, m] = float(dlam.real + sign * dlam.imag)
         return values, jac
 
+    def closed_loop_poles(self, theta) -> np.ndarray:
+        """The parameter-dependent closed-loop poles (rad/s): each loop's (:attr:`loops`) and the filters' own.
+
+        P is a cascade, so these and P's fixed blocks' poles are all the closed loop has; each comes from a
+        small matrix whose eigenvalues are accurate (the whole ~100-state closed loop's are not).
+        """
+        th = np.real(theta)
+        out = [np.linalg.eigvals(np.real(self._matrix(th, loop))) for loop in self.loops]
+        out += [np.linalg.eigvals(np.real(flt.ss(t).A)) for flt, t in zip(self.filters, self.split(th)) if flt.ss(t).A.size]
+        return np.concatenate(out)
+
+    def scoring_grid(self, theta) -> tuple[np.ndarray, np.ndarray]:
+        """(f, is_refined): :data:`QUADRATURE_HZ` with points added around every lightly damped closed-loop pole.
+
+        A pole of damping zeta has a resonance of relative half-width zeta in f; 4000 points from 1 uHz to
+        100 kHz are 0.6 % apart, so a pole at zeta = 0.002 fell between them and its peak (and its share of
+        the H2 integral) was missed or overcounted by tens of per cent.  Around each pole with zeta < 0.05
+        (and 1 uHz < f < 100 kHz) :func:`resonance_regions` puts 801 points, even in ln f, over +-100 half-widths.
+        """
+        return refined_grid(self.closed_loop_poles(theta))
+
     def exact(self, theta) -> Scores:
-        """Exact H2^2 of the objective's output (Lyapunov), exact H-infinity of z1 (AB13DD), spectral abscissa."""
-        cl = self._scaled_closed_loop(theta)
+        """H2^2 of the objective's output and the H-infinity norm of z1, scored on the accurate response; abscissa.
+
+        H2: the Lyapunov route when its two expressions agree, else the trapezoid rule in ln f on
+        :meth:`scoring_grid` (P's response from its blocks' own zeros and poles, so no digits are lost to the
+        closed loop's dynamic range).  H-infinity: the largest of AB13DD's level-set peak, checked on the
+        accurate response at its frequency, and the accurate response's maximum on the scoring grid, refined
+        around the largest sample.  AB13DD on the ~100-state closed loop returned peaks of 900 (30 times the
+        true one) at 0.36 mHz, where the closed loop has a slow pole and the response is 0.2: whether it did
+        depended on the BLAS kernels, and it threw out the best designs on some machines.
+        """
         abscissa = self.abscissa(theta)
         if abscissa >= 0:
             return Scores(float("inf"), float("inf"), abscissa)
-        # Each norm on the part of the closed loop its output sees (structurally): another loop's slow,
-        # lightly damped colouring poles are then no spurious peak of AB13DD and no round-off in the Gramians.
+        cl = self._scaled_closed_loop(theta)
+        f, refined = self.scoring_grid(theta)
+        pw = np.empty((f.size, 2))
+        # P on the fixed quadrature grid once per plant (cached); on the pole-dependent points each time
+        base = self._closed_loop_power(theta, QUADRATURE_HZ, _grid_response(self.gp, QUADRATURE_HZ))
+        pw[~refined] = base[np.isin(QUADRATURE_HZ, f[~refined])]
+        if refined.any():
+            pw[refined] = self._closed_loop_power(theta, f[refined], np.moveaxis(self.gp.freqresp(f[refined]), -1, 0))
+        # The objective's norm on the part of the closed loop its output sees (structurally): another loop's
+        # slow colouring poles are then no round-off in the Gramians.
         objective = structural_subsystem(cl, [self.objective_output])
-        h2_sq, _method = h2_squared(objective, output=0, power=lambda f: self._power_on(theta, f))
+        # rtol 1e-6: on these loops the two Lyapunov expressions can agree to 1e-4 and still move by 1e-4 with the
+        # BLAS threads or kernels (seen: one thread against two); the quadrature of the accurate response does not
+        h2_sq, method = h2_squared(objective, output=0, rtol=1e-6, power=lambda ff: pw[:, self.objective_output], f_hz=f)
         z1 = structural_subsystem(cl, [0])
-        peak, f_peak = hinf_norm(z1.A, z1.B, z1.C, z1.D, with_frequency=True)
-        return Scores(h2_sq, peak, abscissa, f_peak)
+        try:
+            _, f_level = hinf_norm(z1.A, z1.B, z1.C, z1.D, with_frequency=True)
+        except Exception:  # slycot's own arithmetic errors: the response alone decides
+            f_level = float("nan")
+        peak, f_peak = self._response_peak(theta, f, pw[:, 0], f_level)
+        return Scores(h2_sq, peak, abscissa, f_peak, h2_method=method)
+
+    def _response_peak(self, theta, f, pw_z1, f_hint: float) -> tuple[float, float]:
+        """max |T_z1| on the accurate response: the grid's largest sample and AB13DD's frequency, each refined by a
+        golden-section search over its neighbouring grid interval."""
+        candidates = [int(np.argmax(pw_z1))]
+        starts = [(f[max(candidates[0] - 1, 0)], f[min(candidates[0] + 1, f.size - 1)])]
+        if np.isfinite(f_hint) and f_hint > 0:
+            starts.append((f_hint * (1 - 1e-3), f_hint * (1 + 1e-3)))
+        power = lambda ff: self._closed_loop_power(theta, np.atleast_1d(ff),
+                                                   np.moveaxis(self.gp.freqresp(np.atleast_1d(ff)), -1, 0))[:, 0]
+        best_p, best_f = float(pw_z1[candidates[0]]), float(f[candidates[0]])
+        for lo, hi in starts:
+            fm, pm = _golden_max(power, np.log(lo), np.log(hi))
+            if pm > best_p:
+                best_p, best_f = pm, fm
+        return float(np.sqrt(best_p)), best_f
 
     def exact_h2_gradient(self, theta, h: float = 1e-30):
         """d ||T_z2||_2^2 / d theta: adjoint Lyapunov, with dA, dB, dC of the closed loop by complex step.
@@ -409,14 +548,39 @@ class DesignProblem:
 _RESPONSES: dict = {}
 
 
+#: at most this many responses on other grids (a peak refinement's grown grid) are kept besides the pinned ones
+_UNPINNED_MAX = 16
+
+
 def _cached(kind: str, gp, f: np.ndarray, compute):
+    """P's (or the loops') response on ``f``, computed once per plant and grid.  The design grid's and the
+    quadrature grid's entries are pinned; the others (each peak refinement grows a start's grid) are evicted
+    oldest first beyond :data:`_UNPINNED_MAX`, so a refinement never throws out the shared grids."""
     key = (kind, id(gp), f.size, hash(f.tobytes()))
     hit = _RESPONSES.get(key)
     if hit is None or hit[0] is not gp:  # the id of a plant that is gone may be reused
-        if len(_RESPONSES) > 16:
-            _RESPONSES.clear()
-        hit = _RESPONSES[key] = (gp, compute())
+        pinned = f is QUADRATURE_HZ or _is_design_grid(f)
+        unpinned = [k for k, v in _RESPONSES.items() if not v[2]]
+        while len(unpinned) >= _UNPINNED_MAX:
+            _RESPONSES.pop(unpinned.pop(0))
+        hit = _RESPONSES[key] = (gp, compute(), pinned)
     return hit[1]
+
+
+def _is_design_grid(f: np.ndarray) -> bool:
+    g = _design_grid_cached()
+    return f.size == g.size and np.array_equal(f, g)
+
+
+_DESIGN_GRID = []
+
+
+def _design_grid_cached() -> np.ndarray:
+    if not _DESIGN_GRID:
+        from .multistart import design_grid
+
+        _DESIGN_GRID.append(design_grid())
+    return _DESIGN_GRID[0]
 
 
 def _grid_response(gp, f: np.ndarray) -> np.ndarray:
@@ -517,7 +681,62 @@ def _tilt_subtracted_loop_matrix(p, k_theta, k_x):
 QUADRATURE_HZ = np.logspace(-6, 5, 4000)
 
 
-def h2_squared(cl, output: int, rtol: float = 1e-3, power=None) -> tuple[float, str]:
+def resonance_regions(poles, zeta_max: float = 0.05, half_widths: float = 100.0, per_half_width: int = 4,
+                      f_range=(1e-6, 1e5)) -> list[np.ndarray]:
+    """For each lightly damped pole (zeta < zeta_max): frequencies (Hz) evenly spaced in ln f, ``per_half_width``
+    a half-width, over +-``half_widths`` half-widths of its resonance.
+
+    A pole s = -zeta w + j w sqrt(1 - zeta^2) has |1 / (s - p)| of half-width zeta in ln f.  The points are
+    evenly spaced in ln f because the trapezoid rule is spectrally accurate on an even grid of a smooth
+    integrand and only second-order accurate on an uneven one (a fine patch mixed into the fixed grid, tried,
+    left 1e-3 errors).
+    """
+    p = np.asarray(poles, complex)
+    p = p[p.imag > 0]
+    w = np.abs(p)
+    zeta = -p.real / np.maximum(w, 1e-300)
+    centre = w * np.sqrt(np.clip(1 - zeta**2, 0, 1)) / (2 * np.pi)
+    keep = (zeta < zeta_max) & (centre > f_range[0]) & (centre < f_range[1])
+    out = []
+    for c, z in zip(centre[keep], np.maximum(zeta[keep], 1e-7)):
+        n = int(2 * half_widths * per_half_width) + 1
+        out.append(c * np.exp(np.linspace(-half_widths * z, half_widths * z, n)))
+    return out
+
+
+def refined_grid(poles) -> tuple[np.ndarray, np.ndarray]:
+    """(f, is_refined): :data:`QUADRATURE_HZ`, with each of :func:`resonance_regions` of ``poles`` in place of
+    the fixed grid's points it spans."""
+    regions = resonance_regions(poles)
+    if not regions:
+        return QUADRATURE_HZ, np.zeros(QUADRATURE_HZ.size, bool)
+    inside = np.zeros(QUADRATURE_HZ.size, bool)
+    for r in regions:
+        inside |= (QUADRATURE_HZ >= r[0]) & (QUADRATURE_HZ <= r[-1])
+    extra = np.unique(np.concatenate(regions))
+    f = np.union1d(QUADRATURE_HZ[~inside], extra)
+    return f, ~np.isin(f, QUADRATURE_HZ)
+
+
+def _golden_max(fun, lo: float, hi: float, steps: int = 30) -> tuple[float, float]:
+    """(f, fun(f)) at the maximum of a unimodal ``fun`` of f over ln f in [lo, hi] (golden-section search)."""
+    g = (np.sqrt(5) - 1) / 2
+    a, b = lo, hi
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = float(fun(np.exp(c))[0]), float(fun(np.exp(d))[0])
+    for _ in range(steps):
+        if fc > fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = float(fun(np.exp(c))[0])
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = float(fun(np.exp(d))[0])
+    return (float(np.exp(c)), fc) if fc > fd else (float(np.exp(d)), fd)
+
+
+def h2_squared(cl, output: int, rtol: float = 1e-3, power=None, f_hz=None) -> tuple[float, str]:
     """||T_w->z_output||_2^2 of a stable closed loop, and how it was obtained.
 
     First the Lyapunov route (balanced Gramians, both expressions
@@ -525,7 +744,8 @@ def h2_squared(cl, output: int, rtol: float = 1e-3, power=None) -> tuple[float, 
     (a closed loop with poles near the stability margin and nearly
     non-minimal states can defeat Bartels-Stewart), the integral
     2 int ||T(j 2 pi f)||^2 df of the state-space response is taken instead,
-    by the trapezoid rule in ln f on 4000 points from 1 uHz to 100 kHz (:data:`QUADRATURE_HZ`).
+    by the trapezoid rule in ln f on 4000 points from 1 uHz to 100 kHz (:data:`QUADRATURE_HZ`), or on ``f_hz``
+    (a design problem's :meth:`DesignProblem.scoring_grid`, refined around its lightly damped poles).
     ``power(f)``, if given, is that output's summed |T(j 2 pi f)|^2 computed another way (a design
     problem's, from P's cached response and the filters'); otherwise from ``cl``'s state space.
     """
@@ -540,10 +760,20 @@ def h2_squared(cl, output: int, rtol: float = 1e-3, power=None) -> tuple[float, 
 
     sub = StateSpace(cl.A, cl.B, C, D)
 
-    f = QUADRATURE_HZ
+    f = QUADRATURE_HZ if f_hz is None else np.asarray(f_hz, float)
     pw = power(f) if power is not None else np.sum(np.abs(sub.freqresp(f)[0]) ** 2, axis=0)
-    total = float(np.trapezoid(2 * f * pw, np.log(f)))
-    return total, "quadrature"
+    return quadrature_h2_squared(pw, f), "quadrature" if f is QUADRATURE_HZ else "quadrature-refined"
+
+
+def quadrature_h2_squared(power: np.ndarray, f_hz: np.ndarray) -> float:
+    """2 int |T(j 2 pi f)|^2 df by the trapezoid rule in ln f, from the summed |T|^2 ``power`` on ``f_hz``.
+
+    >>> f = np.logspace(-6, 6, 4001)
+    >>> round(quadrature_h2_squared(1 / (1 + (2 * np.pi * f) ** 2), f), 5)   # 1/(s + 1): ||.||_2^2 = 1/2
+    0.5
+    """
+    f = np.asarray(f_hz, float)
+    return float(np.trapezoid(2 * f * np.asarray(power, float), np.log(f)))
 
 
 def hinf_norm(A, B, C, D, with_frequency: bool = False):

@@ -72,3 +72,12 @@ def test_no_cache_when_turned_off(counted, monkeypatch):
     bound_cache.design_bounds(gp, gp, _filters(2.0), 1e-3, jobs=1)
     bound_cache.design_bounds(gp, gp, _filters(2.0), 1e-3, jobs=1)
     assert len(calls) == 6 and not (root / "bounds").exists()
+
+
+def test_the_bounds_key_covers_the_whole_package():
+    """A bound depends on riccati, sampled_bound, statespace, genplant and the models: its key hashes every file
+    of the package, as the fits' key does (it once hashed bound_cache.py and riccati.py alone)."""
+    from offline_opt.plant import fit_cache
+    from offline_opt.synthesis import bound_cache
+
+    assert bound_cache._code_digest() == fit_cache._code_digest()

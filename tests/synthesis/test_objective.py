@@ -29,7 +29,9 @@ def _problem(name, wide=False, kind="paper"):
     rng = np.random.default_rng(0)
     f = np.logspace(-6, 5, 3001) if wide else None
     for i in range(50):
-        prob = DesignProblem(gp, initial_filters(gp, orders, rng, i), gamma=30.0, f_grid=f, constraints=_constraints(gp, stability_margin=3e-4))
+        # the draws these tests were written on: unity-gain frequencies up to 30 Hz (the search now draws to 12 Hz)
+        prob = DesignProblem(gp, initial_filters(gp, orders, rng, i, f_u_max_hz=30.0), gamma=30.0, f_grid=f,
+                             constraints=_constraints(gp, stability_margin=3e-4))
         if prob.abscissa(prob.pack()) < 0:
             return prob
     raise AssertionError("no stable initial design in 50 seeded draws")
@@ -276,7 +278,59 @@ def test_the_exact_h2_quadrature_from_p_cached_response_equals_the_closed_loop_s
         by_response = h2_squared(sub, 0, power=lambda f: prob._power_on(th, f))
         assert by_state_space[1] == by_response[1] == "quadrature"
         assert np.isclose(by_response[0], by_state_space[0], rtol=1e-6)
-        assert np.isclose(prob.exact(th).h2_sq, by_response[0], rtol=1e-12)
+        # exact() integrates the same response on the grid refined around the loop's lightly damped poles
+        f, refined = prob.scoring_grid(th)
+        on_refined = h2_squared(sub, 0, power=lambda ff: prob._power_on(th, ff), f_hz=f)
+        scores = prob.exact(th)
+        assert scores.h2_method == on_refined[1] == ("quadrature-refined" if refined.any() else "quadrature")
+        assert np.isclose(scores.h2_sq, on_refined[0], rtol=1e-12)
+        assert np.isclose(scores.h2_sq, by_response[0], rtol=1e-6)
     # the two outputs' integrals differ: the comparison is of the output asked for
     assert not np.isclose(h2_squared(sub, 0)[0], DesignProblem(gp, filters, 30.0, f_grid=design_grid(),
                                                                constraints=cons, objective_output=0).exact(th).h2_sq)
+
+
+def test_the_refined_quadrature_is_exact_on_a_lightly_damped_pair():
+    """||1 / (s^2 + 2 zeta w s + w^2)||_2^2 = 1 / (4 zeta w^3) (the H2 norm of a second-order section: e.g.
+    Zhou, Doyle and Glover 1996, sec. 4.4, from the Lyapunov equation).  At zeta = 1e-3 and 21 Hz the resonance
+    (half-width 0.1 % in f) is narrower than the fixed grid's 0.6 % spacing: the fixed grid is off by a factor
+    two here (by 5 % at 21.3 Hz), the grid refined around the pole (objective.refined_grid) within 1e-5."""
+    from offline_opt.synthesis.objective import QUADRATURE_HZ, quadrature_h2_squared, refined_grid
+
+    zeta, w = 1e-3, 2 * np.pi * 21.0
+    pole = -zeta * w + 1j * w * np.sqrt(1 - zeta**2)
+    exact = 1 / (4 * zeta * w**3)
+    power = lambda f: np.abs(1 / ((2j * np.pi * f) ** 2 + 2 * zeta * w * 2j * np.pi * f + w**2)) ** 2
+    fixed = quadrature_h2_squared(power(QUADRATURE_HZ), QUADRATURE_HZ)
+    f, refined = refined_grid([pole, np.conj(pole)])
+    assert refined.sum() > 100
+    assert abs(fixed / exact - 1) > 0.5
+    assert abs(quadrature_h2_squared(power(f), f) / exact - 1) < 1e-5
+
+
+def test_the_exact_score_says_how_it_was_obtained():
+    from offline_opt.synthesis.multistart import design_grid
+
+    gp = plant_for("omnisens")
+    filters = initial_filters(gp, Orders(K_x=4, K_theta=3, H_x=2, H_theta=3), np.random.default_rng([0, 0]), 0)
+    prob = DesignProblem(gp, filters, 30.0, f_grid=design_grid())
+    scores = prob.exact(prob.pack())
+    assert scores.h2_method in ("lyapunov", "quadrature", "quadrature-refined")
+    # the H-infinity peak is the accurate response's: no sample of that response on a fine grid exceeds it
+    f = np.logspace(-5, 4, 5000)
+    pw = prob._closed_loop_power(prob.pack(), f, np.moveaxis(gp.freqresp(f), -1, 0))
+    assert np.sqrt(pw[:, 0].max()) <= scores.z1_peak * (1 + 1e-6)
+
+
+def test_a_peak_refinements_grids_never_evict_the_shared_design_grid():
+    """Each peak refinement grows a start's grid, and its loop responses were cached under a new key; past 16
+    entries the whole cache was cleared, the design grid's P response (0.1-0.3 s to compute) included."""
+    from offline_opt.synthesis import objective
+    from offline_opt.synthesis.multistart import design_grid
+
+    gp = plant_for("omnisens")
+    shared = objective._grid_response(gp, design_grid())
+    for i in range(2 * objective._UNPINNED_MAX + 3):
+        objective._grid_response(gp, np.array([1.0 + i, 2.0 + i]))
+    assert objective._grid_response(gp, design_grid()) is shared
+    assert sum(1 for v in objective._RESPONSES.values() if not v[2]) <= objective._UNPINNED_MAX

@@ -12,7 +12,9 @@ ORDERS = Orders(K_x=4, K_theta=3, H_x=3, H_theta=1)
 
 
 def _kw(gp, **given):
-    cons = dataclasses.replace(Constraints.of(gp.config.synthesis), stability_margin=3e-4, min_damping=0.0)
+    # the paper's cascade problem these tests were written on: no high-frequency rule
+    cons = dataclasses.replace(Constraints.of(gp.config.synthesis), stability_margin=3e-4, min_damping=0.0,
+                               hf_ratio=0.0)
     # seed 7: the starts' screens end at different costs, so the ranking below is of real results
     return dict(orders=ORDERS, gamma=1e6, starts=4, seed=7, constraints=cons, max_iter=30, screen_iter=2) | given
 
@@ -26,7 +28,8 @@ def test_the_polished_starts_are_the_best_screens_and_only_get_better():
     screen = synthesise(gp, **_kw(gp, polish=0))  # the screens alone
     both = synthesise(gp, **_kw(gp, polish=2))
     assert not any(r.polished for r in screen.starts)
-    ranked = sorted(screen.starts, key=multistart._rank)
+    kw = _kw(gp)
+    ranked = sorted(screen.starts, key=lambda r: multistart._rank(r, kw["constraints"], kw["gamma"]))
     assert [r.index for r in both.starts if r.polished] == sorted(r.index for r in ranked[:2])
     for s, b in zip(screen.starts, both.starts):
         if b.polished:
@@ -39,8 +42,19 @@ def test_the_polished_starts_are_the_best_screens_and_only_get_better():
             assert np.array_equal(prob.pack(), b.theta)
         else:
             assert (b.h2_sq, b.theta.tobytes(), b.nit) == (s.h2_sq, s.theta.tobytes(), s.nit)
-    # the polish did something: at least one polished start moved
-    assert any(b.theta.tobytes() != s.theta.tobytes() for s, b in zip(screen.starts, both.starts) if b.polished)
+
+
+def test_a_polish_lowers_the_cost_of_a_screen_stopped_far_from_its_optimum():
+    """A screen of one iteration is far from any optimum, on any machine's arithmetic: the polish of 30 lowers
+    its cost by more than half.  (Which screens a polish moves, and how far, is a property of the path, not of
+    the search: another BLAS kernel gives another path.)"""
+    gp = plant_for("omnisens")
+    screen = synthesise(gp, **_kw(gp, starts=2, screen_iter=1, polish=0, seed=0, restarts=0))
+    both = synthesise(gp, **_kw(gp, starts=2, screen_iter=1, polish=1, seed=0, max_iter=31, restarts=0))
+    (polished,) = [r for r in both.starts if r.polished]
+    before = screen.starts[polished.index]
+    assert before.feasible and polished.feasible
+    assert polished.h2_sq < 0.5 * before.h2_sq
 
 
 def test_screen_and_polish_give_the_same_starts_on_one_and_on_two_processes():

@@ -10,11 +10,12 @@ from offline_opt.synthesis.multistart import Orders, design_grid, synthesise
 
 def _constraints(gp, **given):
     """The constraints these tests were written with: the configuration's sensitivity bound and coupled damping
-    cone, a margin and no damping cone unless given."""
+    cone, a margin and no damping cone unless given, no high-frequency rule unless given."""
     cfg = getattr(gp, "config", None)  # a generic plant has none: no bound, no cone
     base = Constraints.of(cfg.synthesis) if cfg is not None else Constraints()
     return dataclasses.replace(base, stability_margin=given.pop("stability_margin", 1e-4),
-                               min_damping=given.pop("min_damping", 0.0), **given)
+                               min_damping=given.pop("min_damping", 0.0), hf_ratio=given.pop("hf_ratio", 0.0),
+                               **given)
 
 
 def test_every_start_carries_the_filters_it_was_scored_with():
