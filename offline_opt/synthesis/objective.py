@@ -263,21 +263,13 @@ class DesignProblem:
             r, J = flt.response_and_jac(th, self.f)
             Kv[:, i] = r
             dK.append(J)
-        P = self.Pf
-        P11, P12, P21, P22 = P[:, :2, :6], P[:, :2, 6:], P[:, 2:, :6], P[:, 2:, 6:]
-        eye = np.eye(N_U)
-        Kd = Kv[:, :, None] * eye  # (nf, 4, 4) diagonal
-        M = np.linalg.inv(eye - P22 @ Kd)
-        T = P11 + P12 @ Kd @ M @ P21  # (nf, 2, 6)
+        T, a, b = self._lft_parts(Kv)  # T (nf, 2, 6); a = P12 N: column i is a_i; b = M P21: row i is b_i
         pw = np.sum(np.abs(T) ** 2, axis=2)  # (nf, 2)
         o = self.objective_output
         Jv = float(np.sum(self.quad_w * pw[:, o]))
         c = pw[:, 0] / self.gamma**2
         if not grad:
             return Jv, None, c, None
-        N = np.linalg.inv(eye - Kd @ P22)
-        a = P12 @ N  # (nf, 2, 4): column i is a_i
-        b = M @ P21  # (nf, 4, 6): row i is b_i
         dJ = np.zeros(self.n_params)
         dc = np.zeros((nf, self.n_params))
         for i, sl in enumerate(self.slices):
