@@ -184,12 +184,7 @@ class DesignProblem:
     def grid_power_jacobian(self, theta):
         """|T_z|^2 on the grid, (nf, 2), and its Jacobian for z1 and z2, each (nf, n_params)."""
         nf = self.f.size
-        Kv = np.empty((nf, N_U), complex)
-        dK = []
-        for i, (flt, th) in enumerate(zip(self.filters, self.split(theta))):
-            r, J = flt.response_and_jac(th, self.f)
-            Kv[:, i] = r
-            dK.append(J)
+        Kv, dK = self._filter_responses(theta)
         T, a, b = self._lft_parts(Kv)
         pw = np.sum(np.abs(T) ** 2, axis=2)
         dpw = [np.zeros((nf, self.n_params)), np.zeros((nf, self.n_params))]
@@ -198,6 +193,16 @@ class DesignProblem:
             for r in (0, 1):
                 dpw[r][:, sl] = 2 * np.real(g[:, r][:, None] * dK[i])
         return pw, dpw
+
+    def _filter_responses(self, theta):
+        """Each filter's response on the grid, (nf, 4) in the contract order, and its Jacobians (nf, n_params_i)."""
+        Kv = np.empty((self.f.size, N_U), complex)
+        dK = []
+        for i, (flt, th) in enumerate(zip(self.filters, self.split(theta))):
+            r, J = flt.response_and_jac(th, self.f)
+            Kv[:, i] = r
+            dK.append(J)
+        return Kv, dK
 
     def _lft_parts(self, Kv):
         """T = P11 + P12 K M P21 on the grid, a = P12 N, b = M P21 (M = (I - P22 K)^-1, N = (I - K P22)^-1)."""
@@ -257,12 +262,7 @@ class DesignProblem:
     def grid(self, theta, grad: bool = True):
         """(J, dJ, c, dc): grid H2^2 of z2 (or z1: objective_output), and c_k = |T_z1(j w_k)|^2 / gamma^2 with Jacobian."""
         nf = self.f.size
-        Kv = np.empty((nf, N_U), complex)
-        dK = []
-        for i, (flt, th) in enumerate(zip(self.filters, self.split(theta))):
-            r, J = flt.response_and_jac(th, self.f)
-            Kv[:, i] = r
-            dK.append(J)
+        Kv, dK = self._filter_responses(theta)
         T, a, b = self._lft_parts(Kv)  # T (nf, 2, 6); a = P12 N: column i is a_i; b = M P21: row i is b_i
         pw = np.sum(np.abs(T) ** 2, axis=2)  # (nf, 2)
         o = self.objective_output

@@ -334,3 +334,21 @@ def test_a_peak_refinements_grids_never_evict_the_shared_design_grid():
         objective._grid_response(gp, np.array([1.0 + i, 2.0 + i]))
     assert objective._grid_response(gp, design_grid()) is shared
     assert sum(1 for v in objective._RESPONSES.values() if not v[2]) <= objective._UNPINNED_MAX
+
+
+def test_the_high_frequency_rule_gradient_matches_finite_differences():
+    gp = plant_for("omnisens", "coupled")
+    cons = dataclasses.replace(Constraints.of(gp.config.synthesis), hf_ratio=2.0)
+    from offline_opt.synthesis.multistart import design_grid
+
+    filters = initial_filters(gp, Orders(K_x=4, K_theta=3, H_x=2, H_theta=3), np.random.default_rng([0, 1]), 1)
+    prob = DesignProblem(gp, filters, 30.0, f_grid=design_grid(), constraints=cons)
+    th = prob.pack()
+    g, dg = prob.hf_constraint(th)
+    assert g.size == 2 * len(prob.hf_band_matrix())
+    for i in range(0, th.size, 3):
+        h = 1e-6 * max(1.0, abs(th[i]))
+        e = np.zeros_like(th)
+        e[i] = h
+        fd = (prob.hf_constraint(th + e)[0] - prob.hf_constraint(th - e)[0]) / (2 * h)
+        assert np.allclose(dg[:, i], fd, rtol=1e-4, atol=1e-6), i
