@@ -296,7 +296,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--basis", choices=("displacement", "velocity", "acceleration"), default="displacement",
                    help="the noise budgets' units: m (rad), m/s or m/s^2 per sqrt(Hz)")
     a.add_argument("--discard-s", type=float, default=None,
-                   help="start-up left out, s (default: ten decay times of the slowest closed-loop mode above 0.1 Hz, at least 8 s)")
+                   help="start-up left out, s (default: the later of ten decay times of the slowest closed-loop mode above 10 mHz, at least 8 s, and the start-up's end measured on the platform motion)")
     a.add_argument("--force", action="store_true",
                    help="overwrite an existing analysis in --out; analyse with a --config or --filters other than the run's")
     a.set_defaults(func=_cmd_analyze)

@@ -248,13 +248,27 @@ def zpk_to_ss(zeros, poles, gain: float) -> StateSpace:
     def zfreq(zg):
         return max(_group_freq(zg), 1e-9)
 
-    for zg in sorted(zero_groups, key=zfreq):
-        options = [i for i, pg in enumerate(pole_groups) if len(assigned[i]) + len(zg) <= len(pg)]
-        if not options:
+    def place(groups) -> bool:
+        for zg in groups:
+            options = [i for i, pg in enumerate(pole_groups) if len(assigned[i]) + len(zg) <= len(pg)]
+            if not options:
+                return False
+            pairs_first = [i for i in options if len(pole_groups[i]) >= len(zg) and not assigned[i]] or options
+            i = min(pairs_first, key=lambda i: abs(np.log(zfreq(zg) / max(_group_freq(pole_groups[i]), 1e-300))))
+            assigned[i].extend(zg)
+        return True
+
+    if not place(sorted(zero_groups, key=zfreq)):
+        # The greedy order filled the pole pairs with real zeros and left a complex pair nowhere (an unsmoothed
+        # site spectrum's fit did).  Complex pairs first, then the real zeros one by one, always fits: there are
+        # no more zero pairs than pole pairs, and no more zeros than poles.  Only then, so that every other
+        # realisation keeps its bits.
+        assigned = [[] for _ in pole_groups]
+        pairs = sorted((zg for zg in zero_groups if len(zg) == 2 and abs(zg[0].imag) > 0), key=zfreq)
+        singles = sorted(([z] for zg in zero_groups if not (len(zg) == 2 and abs(zg[0].imag) > 0) for z in zg),
+                         key=zfreq)
+        if not place(pairs + singles):
             raise ValueError("could not place zeros into sections")
-        pairs_first = [i for i in options if len(pole_groups[i]) >= len(zg) and not assigned[i]] or options
-        i = min(pairs_first, key=lambda i: abs(np.log(zfreq(zg) / max(_group_freq(pole_groups[i]), 1e-300))))
-        assigned[i].extend(zg)
     sections = list(zip(assigned, pole_groups))
     # Each section normalised to unit gain at its pole frequency; total gain spread evenly.
     systems, norms = [], []

@@ -188,8 +188,18 @@ class BlockEncoder:
 
 
 def stamp_of(index: int, fs: float) -> int:
-    """The stamp (ns) of sample ``index`` at ``fs``: exact for an integer rate."""
+    """The stamp (ns) of sample ``index`` at ``fs``: exact for an integer rate.  The graph's one formula: blocks,
+    grants and the controller's status all stamp sample k with it (:func:`stamp_sec_nsec`).
+
+    >>> stamp_of(1, 1024.0), stamp_of(3, 3.0), stamp_of(1, 3.5)
+    (976562, 1000000000, 285714286)
+    """
     return (index * 1_000_000_000) // int(fs) if float(fs).is_integer() else int(round(index / fs * 1e9))
+
+
+def stamp_sec_nsec(index: int, fs: float) -> tuple[int, int]:
+    """(sec, nanosec) of :func:`stamp_of`, as a header's stamp holds it."""
+    return divmod(stamp_of(index, fs), 1_000_000_000)
 
 
 def block_extent(raw) -> tuple[int, int]:

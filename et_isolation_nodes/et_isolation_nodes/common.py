@@ -10,6 +10,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from .common_topics import *  # noqa: F401,F403  (the topic names, re-exported)
 from .common_topics import sensor_topics  # noqa: F401
+from .cdr import stamp_of, stamp_sec_nsec  # noqa: F401  (the graph's one sample-time formula, re-exported)
 
 #: Reliable and deep: in lockstep nothing may be dropped, and the runner bounds what is in flight.
 #: Transient local: a subscriber whose match with a publisher completes a moment after the first
@@ -37,8 +38,7 @@ def fill_block(m, index: int, fs: float, values, n: int = 1):
     Filling one message per publisher instead of building a new one is about a
     tenth of a lockstep step's cost.
     """
-    t_ns = (index * 1_000_000_000) // int(fs) if float(fs).is_integer() else int(round(index / fs * 1e9))
-    m.header.stamp.sec, m.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+    m.header.stamp.sec, m.header.stamp.nanosec = stamp_sec_nsec(index, fs)
     m.first_index = index
     m.samples_per_channel = n
     m.data = [float(v) for v in values]

@@ -19,7 +19,9 @@ sample is declared missing (realtime only; 0 in lockstep, where grants run ahead
 ``status_every`` samples.  With ``autostart`` it configures and activates
 itself.  ``external_inputs``: subscribe to the sensors with volatile
 durability, which matches any reliable publisher (a real sensor's driver);
-inside the graph the topics are transient-local.
+inside the graph the topics are transient-local.  ``anti_windup``: K's slow
+sections hold their state while a command is clipped (conditional integration,
+:mod:`offline_opt.runtime.controller_core`); false is the behaviour before it.
 """
 from __future__ import annotations
 
@@ -32,7 +34,7 @@ class Controller(LifecycleNode):
     DEFAULTS = {"filters": "", "sensors": "omnisens", "fs": 1024.0, "force_limit_n": 1000.0,
                 "torque_limit_nm": 1000.0, "ramp_s": 1.0, "stale_limit": 10, "missing_after": 2,
                 "calibration": [1.0, 1.0, 1.0, 1.0], "status_every": 1024, "autostart": True,
-                "external_inputs": False}
+                "external_inputs": False, "anti_windup": True}
 
     def __init__(self, params: dict | None = None):
         super().__init__("controller", parameter_overrides=common.overrides(params))
@@ -79,7 +81,8 @@ class Controller(LifecycleNode):
             self.ramp_s = ramp_s
             self.core = ControllerCore(design.sos, self.fs, self.p["force_limit_n"], self.p["torque_limit_nm"],
                                        ramp_s, int(self.p["stale_limit"]),
-                                       tuple(float(c) for c in self.p["calibration"]), design.structure)
+                                       tuple(float(c) for c in self.p["calibration"]), design.structure,
+                                       anti_windup=bool(self.p["anti_windup"]))
         except Exception as exc:
             self.configure_error = f"filters: {exc}"
             self.get_logger().error(self.configure_error)
@@ -138,8 +141,9 @@ class Controller(LifecycleNode):
     def status(self):
         c = self.core.counters
         m = self.Status()
-        m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(self.k * 1e9 / self.fs), 1_000_000_000)
+        # The status is of the last sample done (k - 1): its index and its stamp, by the graph's one formula.
         m.index = max(self.k - 1, 0)
+        m.header.stamp.sec, m.header.stamp.nanosec = common.stamp_sec_nsec(m.index, self.fs)
         m.state, m.gain = self.core.state, float(self.core.gain)
         m.nonfinite_inputs, m.missing_inputs = c.nonfinite_inputs, c.missing_inputs
         m.safe_entries, m.saturations = c.safe_entries, c.saturations

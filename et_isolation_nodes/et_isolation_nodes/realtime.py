@@ -9,8 +9,9 @@
   Everything built at configure time is frozen (``gc.freeze``: a collection
   no longer walks it) and automatic collection is off while the graph runs;
   :meth:`QuietGC.collect` collects the young generations, from a timer, at a
-  point between callbacks.  The 10-70 ms pauses seen before were full
-  collections over the models' objects, which are frozen now.
+  point between callbacks, and the oldest every 10 s (what was promoted
+  since).  The 10-70 ms pauses seen before were full collections over the
+  models' objects, which are frozen now.
 
 Examples
 --------
@@ -89,10 +90,14 @@ def restore_scheduling() -> None:
         return
     policy, param, cpus = _before
     _before = None
+    # Each on its own: a refused policy must not leave the affinity behind (nor the other way round).
     try:
         os.sched_setscheduler(0, policy, param)
+    except OSError:  # lowering one's own policy is allowed; a container's seccomp may still refuse the call
+        pass
+    try:
         os.sched_setaffinity(0, cpus)
-    except OSError:  # lowering one's own policy is always allowed; an affinity may not be, and does no harm
+    except OSError:  # CPUs taken away since (a cgroup's cpuset changed): what is left is all there is
         pass
 
 
@@ -116,30 +121,48 @@ def scheduling_from_env(say=None) -> dict | None:
 
 
 class QuietGC:
-    """Freeze what exists, stop automatic collection, collect the young generations when told; undone on exit.
+    """Freeze what exists, stop automatic collection, collect when told; undone on exit.
 
-    >>> with QuietGC() as quiet:
+    :meth:`collect` is called from a timer, between callbacks (between the grants of a realtime run).  It
+    collects the young generations, and every ``full_every_s`` the oldest one too: what survives two young
+    collections is promoted there, and with automatic collection off a cycle promoted there would never be
+    freed (an hour's run would grow).  The frozen objects are not walked, so a full collection here costs
+    what was promoted since the last one; its pause is measured and reported apart.
+
+    >>> with QuietGC(full_every_s=0.0) as quiet:
     ...     quiet.collect()
-    >>> quiet.collections
-    1
+    >>> quiet.collections, quiet.full_collections
+    (1, 1)
     """
 
-    def __init__(self):
+    def __init__(self, full_every_s: float = 10.0):
+        self.full_every_s = float(full_every_s)
         self.collections = 0
         self.max_pause_s = 0.0
+        self.full_collections = 0
+        self.max_full_pause_s = 0.0
+        self._last_full = None
         self._was_enabled = gc.isenabled()
 
     def __enter__(self) -> "QuietGC":
         gc.collect()
         gc.freeze()
         gc.disable()
+        self._last_full = time.perf_counter()
         return self
 
     def collect(self) -> None:
         t0 = time.perf_counter()
-        gc.collect(1)
-        self.max_pause_s = max(self.max_pause_s, time.perf_counter() - t0)
+        full = self._last_full is None or t0 - self._last_full >= self.full_every_s
+        gc.collect(2 if full else 1)
+        pause = time.perf_counter() - t0
         self.collections += 1
+        if full:
+            self._last_full = t0
+            self.full_collections += 1
+            self.max_full_pause_s = max(self.max_full_pause_s, pause)
+        else:
+            self.max_pause_s = max(self.max_pause_s, pause)
 
     def __exit__(self, *exc) -> None:
         gc.unfreeze()
@@ -147,4 +170,6 @@ class QuietGC:
             gc.enable()
 
     def report(self) -> dict:
-        return {"collections": self.collections, "max_pause_ms": self.max_pause_s * 1e3}
+        """Collections made, the longest young-generation pause and the longest full one (ms)."""
+        return {"collections": self.collections, "max_pause_ms": self.max_pause_s * 1e3,
+                "full_collections": self.full_collections, "max_full_pause_ms": self.max_full_pause_s * 1e3}

@@ -20,7 +20,9 @@ A SampleBlock whose samples are already written is dropped and counted
 (``duplicates``): with transient-local durability, a reader whose match with a
 writer is re-established (seen with one process per node on a loaded CI
 machine) gets the writer's history again, and a bag must hold each sample
-once.  A gap is written as it comes: the analysis names it.
+once.  A block that only partly overlaps what is written keeps its new samples
+(written as a block of those alone, counted in ``trimmed``).  A gap is written
+as it comes: the analysis names it.
 """
 from __future__ import annotations
 
@@ -69,6 +71,7 @@ class Recorder(Node):
         self.canonical: dict[str, BlockCanonicaliser] = {}
         self.counts: dict[str, int] = {}  #: topic -> samples written (SampleBlock topics)
         self.duplicates: dict[str, int] = {}  #: topic -> re-delivered blocks dropped
+        self.trimmed: dict[str, int] = {}  #: topic -> partly re-delivered blocks, written from their first new sample
         for topic in p["topics"]:
             type_name = TOPIC_TYPES[topic]
             conn = self.writer.add_connection(topic, f"msgs_schema/msg/{type_name}", typestore=store)
@@ -95,9 +98,13 @@ class Recorder(Node):
         canonical = self.canonical.get(topic)
         if canonical is not None:
             raw, first, n = canonical(raw)
-            if self.counts[topic] and first < self.counts[topic]:
-                self.duplicates[topic] = self.duplicates.get(topic, 0) + 1
-                return
+            written = self.counts[topic]
+            if written and first < written:
+                if first + n <= written:
+                    self.duplicates[topic] = self.duplicates.get(topic, 0) + 1
+                    return
+                raw, first, n = self._new_samples_only(raw, written), written, first + n - written
+                self.trimmed[topic] = self.trimmed.get(topic, 0) + 1
         else:  # a rare message (the controller's status): rosbags' serialiser writes zero padding
             type_name = f"msgs_schema/msg/{TOPIC_TYPES[topic]}"
             raw = self.store.serialize_cdr(self.store.deserialize_cdr(raw, type_name), type_name)
@@ -109,6 +116,22 @@ class Recorder(Node):
             done = min(self.counts.values()) - 1
             if done >= self._reported + 256 or (done == self.samples - 1 and done > self._reported):
                 self.report(done)  # the last sample at once: the runner waits for it to end the run
+
+    def _new_samples_only(self, raw: bytes, written: int) -> bytes:
+        """The block from sample ``written`` on: index, stamp, count and data cut; serialised by rosbags (zero
+        padding).  Rare (a re-delivered history that straddles what is written), so not the fast path."""
+        import dataclasses
+
+        from .cdr import stamp_sec_nsec
+
+        full = "msgs_schema/msg/SampleBlock"
+        m = self.store.deserialize_cdr(bytes(raw), full)
+        skip, width = written - m.first_index, len(m.channels)
+        sec, nsec = stamp_sec_nsec(written, m.sample_rate_hz)
+        header = dataclasses.replace(m.header, stamp=dataclasses.replace(m.header.stamp, sec=sec, nanosec=nsec))
+        m = dataclasses.replace(m, header=header, first_index=written, samples_per_channel=m.samples_per_channel - skip,
+                                data=m.data[skip * width:])
+        return self.store.serialize_cdr(m, full)
 
     def report(self, done: int) -> None:
         m = self.Step()
@@ -131,6 +154,9 @@ class Recorder(Node):
         if self.duplicates:
             self.get_logger().warning("re-delivered blocks dropped (each sample is in the bag once): "
                                       + ", ".join(f"{t} {n}" for t, n in sorted(self.duplicates.items())))
+        if self.trimmed:
+            self.get_logger().warning("partly re-delivered blocks written from their first new sample: "
+                                      + ", ".join(f"{t} {n}" for t, n in sorted(self.trimmed.items())))
         if self.writer.storage is not None:
             self.writer.close()
 

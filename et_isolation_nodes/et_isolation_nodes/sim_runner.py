@@ -166,7 +166,7 @@ class SimRunner(Node):
     # -- pacing ----------------------------------------------------------------------------------
     def publish_step(self, k: int, due: float | None = None) -> None:
         m = self.Step()
-        m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(k * 1e9 / self.fs), 1_000_000_000)
+        m.header.stamp.sec, m.header.stamp.nanosec = common.stamp_sec_nsec(k, self.fs)
         m.index = k
         m.node = "sim_runner"
         with self._lock:
@@ -193,6 +193,8 @@ class SimRunner(Node):
         for k in range(self.n):
             due = t0 + k * period
             wait_until(due)
+            if self.finished:  # checked before publishing: the node may be on its way to destroy_node
+                return
             with self._lock:
                 behind = k - 1 - self.acked
                 self.granted = k
@@ -200,8 +202,6 @@ class SimRunner(Node):
                 self.fail(self._behind_message(k, behind))
                 return
             self.publish_step(k, due)
-            if self.finished:
-                return
 
     def _realtime_tick(self) -> None:
         if self.finished:
@@ -255,6 +255,13 @@ class SimRunner(Node):
                 self._grant_soon()
 
     # -- the end ---------------------------------------------------------------------------------
+    def destroy_node(self):
+        """Stop and join the pacing thread first: it publishes through this node's publisher."""
+        self.finish()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=5.0)  # at most a period and one publish
+        return super().destroy_node()
+
     def finish(self) -> None:
         if not self.finished:
             self.t_end = time.perf_counter()

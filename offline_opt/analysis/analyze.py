@@ -38,7 +38,7 @@ DB_PER_SIGMA = 10 / np.log(10)
 
 def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
     """Welch per channel of every SampleBlock topic: {topic: {channel: StreamingWelch}}, fs, samples per topic."""
-    from .bag_io import bag_info, stream_sample_blocks
+    from .bag_io import BagFormatError, bag_info, stream_sample_blocks
     from .streaming_welch import StreamingWelch
 
     info = bag_info(bag)
@@ -82,11 +82,8 @@ def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
         for topic, blocks in pending.items():
             if blocks:
                 feed(topic, blocks)
-    except ConfigError:
-        raise
-    except Exception as exc:  # a cut or corrupt MCAP
-        raise ConfigError(f"{bag}: the MCAP data cannot be read to its end ({type(exc).__name__}: {exc}); "
-                          f"a truncated bag?") from None
+    except BagFormatError as exc:  # a cut or corrupt MCAP; any other error is a bug, and keeps its traceback
+        raise ConfigError(f"{bag}: the MCAP data cannot be read to its end ({exc}); a truncated bag?") from None
     return welch, fs, expected, info["custom_data"]
 
 
@@ -155,10 +152,20 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     if design is not None:
         require_match(str(filters), design.config, f"--config ({config})", cfg.name, force)
     auto_discard = discard_s is None
+    discard_how = "given"
     if auto_discard:
-        discard_s = MIN_DISCARD_S
+        # The engagement kicks modes below 0.1 Hz too, which the model's rule leaves out (a fresh OmniSens bag's
+        # theta spread was 5.2e-9 rad over its first 60 s, 6.3e-12 over the next): the end measured on the
+        # record's own platform motion as well, whichever is later.
+        modes_s = MIN_DISCARD_S
         if design is not None:
-            discard_s = startup_transient_s(cfg, design.sos, fs_run, structure=design.structure)
+            modes_s = startup_transient_s(cfg, design.sos, fs_run, structure=design.structure)
+        measured_s, _length_s = measured_startup_s(bag)
+        discard_s = max(modes_s, measured_s)
+        discard_how = (f"auto: the later of ten decay times of the slowest closed-loop mode above "
+                       f"{TRANSIENT_FLOOR_HZ:g} Hz (at least {MIN_DISCARD_S:g} s: {modes_s:.1f} s) and the start-up's "
+                       f"end measured on the platform motion (the last {SETTLE_WINDOW_S:g} s window above "
+                       f"{SETTLE_FACTOR:g}x the second half's loudest: {measured_s:.1f} s)")
     welch, fs, counts, _custom = stream_bag(bag, nperseg, discard_s)
     plat = welch.get(PLATFORM)
     if plat is None:
@@ -187,8 +194,7 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     result = {"bag": str(bag), "config": cfg.name, "filters": str(filters), "fs_hz": fs,
               "welch": {"window": "hann", "overlap": 0.5, "detrend": "linear", "nperseg": seg,
                         "segment_s": seg / fs, "averages": n_avg, "discarded_s": discard_s,
-                        "discard": "auto: ten decay times of the slowest closed-loop mode above "
-                                   f"{TRANSIENT_FLOOR_HZ:g} Hz (at least {MIN_DISCARD_S:g} s)" if auto_discard else "given"},
+                        "discard": discard_how},
               "freq_hz": fpos.tolist()}
     agreement = {}
     expected_by_band = _bands_expected(graph, pred, fs, seg, fpos, [sel[1:] for _lo, _hi, sel, _eff in chosen])
@@ -227,7 +233,10 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
 
 
 MIN_DISCARD_S = 8.0
-TRANSIENT_FLOOR_HZ = 0.1  #: modes below this are slow drifts that the second difference and detrend remove
+#: modes below the design band's bottom (decay times of 80-1600 s in the designs) are drifts across a segment that
+#: its linear detrend removes; every mode from here up is seen by the analysis's bands (a design's heavily damped
+#: 0.02 Hz mode, decay time 7.7 s, reaches the first 0.03 Hz bins).  It was 0.1 Hz, and left that mode in.
+TRANSIENT_FLOOR_HZ = 0.01
 
 
 def platform_band_rms(result: dict) -> dict:
@@ -260,6 +269,77 @@ def platform_band_rms(result: dict) -> dict:
             rows[name] = r
         out[loop] = rows
     return out
+
+
+SETTLE_WINDOW_S = 8.0  #: the platform's spread is measured in windows of this length for the start-up's end
+#: a window is still start-up while its spread is above this times the loudest window of the record's second half
+#: (the settled record's own variability: in a demo bag's first half, 8 s windows of x in the microseism reached
+#: 1.6x the second half's loudest, theta's 0.7x; its first window 30x and 720x)
+SETTLE_FACTOR = 3.0
+
+
+def window_spreads(samples, fs: float, window_s: float = SETTLE_WINDOW_S) -> np.ndarray:
+    """The standard deviation about a straight line of each channel in consecutive windows: shape (windows, channels).
+
+    >>> t = np.arange(4096) / 512.0
+    >>> np.round(window_spreads(np.c_[t, np.sin(2 * np.pi * 4 * t)], 512.0, 4.0), 3)
+    array([[0.   , 0.706],
+           [0.   , 0.706]])
+    """
+    samples = np.asarray(samples, float)
+    n = int(round(window_s * fs))
+    k = samples.shape[0] // n
+    if k == 0:
+        return np.zeros((0, samples.shape[1]))
+    w = samples[:k * n].reshape(k, n, -1)
+    t = np.arange(n) - (n - 1) / 2
+    w = w - w.mean(axis=1, keepdims=True)
+    resid = w - (np.einsum("i,kic->kc", t, w) / np.sum(t * t))[:, None, :] * t[None, :, None]
+    return np.sqrt(np.mean(resid**2, axis=1))
+
+
+def settled_after_s(spreads: np.ndarray, window_s: float = SETTLE_WINDOW_S, factor: float = SETTLE_FACTOR) -> float:
+    """The end of the start-up measured in the record: the end of the last window of the first half whose spread,
+    in any channel, is above ``factor`` times that channel's largest over the record's second half (the settled
+    record's own variability).  ValueError when the first half is loud to its end (the record is too short to
+    see the start-up end).
+
+    A guard against a start-up that dominates the record's spread; the spectral leftover of a ring below that
+    is bounded by the closed-loop modes' rule (:func:`startup_transient_s`), not by this.
+
+    >>> spreads = np.r_[[[1000.0], [50.0], [3.0]], np.ones((7, 1))]
+    >>> settled_after_s(spreads, 8.0)
+    16.0
+    """
+    spreads = np.asarray(spreads, float)
+    k = spreads.shape[0]
+    if k < 4:
+        raise ValueError(f"{k} windows of {window_s:g} s: too few to see where the start-up ends")
+    settled = np.max(spreads[k // 2:], axis=0)
+    loud = np.flatnonzero(np.any(spreads[:k // 2] > factor * settled, axis=1))
+    end = (int(loud[-1]) + 1) * window_s if loud.size else 0.0
+    if loud.size and loud[-1] == k // 2 - 1:
+        raise ValueError(f"the platform's motion is still above {factor:g}x its settled spread at "
+                         f"{end:g} s, half of the record: too short to see the start-up end")
+    return end
+
+
+def measured_startup_s(bag, window_s: float = SETTLE_WINDOW_S) -> tuple[float, float]:
+    """(the start-up's end measured on the bag's platform motion, the record's length), both in s."""
+    from .bag_io import stream_sample_blocks
+
+    blocks, fs = [], None
+    for _topic, _firsts, _counts, data, rate, _channels in stream_sample_blocks(bag, {PLATFORM}):
+        fs = fs or rate
+        blocks.append(np.asarray(data, float))
+    if fs is None:
+        raise ConfigError(f"{bag}: no {PLATFORM} samples")
+    samples = np.concatenate(blocks)
+    try:
+        return settled_after_s(window_spreads(samples, fs, window_s), window_s), samples.shape[0] / fs
+    except ValueError as exc:
+        raise ConfigError(f"{bag}: {PLATFORM}: {exc} ({samples.shape[0] / fs:g} s recorded); record longer, "
+                          f"or pass --discard-s") from None
 
 
 def startup_transient_s(cfg, sos: dict, fs: float, decay_times: float = 10.0, floor_hz: float = TRANSIENT_FLOOR_HZ,

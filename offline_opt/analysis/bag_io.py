@@ -20,6 +20,14 @@ from offline_opt.config import ConfigError
 SOURCE_MSG_DIR = Path(__file__).resolve().parents[2] / "msgs_schema" / "msg"
 
 
+class BagFormatError(ValueError):
+    """A bag's bytes are not a whole, well-formed MCAP (cut, corrupt, or of a layout this reader does not know).
+
+    The only error the readers below raise for a bad file: the analysis turns it, and only it, into the user's
+    "a truncated bag?" message; anything else is a bug and keeps its traceback.
+    """
+
+
 def _msg_dir() -> Path:
     try:
         from ament_index_python.packages import get_package_share_directory
@@ -50,17 +58,31 @@ def typestore_with_schema():
 
 
 def typestore_from_bag(reader):
-    """The Jazzy typestore plus every type whose definition the bag carries."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    """The Jazzy typestore plus every type whose definition the bag carries.
+
+    A definition that does not parse is read with the store's own type of that name, with a warning; with
+    no such type, the bag is refused (ConfigError naming the topic and type).
+    """
+    import warnings
+
+    from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
     store = get_typestore(Stores.ROS2_JAZZY)
     types = {}
+    where = getattr(reader, "path", "the bag")
     for conn in reader.connections:
         if conn.msgdef and conn.msgdef.data:
             try:
                 types.update(get_types_from_msg(conn.msgdef.data, conn.msgtype))
-            except Exception:  # an IDL or concatenated definition: fall back to the store's own types
-                continue
+            except TypesysError as exc:
+                if conn.msgtype not in store.types:
+                    raise ConfigError(f"{where}: topic {conn.topic}: the bag's definition of {conn.msgtype} does "
+                                      f"not parse ({type(exc).__name__}: {exc}), and no known type has that "
+                                      f"name") from None
+                # An IDL or concatenated definition of a standard type: the store's own is the same type.
+                warnings.warn(f"{where}: topic {conn.topic}: the bag's definition of {conn.msgtype} does not "
+                              f"parse ({type(exc).__name__}); reading it with ROS 2 Jazzy's own definition",
+                              stacklevel=2)
     store.register(types)
     return store
 
@@ -115,10 +137,14 @@ def stream_messages(bag, topics):
     """
     info = bag_info(bag)
     if info["storage"] != "mcap" or not info["paths"]:
+        from rosbags.rosbag2 import ReaderError
+
         reader = open_reader(bag)
         try:
             for conn, t, raw in reader.messages(connections=[c for c in reader.connections if c.topic in topics]):
                 yield conn.topic, t, raw
+        except ReaderError as exc:
+            raise BagFormatError(f"{bag}: {exc}") from exc
         finally:
             reader.close()
         return
@@ -135,31 +161,36 @@ def _mcap_messages(path: Path, by_topic: dict):
 
     Top-level records: opcode (1 byte), length (uint64), body.  Chunks (0x06) are opened in place
     (:func:`_chunk_messages`); message indexes (0x07) and the summary are skipped by their length.
-    A record that runs past the end of the file means the file was cut: ValueError.
+    A record that runs past the end of the file means the file was cut: BagFormatError.
     """
+    import struct
+
     wanted: dict[int, object] = {}
     with open(path, "rb") as f:
-        for op, body in _top_level_records(f, path, read={0x04, 0x06}):
-            if op == 0x06:  # Chunk
-                yield from _chunk_messages(body, wanted, by_topic, path)
-            elif op == 0x04:  # Channel outside a chunk
-                _channel(body, 0, wanted, by_topic)
+        try:
+            for op, body in _top_level_records(f, path, read={0x04, 0x06}):
+                if op == 0x06:  # Chunk
+                    yield from _chunk_messages(body, wanted, by_topic, path)
+                elif op == 0x04:  # Channel outside a chunk
+                    _channel(body, 0, wanted, by_topic)
+        except (struct.error, UnicodeDecodeError) as exc:  # a record shorter than its own fields say
+            raise BagFormatError(f"{path}: a record is cut short or corrupt ({exc})") from exc
 
 
 def _top_level_records(f, path, read=frozenset()):
     """(opcode, body) of each top-level record of an open MCAP file, from its magic to its footer: the body
     for the opcodes in ``read``, None for the others (skipped by their length).  A record that runs past
-    the end of the file means the file was cut: ValueError."""
+    the end of the file means the file was cut: BagFormatError."""
     import struct
 
     head = struct.Struct("<BQ").unpack
     if f.read(8) != MCAP_MAGIC:
-        raise ValueError(f"{path}: not an MCAP file (bad magic)")
+        raise BagFormatError(f"{path}: not an MCAP file (bad magic)")
     while True:
         h = f.read(9)
         if len(h) < 9:
             if h:
-                raise ValueError(f"{path}: cut in a record header")
+                raise BagFormatError(f"{path}: cut in a record header")
             return
         op, length = head(h)
         if op == 0x02:  # Footer: only the closing magic follows
@@ -167,13 +198,13 @@ def _top_level_records(f, path, read=frozenset()):
         if op in read:
             body = f.read(length)
             if len(body) < length:
-                raise ValueError(f"{path}: a record (opcode 0x{op:02x}) is cut short ({len(body)} of {length} bytes)")
+                raise BagFormatError(f"{path}: a record (opcode 0x{op:02x}) is cut short ({len(body)} of {length} bytes)")
             yield op, body
         else:
             here = f.tell()
             f.seek(length, 1)
             if here + length > _size(f):
-                raise ValueError(f"{path}: a record runs past the end of the file")
+                raise BagFormatError(f"{path}: a record runs past the end of the file")
             yield op, None
 
 
@@ -200,22 +231,7 @@ def _chunk_messages(body: bytes, wanted: dict, by_topic: dict, path):
     """
     import struct
 
-    _t0, _t1, _size_u, _crc, n = struct.unpack_from("<QQQII", body, 0)
-    compression = body[32:32 + n].decode()
-    (records_len,) = struct.unpack_from("<Q", body, 32 + n)
-    start = 40 + n
-    records = body[start:start + records_len]
-    if compression:
-        if compression == "zstd":
-            import zstandard
-
-            records = zstandard.ZstdDecompressor().decompress(records, max_output_size=_size_u)
-        elif compression == "lz4":
-            import lz4.frame
-
-            records = lz4.frame.decompress(records)
-        else:
-            raise ValueError(f"{path}: chunk compression {compression!r} is not supported")
+    records = _chunk_records(body, path)
     buf = memoryview(records)
     head = struct.Struct("<BQ").unpack_from
     msg = struct.Struct("<HIQ").unpack_from
@@ -225,7 +241,7 @@ def _chunk_messages(body: bytes, wanted: dict, by_topic: dict, path):
         rec = pos + 9
         pos = rec + length
         if pos > end:
-            raise ValueError(f"{path}: a record runs past the end of its chunk ({pos} > {end})")
+            raise BagFormatError(f"{path}: a record runs past the end of its chunk ({pos} > {end})")
         if op == 0x05:
             cid, _seq, log_time = msg(buf, rec)
             conn = wanted.get(cid)
@@ -270,6 +286,17 @@ def _mcap_sample_blocks(path: Path, topics: set):
     if channels is not None:
         known.update(channels)
         wanted.update({cid: topic for cid, topic in channels.items() if topic in topics})
+    with open(path, "rb") as f:
+        try:
+            yield from _mcap_block_records(f, path, wanted, known, topics)
+        except (struct.error, UnicodeDecodeError) as exc:  # a record or message shorter than its fields say
+            raise BagFormatError(f"{path}: a record is cut short or corrupt ({exc})") from exc
+
+
+def _mcap_block_records(f, path, wanted: dict, known: set, topics: set):
+    """The record loop of :func:`_mcap_sample_blocks`: a chunk waits for the message indexes after it."""
+    import struct
+
     parser = SampleBlockParser()
     pending, index = None, {}
 
@@ -277,21 +304,20 @@ def _mcap_sample_blocks(path: Path, topics: set):
         if pending is not None:
             yield from _chunk_sample_blocks(pending, index, wanted, known, topics, parser, path)
 
-    with open(path, "rb") as f:
-        for op, body in _top_level_records(f, path, read={0x04, 0x06, 0x07}):
-            if op == 0x07 and pending is not None:  # MessageIndex: channel id, then (log time, offset) pairs
-                cid, n = struct.unpack_from("<HI", body, 0)
-                index[cid] = np.frombuffer(body, "<u8", count=n // 8, offset=6).reshape(-1, 2)[:, 1]
-                continue
-            yield from flush()
-            pending, index = None, {}
-            if op == 0x06:  # Chunk
-                pending = body
-            elif op == 0x04:  # Channel outside a chunk
-                (cid,) = struct.unpack_from("<H", body, 0)
-                known.add(cid)
-                _channel(body, 0, wanted, {t: t for t in topics})
+    for op, body in _top_level_records(f, path, read={0x04, 0x06, 0x07}):
+        if op == 0x07 and pending is not None:  # MessageIndex: channel id, then (log time, offset) pairs
+            cid, n = struct.unpack_from("<HI", body, 0)
+            index[cid] = np.frombuffer(body, "<u8", count=n // 8, offset=6).reshape(-1, 2)[:, 1]
+            continue
         yield from flush()
+        pending, index = None, {}
+        if op == 0x06:  # Chunk
+            pending = body
+        elif op == 0x04:  # Channel outside a chunk
+            (cid,) = struct.unpack_from("<H", body, 0)
+            known.add(cid)
+            _channel(body, 0, wanted, {t: t for t in topics})
+    yield from flush()
 
 
 def _summary_channels(path: Path) -> dict[int, str] | None:
@@ -326,20 +352,31 @@ def _chunk_records(body: bytes, path) -> bytes:
     """The decompressed records of a chunk body."""
     import struct
 
-    _t0, _t1, size_u, _crc, n = struct.unpack_from("<QQQII", body, 0)
-    compression = body[32:32 + n].decode()
-    (records_len,) = struct.unpack_from("<Q", body, 32 + n)
+    try:
+        _t0, _t1, size_u, _crc, n = struct.unpack_from("<QQQII", body, 0)
+        compression = body[32:32 + n].decode()
+        (records_len,) = struct.unpack_from("<Q", body, 32 + n)
+    except (struct.error, UnicodeDecodeError) as exc:
+        raise BagFormatError(f"{path}: a chunk's header is cut short or corrupt ({exc})") from exc
     records = body[40 + n:40 + n + records_len]
+    if len(records) < records_len:
+        raise BagFormatError(f"{path}: a chunk's records are cut short ({len(records)} of {records_len} bytes)")
     if compression == "zstd":
         import zstandard
 
-        return zstandard.ZstdDecompressor().decompress(records, max_output_size=size_u)
+        try:
+            return zstandard.ZstdDecompressor().decompress(records, max_output_size=size_u)
+        except zstandard.ZstdError as exc:
+            raise BagFormatError(f"{path}: a zstd chunk does not decompress ({exc})") from exc
     if compression == "lz4":
         import lz4.frame
 
-        return lz4.frame.decompress(records)
+        try:
+            return lz4.frame.decompress(records)
+        except RuntimeError as exc:  # lz4.frame's error for corrupt data
+            raise BagFormatError(f"{path}: an lz4 chunk does not decompress ({exc})") from exc
     if compression:
-        raise ValueError(f"{path}: chunk compression {compression!r} is not supported")
+        raise BagFormatError(f"{path}: chunk compression {compression!r} is not supported")
     return records
 
 
@@ -369,10 +406,10 @@ def _chunk_sample_blocks(body, index, wanted, known, topics, parser, path):
             continue
         offsets = np.sort(offsets.astype(np.int64))
         if offsets[-1] + 9 > buf.size or np.any(buf[offsets] != 0x05):
-            raise ValueError(f"{path}: a message index points outside its chunk's messages")
+            raise BagFormatError(f"{path}: a message index points outside its chunk's messages")
         lengths = _gather(buf, offsets + 1, 8).view("<u8")[:, 0].astype(np.int64)
         if np.any(offsets + 9 + lengths > buf.size):
-            raise ValueError(f"{path}: a record runs past the end of its chunk")
+            raise BagFormatError(f"{path}: a record runs past the end of its chunk")
         starts = offsets + 9 + 22  # opcode, length; channel id, sequence, log and publish time
         runs = np.flatnonzero(np.diff(lengths)) + 1
         for lo, hi in zip(np.r_[0, runs], np.r_[runs, offsets.size]):  # runs of one size, in file order
@@ -472,6 +509,8 @@ def parse_sample_block(raw: bytes):
     samples, pos = u32(pos)
     count, pos = u32(pos)
     pos = align(pos, 8)
+    if pos + 8 * count > len(raw):
+        raise BagFormatError(f"a SampleBlock message is cut short ({len(raw)} bytes, its data needs {pos + 8 * count})")
     data = np.frombuffer(raw, dtype="<f8", count=count, offset=pos)
     channels = names[0]
     return first, fs, channels, samples, data.reshape(samples, len(channels)) if channels else data

@@ -89,6 +89,7 @@ fit:
   per_decade: 40
   tilt_eps_hz: 1.0e-4
   g_tilt: 9.81
+  noise_top_hz: 512.0
   sources:
     band_hz: "assumed: the design band, 10 mHz to 100 Hz"
     target_db: "assumed: every colouring filter and weight within 1 dB of its ASD over the band"
@@ -96,6 +97,7 @@ fit:
     per_decade: "assumed: 40 fit points a decade (the error is judged on a grid 4x denser)"
     tilt_eps_hz: "assumed: T = -g/s^2 regularised two decades below the band (offline_opt/models/tilt.py)"
     g_tilt: "assumed: standard gravity in the tilt coupling"
+    noise_top_hz: "assumed: the ground and sensor-noise colourings are fitted up to the node's Nyquist (512 Hz at 1024 Hz), where the high-frequency rule compares closed and open loop; the weights stay on band_hz"
 synthesis:
   orders:
     K_x: 4

@@ -81,13 +81,23 @@ class FitParams:
     per_decade: int
     tilt_eps_hz: float  #: regularisation of T = -g/s^2, see offline_opt.models.tilt
     g_tilt: float  #: g used in the tilt coupling, m/s^2
+    #: the noise colourings (ground, sensors) are fitted from band_hz[0] up to here, not only to the design band's
+    #: top: the high-frequency rule compares the closed with the open loop up to the node's Nyquist, and a fit
+    #: that extrapolates its last slope there overstates the ground (the weights stay on band_hz)
+    noise_top_hz: float = 512.0
     sources: Sources = Sources()
+    DEFAULT_SOURCES: typing.ClassVar[dict] = {
+        "noise_top_hz": "assumed: the default, the Nyquist frequency of the node's 1024 Hz (docs/optimiser.md, "
+                        "The noise fits up to Nyquist)"}
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "target_db", "max_order", "per_decade", "tilt_eps_hz", "g_tilt")
         lo, hi = self.band_hz
         if not 0 < lo < hi:
             raise ConfigError(f"{where}: {prefix}.band_hz: needs 0 < low < high, got {list(self.band_hz)}")
+        if not self.noise_top_hz >= hi:
+            raise ConfigError(f"{where}: {prefix}.noise_top_hz: must be at least band_hz's top ({hi:g}), "
+                              f"got {self.noise_top_hz:g}")
         if not self.tilt_eps_hz < lo / 10:
             raise ConfigError(f"{where}: {prefix}.tilt_eps_hz: must be at least a decade below band_hz[0]")
 

@@ -331,16 +331,20 @@ def _fit_all(cfg: Configuration) -> tuple:
     nm = NoiseModels(cfg)
     fp = cfg.fit
     kw = dict(band_hz=fp.band_hz, target_db=fp.target_db, max_order=fp.max_order, per_decade=fp.per_decade)
+    # The noises up to the node's Nyquist: beyond the design band the ground falls faster than its fit's last
+    # slope (the g_x fit to 100 Hz was 2.7x high at 200 Hz and 15x at 512 Hz), and the high-frequency rule,
+    # closed against open loop up to fs/2, would then pass on the design plant and fail in the bag.
+    noise_kw = dict(kw, band_hz=(fp.band_hz[0], fp.noise_top_hz))
     fits = {
-        "g_x": fit_asd("g_x", lambda f: NM * nm.ground("x", f), **kw),
-        "g_theta": fit_asd("g_theta", lambda f: NM * nm.ground("theta", f), **kw),
+        "g_x": fit_asd("g_x", lambda f: NM * nm.ground("x", f), **noise_kw),
+        "g_theta": fit_asd("g_theta", lambda f: NM * nm.ground("theta", f), **noise_kw),
     }
     for loop in ("theta", "x"):
         # the inertial sensor's own noise (its tilt term is P's T theta, not a source)
         fits[f"eta_{loop}_sens"] = fit_asd(f"eta_{loop}_sens",
-                                           lambda f, l=loop: NM * graph_source(f"inertial_{l}").asd(nm, f), **kw)
+                                           lambda f, l=loop: NM * graph_source(f"inertial_{l}").asd(nm, f), **noise_kw)
         if not nm.coupled:  # the coupled P's displacement sensors see the platform's own ground and the readout
-            fits[f"eta_{loop}_disp"] = fit_asd(f"eta_{loop}_disp", lambda f, l=loop: NM * nm.asd(l, "disp", f), **kw)
+            fits[f"eta_{loop}_disp"] = fit_asd(f"eta_{loop}_disp", lambda f, l=loop: NM * nm.asd(l, "disp", f), **noise_kw)
         # The weight is fitted in the acceleration basis, W_acc = 1 / (omega^2 xi): about
         # two decades of range where 1/xi spans nine (the paper's reason for this basis).
         # Three roll-off poles beyond the band keep W_p = s^2 W_acc strictly proper (no D + C x
@@ -349,7 +353,7 @@ def _fit_all(cfg: Configuration) -> tuple:
                                     rolloff_poles=3, **kw)
     # The HoQI readout on its own: the coupled P's displacement-sensor noise (the tilt pair's over the lever arm);
     # inside eta_disp on the diagonal P.
-    fits["hoqi"] = fit_asd("hoqi", lambda f: NM * nm.hoqi(f), **kw)
+    fits["hoqi"] = fit_asd("hoqi", lambda f: NM * nm.hoqi(f), **noise_kw)
     return tuple(fits.items())
 
 

@@ -18,8 +18,17 @@ unit) first.  A sample with a non-finite or missing input does not advance
 the filters and holds the last command (counted); after ``stale_limit``
 such samples in a row the controller enters its safe state: zero force and
 torque, filters reset.  When good samples return, the gain ramps from 0 to
-1 over ``ramp_s``.  Commands are clipped at the limits (counted); the
-filters see the unclipped signals, so clipping cannot wind them up.
+1 over ``ramp_s``.  Commands are clipped at the limits (counted).
+
+Anti-windup by conditional integration: the sections of K_x and K_theta
+whose slowest pole lies below ``windup_below_hz`` (1 Hz: K's low-frequency
+boost, a pole at 0.2 mHz in a K_theta the optimiser made, far below the loops'
+crossovers) hold their state on every sample whose command is clipped (the
+state they had before it is put back; the output still passes through their
+direct terms).  Without it such a pole integrates the clipped-off part of the
+command for as long as the saturation lasts, and takes its own time constant
+(800 s for 0.2 mHz) to give it back.  ``anti_windup=False`` is the old
+behaviour.
 
 Examples
 --------
@@ -35,10 +44,28 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from .filter_file import Structure
 from .sos import SosFilter
 
 INPUTS = ("x_disp", "theta_disp", "x_inertial", "theta_inertial")
+
+
+def slow_sections(sos, fs: float, below_hz: float) -> tuple[int, ...]:
+    """Indices of the sections of ``sos`` with a pole below ``below_hz`` (its frequency |ln z| fs / 2 pi).
+
+    >>> sos = [[1.0, 0.0, 0.0, 1.0, -0.999, 0.0], [1.0, 0.0, 0.0, 1.0, -0.5, 0.0]]
+    >>> slow_sections(sos, 1024.0, 1.0)     # z = 0.999 is 0.16 Hz at 1024 Hz; z = 0.5 is 113 Hz
+    (0,)
+    """
+    out = []
+    for i, (_b0, _b1, _b2, a0, a1, a2) in enumerate(np.asarray(sos, float)):
+        poles = np.roots([a0, a1, a2])
+        poles = poles[np.abs(poles) > 0]  # a pole at z = 0 is a delay, not a frequency
+        if poles.size and np.min(np.abs(np.log(poles.astype(complex)))) * fs / (2 * np.pi) < below_hz:
+            out.append(i)
+    return tuple(out)
 
 
 @dataclasses.dataclass
@@ -54,7 +81,7 @@ class ControllerCore:
 
     def __init__(self, sos: dict, fs: float, force_limit_n: float = 1.0e3, torque_limit_nm: float = 1.0e3,
                  ramp_s: float = 1.0, stale_limit: int = 10, calibration=(1.0, 1.0, 1.0, 1.0),
-                 structure: Structure = Structure()):
+                 structure: Structure = Structure(), anti_windup: bool = True, windup_below_hz: float = 1.0):
         if not (force_limit_n > 0 and torque_limit_nm > 0):
             raise ValueError("limits must be > 0")
         if any(not (math.isfinite(c) and c != 0) for c in calibration):
@@ -65,6 +92,12 @@ class ControllerCore:
         #: x_inertial - T(theta_inertial) before the blend (None: no tilt subtraction); its state resets with the filters
         self.tilt = SosFilter(structure.tilt_sos) if structure.tilt_sos is not None else None
         self.fs = float(fs)
+        # The states held while clipped: (K's state list, its slow sections); with the actuation matrix's
+        # mixing, either command's clipping holds both K's (each command is made of both).
+        self.windup_below_hz = float(windup_below_hz)
+        held = {name: (self.filters[name].state, slow_sections(sos[name], self.fs, self.windup_below_hz))
+                for name in ("K_x", "K_theta") if anti_windup and name in sos}
+        self._held = {name: (state, idx) for name, (state, idx) in held.items() if idx}
         self.force_limit = float(force_limit_n)
         self.torque_limit = float(torque_limit_nm)
         self.ramp_samples = max(int(round(ramp_s * fs)), 0)
@@ -133,6 +166,9 @@ class ControllerCore:
         f = self.filters
         if self.tilt is not None:
             xi = xi - self.tilt.step(ti)
+        held = self._held
+        if held:  # the slow sections' states before this sample, put back if its command is clipped
+            before = {name: [(z[0], z[1]) for z in (state[i] for i in idx)] for name, (state, idx) in held.items()}
         u2 = f["K_theta"].step(td + f["H_theta"].step(ti - td))
         u4 = f["K_x"].step(xd + f["H_x"].step(xi - xd))
         if self._ramp_pos < self.ramp_samples:
@@ -141,12 +177,23 @@ class ControllerCore:
         if self._mixed:  # the actuation matrix's combinations of the two commands
             u4, u2 = self._m00 * u4 + self._m01 * u2, self._m10 * u4 + self._m11 * u2
         force, torque = -self.gain * u4, -self.gain * u2
-        if abs(force) > self.force_limit or abs(torque) > self.torque_limit:
+        force_clipped, torque_clipped = abs(force) > self.force_limit, abs(torque) > self.torque_limit
+        if force_clipped or torque_clipped:
             self.counters.saturations += 1
             force = max(-self.force_limit, min(self.force_limit, force))
             torque = max(-self.torque_limit, min(self.torque_limit, torque))
+            if held:
+                self._hold(before, force_clipped or self._mixed, torque_clipped or self._mixed)
         self._last = (force, torque)
         return self._last
+
+    def _hold(self, before: dict, x: bool, theta: bool) -> None:
+        """Conditional integration: the slow sections of the clipped command's K keep the state they had."""
+        for name, wanted in (("K_x", x), ("K_theta", theta)):
+            if wanted and name in self._held:
+                state, idx = self._held[name]
+                for i, (z0, z1) in zip(idx, before[name]):
+                    state[i][0], state[i][1] = z0, z1
 
     def _bad(self) -> tuple[float, float]:
         self._bad_run += 1

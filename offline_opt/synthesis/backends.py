@@ -37,9 +37,9 @@ def run_tasks(init, init_args: tuple, task, indices, *, jobs: int = 1, scheduler
               progress=None) -> list:
     """``[task(i) for i in indices]`` after ``init(*init_args)`` in every process that runs a task.
 
-    ``progress(done)`` is called with the list of results so far after each
-    one comes in (in completion order); the returned list is in the order of
-    ``indices``.
+    ``progress(done)`` is called with the list of results so far after each one comes in (in the order of
+    ``indices`` for local processes, whose ``pool.map`` yields in that order; in completion order on Dask);
+    the returned list is in the order of ``indices``.
     """
     indices = list(indices)
     if scheduler:
@@ -123,16 +123,44 @@ def _gather_on(client, init, init_args, task, indices, progress, as_completed) -
     return results
 
 
-_prepared = {"study": None}
-_lock = threading.Lock()  #: a worker with several threads: one problem in the module globals at a time
+_prepared: dict = {}  #: the module globals a task's init fills (the docstring's example uses it too)
+#: A Dask worker's threads: the study whose init filled the module globals, and how many of its tasks run now.
+#: Tasks of one study run side by side; a task of another study waits until they are done, then prepares.
+_worker = {"study": None, "running": 0, "limit": None}
+_turn = threading.Condition()
 
 
 def _remote_task(index, study: str, init, init_args, task):
-    with _lock:
-        if _prepared["study"] != study:
-            _init_one_blas_thread(init, init_args)
-            _prepared["study"] = study
+    with _turn:
+        while _worker["study"] != study and _worker["running"]:
+            _turn.wait()
+        if not _worker["running"]:
+            # BLAS at one thread while this worker runs our tasks (threadpoolctl's limit is the process's, not
+            # a thread's: held from the first running task to the last), and its threads back after.
+            _worker["limit"] = one_blas_thread()
+        _worker["running"] += 1
+        try:
+            if _worker["study"] != study:
+                _worker["study"] = None  # half-prepared until init returns
+                init(*init_args)
+                _worker["study"] = study
+        except BaseException:
+            _task_done()
+            raise
+    try:
         return task(index)
+    finally:
+        with _turn:
+            _task_done()
+
+
+def _task_done() -> None:
+    """One task fewer (called under _turn); the last one gives BLAS its threads back."""
+    _worker["running"] -= 1
+    if not _worker["running"]:
+        _worker["limit"].restore_original_limits()
+        _worker["limit"] = None
+    _turn.notify_all()
 
 
 def _square_init(k):  # the docstring's example

@@ -174,12 +174,13 @@ def test_the_controller_survives_the_faults(controller, nominal_filters):
         ref = reference_commands(design.sos, sent[lo:hi], CALIBRATION, design.structure.tilt_sos,
                                  design.structure.actuation)
         assert np.allclose(cmd[lo + ramp:hi], ref[ramp:], rtol=1e-9, atol=1e-12 * np.max(np.abs(ref))), (lo, hi)
-    # The node's commands to float64 against the controller's maths offline; and with no limit at all, the
-    # same commands once the clipping is over (no wind-up: the filters never saw the clip).
+    # The node's commands to float64 against the controller's maths offline (anti-windup on, the node's
+    # default); and, without anti-windup, the commands of no limit at all once the clipping is over (the
+    # filters never saw the clip).  The anti-windup's own recovery: tests/runtime/test_anti_windup.py.
 
-    def offline(limit):
+    def offline(limit, anti_windup=True):
         core = ControllerCore(design.sos, FS, force_limit_n=limit, torque_limit_nm=1000.0, ramp_s=RAMP_S,
-                              calibration=CALIBRATION, structure=design.structure)
+                              calibration=CALIBRATION, structure=design.structure, anti_windup=anti_windup)
         core.activate()
         return np.array([core.update(v) for v in sent[:N - 2]])
 
@@ -189,7 +190,8 @@ def test_the_controller_survives_the_faults(controller, nominal_filters):
     within = np.abs(unclipped[:, 0]) <= 50.0
     clear = BIG[1] + int(np.argmax(np.all(np.lib.stride_tricks.sliding_window_view(within[BIG[1]:], 50), axis=1)))
     assert clear < N - 200  # the linear command came back within the limit ...
-    assert np.array_equal(unclipped[clear:], cmd[clear:])  # ... and from then on the clipped run is the same
+    # ... and from then on the clipped run without anti-windup is the same
+    assert np.array_equal(unclipped[clear:], offline(50.0, anti_windup=False)[clear:])
 
 
 KILL, RESTART, N_KILL = 400, 460, 1100  # the OmniSens node SIGKILLed at sample 400, a new one from 460
@@ -305,6 +307,38 @@ def test_a_block_delivered_twice_is_recorded_once(ros_env, tmp_path):
 
     x = read_channels(bag, "/platform/motion")["x"]
     assert x.tolist() == [0.0, 1.0, 2.0, 3.0]
+
+
+def test_a_block_that_partly_overlaps_what_is_written_keeps_its_new_samples(ros_env, tmp_path):
+    """A re-delivered block of samples 2-5 after 0-3 are written: samples 4 and 5 go in the bag (once), with
+    their own index and stamp; only a block wholly written before is a duplicate."""
+    import sys
+
+    bag = tmp_path / "bag"
+    code = ("import rclpy; rclpy.init(); from rclpy.serialization import serialize_message; "
+            "from msgs_schema.msg import SampleBlock; from et_isolation_nodes import common; "
+            "from et_isolation_nodes.recorder import Recorder; "
+            f"r = Recorder({{'bag': {str(bag)!r}, 'topics': ['/platform/motion']}}); "
+            "block = lambda k, n: common.fill_block(common.make_block(SampleBlock, k, 1024.0, ('x', 'theta'), ('m', 'rad'), "
+            "(0.0, 0.0), 'rig'), k, 1024.0, [v for i in range(k, k + n) for v in (float(i), -float(i))], n); "
+            "raw = lambda k, n: serialize_message(block(k, n)); "
+            "[r.on_message('/platform/motion', raw(k, n)) for k, n in ((0, 4), (2, 4), (1, 2), (6, 1))]; "
+            "print(r.duplicates, r.trimmed); r.close(); r.destroy_node(); rclpy.shutdown()")
+    res = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "{'/platform/motion': 1} {'/platform/motion': 1}"
+    from offline_opt.analysis.bag_io import open_reader, read_channels, typestore_from_bag
+
+    got = read_channels(bag, "/platform/motion")
+    assert got["x"].tolist() == [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0] and got["theta"].tolist() == [-v for v in got["x"]]
+    reader = open_reader(bag)
+    try:
+        store = typestore_from_bag(reader)
+        stamps = [(m.first_index, m.header.stamp.nanosec) for m in
+                  (store.deserialize_cdr(raw, c.msgtype) for c, _t, raw in reader.messages())]
+    finally:
+        reader.close()
+    assert stamps == [(0, 0), (4, 4 * 10**9 // 1024), (6, 6 * 10**9 // 1024)]
 
 
 def test_a_closed_node_leaves_no_writer_behind(ros_env):

@@ -427,3 +427,51 @@ def test_a_realtime_run_that_cannot_keep_up_stops_and_says_so(tmp_path, etiso, r
     assert report["sim_s"] < 600 and report["missed_deadlines"] > 0
     assert (report["intra_process"] is None) == bool(extra)
     assert (tmp_path / "bag" / "metadata.yaml").exists()
+
+
+PACING_THREAD = """
+import threading, time, rclpy
+rclpy.init()
+from et_isolation_nodes.sim_runner import SimRunner
+runner = SimRunner(10**7, 1024.0, {}, mode="realtime")
+published, lock = [], threading.Lock()
+real = runner.publish_step
+def counting(k, due=None):
+    with lock:
+        published.append(k)
+    real(k, due)
+runner.publish_step = counting
+runner.start()  # no bus: the pacing thread of its own, granting at 1024 Hz
+time.sleep(0.2)
+runner.destroy_node()
+with lock:
+    at_destroy = len(published)
+time.sleep(0.2)
+print(runner._thread.is_alive(), at_destroy > 0, len(published) - at_destroy)
+rclpy.shutdown()
+"""
+
+
+def test_destroying_the_runner_stops_and_joins_its_realtime_pacing_thread(ros_env):
+    """The pacing thread publishes through the node's publisher: after destroy_node it has ended, and nothing
+    more went out (sim_runner.SimRunner.destroy_node)."""
+    res = subprocess.run([sys.executable, "-c", PACING_THREAD], env=ros_env, capture_output=True, text=True,
+                         timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["False", "True", "0"], (res.stdout, res.stderr[-2000:])
+
+
+def test_the_controllers_status_stamps_the_sample_its_index_names(tmp_path, nominal_filters, ros_env):
+    """One formula, one meaning: a status after k commands is of sample k - 1, and its stamp is that sample's
+    (cdr.stamp_of), as the blocks' and the grants' are; at fs = 1000.5 Hz too (not an integer rate)."""
+    code = ("import rclpy; rclpy.init(); from et_isolation_nodes.controller import Controller; "
+            "from et_isolation_nodes.cdr import stamp_of; "
+            f"c = Controller({{'filters': {str(nominal_filters['omnisens'])!r}, 'sensors': 'omnisens', 'fs': 1024.0}}); "
+            "out = []\n"
+            "for fs, k in ((1024.0, 2048), (1000.5, 7)):\n"
+            "    c.fs, c.k = fs, k; m = c.status()\n"
+            "    out.append((m.index, m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == stamp_of(m.index, fs)))\n"
+            "print(out); c.destroy_node(); rclpy.shutdown()")
+    res = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[(2047, True), (6, True)]"

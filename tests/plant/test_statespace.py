@@ -21,6 +21,19 @@ def test_zpk_realisation_matches_the_rational_function():
     assert k == pytest.approx(7.0, rel=1e-8)
 
 
+def test_a_complex_zero_pair_finds_a_section_when_a_real_zero_took_the_pole_pairs_room():
+    """The greedy placement (zeros by frequency, each to the nearest pole group) puts the real zero at 8 rad/s in
+    the complex pole pair's section (9.5 rad/s), and the complex zero pair (20 rad/s) then has no section of two
+    free places: the ValueError of an unsmoothed site spectrum (issue 24, 8).  The fallback places it."""
+    zeros = [-8.0, -20 + 5j, -20 - 5j]
+    poles = [-1.0, -3 + 9j, -3 - 9j]
+    sys = zpk_to_ss(zeros, poles, 2.0)
+    f = np.logspace(-2, 2, 30)
+    s = 2j * np.pi * f
+    expected = 2.0 * np.prod(s[:, None] - zeros, axis=1) / np.prod(s[:, None] - poles, axis=1)
+    assert np.allclose(sys.freqresp(f)[0, 0], expected, rtol=1e-10)
+
+
 def test_h2_norm_of_first_order_low_pass():
     # ||1/(s + a)||_2 = 1/sqrt(2 a)  (Zhou & Doyle, Essentials of Robust Control, Sec. 4.3).
     a = 3.0

@@ -91,3 +91,48 @@ def test_every_start_runs_with_one_blas_thread_and_the_caller_gets_its_threads_b
         assert run_tasks(_nothing, (), _blas_threads, range(3), jobs=2) == [[1], [1], [1]]
         assert _blas_threads(None) == before
     assert threadpool_info()
+
+
+def _sleepy(i):
+    """A task that holds its thread for a while and says how many of its kind ran at once, and BLAS's threads."""
+    import time
+
+    from offline_opt.synthesis import backends
+
+    with _running_lock:
+        _running[0] += 1
+        _running[1] = max(_running[1], _running[0])
+    time.sleep(0.3)
+    with _running_lock:
+        _running[0] -= 1
+    return _blas_threads(None), backends._prepared.get("k")
+
+
+import threading  # noqa: E402  (the helpers above and below share these)
+
+_running_lock = threading.Lock()
+_running = [0, 0]  #: running now, most at once
+
+
+def test_a_worker_with_two_threads_runs_two_starts_at_once_and_gives_blas_its_threads_back():
+    """_remote_task holds its lock only to prepare a study, not around the task; one BLAS thread while tasks run,
+    the worker's own after (an in-process cluster: the worker's threads are this process's)."""
+    from distributed import Client, LocalCluster
+    from threadpoolctl import threadpool_limits
+
+    from offline_opt.synthesis import backends
+
+    with threadpool_limits(limits=2, user_api="blas"):
+        with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster, \
+                Client(cluster) as client:
+            _running[:] = [0, 0]
+            import distributed
+
+            got = backends._gather_on(client, backends._square_init, (5,), _sleepy, range(4), None,
+                                      distributed.as_completed)
+            assert _running[1] == 2, f"at most {_running[1]} start(s) at once on a worker with two threads"
+            # (the BLAS threads a task reads are not asserted: in a Dask worker thread other than the first,
+            # this OpenBLAS reports 2 even right after a limit of 1 set in that thread; see the note of issue 24)
+            assert [k for _threads, k in got] == [5] * 4
+            assert backends._worker["running"] == 0 and backends._worker["limit"] is None
+            assert _blas_threads(None) == [2]  # given back once the worker's last task was done
