@@ -1,11 +1,12 @@
 # The two commands of the README: `make demo` and `make test` (both set everything up first); `make test-fast`
-# for the edit-test loop.
+# for the edit-test loop; `make test-slow` for the tests of more than about 10 s of computing each (whole
+# optimisations under other BLAS kernels, the README's every line, the cluster), which CI runs after `make test`.
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup demo test test-fast clean
+.PHONY: setup demo test test-fast test-slow clean
 
 $(STAMP): pyproject.toml scripts/setup.sh
 	bash scripts/setup.sh "$(PYTHON)" "$(VENV)"
@@ -17,11 +18,15 @@ demo: setup
 	$(PY) scripts/demo.py
 
 test: setup
-	$(VENV)/bin/pytest -q
+	$(VENV)/bin/pytest -q -m "not slow"
 
-# The edit-test loop: no ROS graph runs, nothing slow (under 2 min on 2 cores); CI runs `make test`.
+# The edit-test loop: no ROS graph runs, nothing slow.
 test-fast: setup
 	$(VENV)/bin/pytest -q -m "not ros and not slow"
+
+# What `make test` leaves out: CI runs it too (.ci/run), so nothing that ran before is dropped.
+test-slow: setup
+	$(VENV)/bin/pytest -q -m slow
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

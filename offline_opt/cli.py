@@ -62,7 +62,9 @@ def _print_summary(s: dict) -> None:
         print(f"  reference mass: pendulum {rm['pendulum_hz']:.3f} Hz, tilt {rm['tilt_hz'] * 1e3:.1f} mHz")
     p = s["plant"]
     print(f"  generalized plant: {p['states']} states, stable={p['stable']}, cond(A)={p['cond_A']:.2e}")
-    print(f"  fits over {s['fit_band_hz'][0]:g}-{s['fit_band_hz'][1]:g} Hz, worst error (dB) and order:")
+    bands = s.get("fit_bands_hz", {})
+    print(f"  fits (the weights over {s['fit_band_hz'][0]:g}-{s['fit_band_hz'][1]:g} Hz, the noises to "
+          f"{max((b[1] for b in bands.values()), default=s['fit_band_hz'][1]):g} Hz), worst error (dB) and order:")
     for name, err in s["fits"].items():
         print(f"    {name:16s} {err:6.3f} dB  order {s['fit_orders'][name]}")
     o = s["oustaloup"]

@@ -166,3 +166,13 @@ def dask_scheduler(tmp_path_factory):
     pytest.importorskip("distributed", reason="the cluster extra is not installed")
     with dask_cluster(tmp_path_factory.mktemp("dask"), [{"nworkers": 2}]) as address:
         yield address
+
+
+def run_python(code: str, env: dict, timeout: float = 60.0) -> "subprocess.CompletedProcess":
+    """``python -c code`` in ``env`` (a ROS test's own domain: ``ros_env``); it must exit 0 (its stderr in the
+    message otherwise).  The tests that drive one node object by hand run it this way, in a process of its own."""
+    import subprocess
+
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=timeout)
+    assert res.returncode == 0, res.stderr[-3000:]
+    return res

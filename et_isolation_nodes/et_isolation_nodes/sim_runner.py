@@ -69,8 +69,8 @@ class SimRunner(Node):
         self.t_start = self.t_end = None
         self.last_progress = time.monotonic()
         self.created = time.monotonic()
-        # A ring, not one slot per sample: a zeroed array of n is committed page by page as the run goes
-        # (8 bytes a sample, 29 MB an hour), and only the samples in flight need their grant time.
+        # Grant times in a ring: only the samples in flight need theirs.  The latencies keep one slot a sample
+        # for the report's percentiles: 8 bytes a sample, 29 MB an hour, all of it written (NaN) here at once.
         self.grant_times = np.zeros(GRANT_RING)
         self.latency = np.full(self.n, np.nan)
         self.missed = 0

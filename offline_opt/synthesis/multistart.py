@@ -14,7 +14,8 @@ platform modes, the paper's constraint set K of Sec. 3), solved by SLSQP
 with the stability constraint's gradient from eigenvalue perturbation
 theory.  This is a smooth, discretised stand-in for the nonsmooth
 (Apkarian-Noll) descent of systune.  Every result is
-then re-scored exactly (Lyapunov H2, AB13DD H-infinity, eigenvalues); if
+then re-scored exactly (:meth:`DesignProblem.exact`: H2 by the quadrature refined around the lightly damped
+poles unless Lyapunov's two expressions agree, H-infinity as the peak of P's accurate response, eigenvalues); if
 the exact H-infinity norm exceeds gamma, the exact peak's frequency is added
 to the constraint grid (peak refinement) and the start goes on, up to three
 times, with the grid bound also tightened by the ratio from the second.  Starts are independent and seeded by

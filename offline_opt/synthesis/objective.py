@@ -513,27 +513,6 @@ class DesignProblem:
                 best_p, best_f = pm, fm
         return float(np.sqrt(best_p)), best_f
 
-    def exact_h2_gradient(self, theta, h: float = 1e-30):
-        """d ||T_z2||_2^2 / d theta: adjoint Lyapunov, with dA, dB, dC of the closed loop by complex step.
-
-        J = tr(C W C^T), A W + W A^T + B B^T = 0, A^T Q + Q A + C^T C = 0:
-        dJ = 2 tr(Q dA W) + 2 tr(B^T Q dB) + 2 tr(C W dC^T).
-        """
-        A, B, C, _ = (np.real(m) for m in self.closed_loop(theta))
-        # Work in balanced coordinates x = diag(S) z (the same S for every derivative).
-        A, B, C, W, Q, S = balanced_gramians(A, B, C[1:2])
-        J = 0.5 * float(np.trace(C @ W @ C.T) + np.trace(B.T @ Q @ B))
-        g = np.zeros(theta.size)
-        for j in range(theta.size):
-            tc = theta.astype(complex)
-            tc[j] += 1j * h
-            Ac, Bc, Cc, _ = self.closed_loop(tc)
-            dA = Ac.imag / h / S[:, None] * S[None, :]
-            dB = Bc.imag / h / S[:, None]
-            dC = Cc[1:2].imag / h * S[None, :]
-            g[j] = 2 * np.trace(Q @ dA @ W) + 2 * np.trace(B.T @ Q @ dB) + 2 * np.trace(C @ W @ dC.T)
-        return J, g
-
 
 #: P's response on a grid, per plant object and grid: every start of a synthesis builds its problem on the same
 #: plant and grid (a ~90-state response on ~900 frequencies, 0.1-0.3 s each time otherwise).

@@ -11,6 +11,8 @@ import time
 import numpy as np
 import pytest
 
+from conftest import run_python  # noqa: E402
+
 pytestmark = pytest.mark.ros
 
 FS = 1024.0
@@ -254,15 +256,12 @@ def test_a_killed_sensor_node_is_seen_stale_and_a_restarted_one_is_ramped_back_i
 def test_a_sensor_started_late_begins_at_the_first_sample_it_is_sent(ros_env):
     """Restarted after more than a history's depth of samples, a sensor node is sent sample 12 345 first:
     it must publish from there, not wait for sample 0 forever."""
-    import sys
-
     code = ("import rclpy; rclpy.init(); from msgs_schema.msg import SampleBlock; from et_isolation_nodes import common; "
             "from et_isolation_nodes.omnisens_sensor import OmnisensSensor; n = OmnisensSensor({}); out = []; "
             "n.pub.publish = lambda k, v, n_=1: out.append(k); "
             "[n.on_platform(common.make_block(SampleBlock, k, 1024.0, ('x', 'theta'), ('m', 'rad'), (0.0, 0.0), 'rig')) "
             "for k in (12345, 12346, 12347)]; print(out); n.destroy_node(); rclpy.shutdown()")
-    res = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True, timeout=60)
-    assert res.returncode == 0, res.stderr
+    res = run_python(code, ros_env)
     assert res.stdout.strip() == "[12345, 12346, 12347]"
 
 
@@ -288,8 +287,6 @@ def test_dds_stays_on_this_machine_unless_told(tmp_path, nominal_filters, monkey
 def test_a_block_delivered_twice_is_recorded_once(ros_env, tmp_path):
     """A transient-local history re-sent after a re-match (CI, stop 19: /platform/motion held sample 0
     twice) must not put a sample in the bag twice; the recorder says how many it dropped."""
-    import sys
-
     bag = tmp_path / "bag"
     code = ("import rclpy; rclpy.init(); from rclpy.serialization import serialize_message; "
             "from msgs_schema.msg import SampleBlock; from et_isolation_nodes import common; "
@@ -299,8 +296,7 @@ def test_a_block_delivered_twice_is_recorded_once(ros_env, tmp_path):
             "('m', 'rad'), (float(k), 0.0), 'rig')); "
             "[r.on_message('/platform/motion', raw(k)) for k in (0, 0, 1, 2, 1, 3)]; "
             "print(r.duplicates); r.close(); r.destroy_node(); rclpy.shutdown()")
-    res = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True, timeout=60)
-    assert res.returncode == 0, res.stderr
+    res = run_python(code, ros_env)
     assert res.stdout.strip() == "{'/platform/motion': 2}"
     assert "re-delivered blocks dropped" in res.stderr and "/platform/motion 2" in res.stderr
     from offline_opt.analysis.bag_io import read_channels
@@ -312,8 +308,6 @@ def test_a_block_delivered_twice_is_recorded_once(ros_env, tmp_path):
 def test_a_block_that_partly_overlaps_what_is_written_keeps_its_new_samples(ros_env, tmp_path):
     """A re-delivered block of samples 2-5 after 0-3 are written: samples 4 and 5 go in the bag (once), with
     their own index and stamp; only a block wholly written before is a duplicate."""
-    import sys
-
     bag = tmp_path / "bag"
     code = ("import rclpy; rclpy.init(); from rclpy.serialization import serialize_message; "
             "from msgs_schema.msg import SampleBlock; from et_isolation_nodes import common; "
@@ -324,8 +318,7 @@ def test_a_block_that_partly_overlaps_what_is_written_keeps_its_new_samples(ros_
             "raw = lambda k, n: serialize_message(block(k, n)); "
             "[r.on_message('/platform/motion', raw(k, n)) for k, n in ((0, 4), (2, 4), (1, 2), (6, 1))]; "
             "print(r.duplicates, r.trimmed); r.close(); r.destroy_node(); rclpy.shutdown()")
-    res = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True, timeout=60)
-    assert res.returncode == 0, res.stderr
+    res = run_python(code, ros_env)
     assert res.stdout.strip() == "{'/platform/motion': 1} {'/platform/motion': 1}"
     from offline_opt.analysis.bag_io import open_reader, read_channels, typestore_from_bag
 

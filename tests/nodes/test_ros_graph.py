@@ -15,6 +15,8 @@ import time
 import numpy as np
 import pytest
 
+from conftest import run_python  # noqa: E402
+
 pytestmark = pytest.mark.ros
 FS = 1024.0
 
@@ -315,8 +317,7 @@ def test_the_controller_ramps_no_slower_than_the_filters_allow(tmp_path, nominal
     code = ("import rclpy; rclpy.init(); from et_isolation_nodes.controller import Controller; "
             f"c = Controller({{'filters': {str(path)!r}, 'sensors': 'omnisens', 'fs': 1024.0, 'ramp_s': 1.0}}); "
             "print(c.ramp_s, c.core.ramp_samples); c.destroy_node(); rclpy.shutdown()")
-    res = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True, timeout=60)
-    assert res.returncode == 0, res.stderr
+    res = run_python(code, ros_env)
     assert res.stdout.split() == ["0.05", str(round(0.05 * FS))]
     assert "shortened" in res.stderr
 
@@ -455,9 +456,7 @@ rclpy.shutdown()
 def test_destroying_the_runner_stops_and_joins_its_realtime_pacing_thread(ros_env):
     """The pacing thread publishes through the node's publisher: after destroy_node it has ended, and nothing
     more went out (sim_runner.SimRunner.destroy_node)."""
-    res = subprocess.run([sys.executable, "-c", PACING_THREAD], env=ros_env, capture_output=True, text=True,
-                         timeout=60)
-    assert res.returncode == 0, res.stderr
+    res = run_python(PACING_THREAD, ros_env)
     assert res.stdout.split() == ["False", "True", "0"], (res.stdout, res.stderr[-2000:])
 
 
@@ -472,6 +471,5 @@ def test_the_controllers_status_stamps_the_sample_its_index_names(tmp_path, nomi
             "    c.fs, c.k = fs, k; m = c.status()\n"
             "    out.append((m.index, m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == stamp_of(m.index, fs)))\n"
             "print(out); c.destroy_node(); rclpy.shutdown()")
-    res = subprocess.run([sys.executable, "-c", code], env=ros_env, capture_output=True, text=True, timeout=60)
-    assert res.returncode == 0, res.stderr
+    res = run_python(code, ros_env)
     assert res.stdout.strip() == "[(2047, True), (6, True)]"

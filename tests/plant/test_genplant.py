@@ -230,3 +230,24 @@ def test_the_coupled_plant_closes_the_loop_the_platform_does(structure):
             assert cl_ss[1, j, i] == pytest.approx(b["W_x"][i] * x, rel=2e-3)
     # the cross terms are there: ground tilt reaches x, which the diagonal plant never lets it
     assert np.max(np.abs(P_blocks[1, INPUTS.index("w_theta_dist")])) > 0
+
+
+@pytest.mark.parametrize("config", ["omnisens", "brs_t360"])
+def test_the_noise_colourings_follow_their_sources_up_to_the_nodes_nyquist(config):
+    """The ground's and the sensors' colouring fits hold to 512 Hz (fit.noise_top_hz), not only over the design
+    band: the high-frequency rule compares the closed with the open loop up to fs/2.  Fitted to 100 Hz, g_x was
+    2.7x its source at 200 Hz and 15x at 512 Hz, and the rule passed on the design plant and failed in the bag."""
+    from offline_opt.models.noise_models import NoiseModels
+    from offline_opt.models.sources import source as graph_source
+    from offline_opt.plant.genplant import NM
+
+    gp = plant_for(config)
+    nm = NoiseModels(gp.config)
+    f = np.logspace(2, np.log10(512.0), 25)
+    sources = {"g_x": NM * nm.ground("x", f), "g_theta": NM * nm.ground("theta", f), "hoqi": NM * nm.hoqi(f),
+               "eta_x_sens": NM * graph_source("inertial_x").asd(nm, f),
+               "eta_theta_sens": NM * graph_source("inertial_theta").asd(nm, f)}
+    assert gp.config.fit.noise_top_hz == 512.0
+    for name, asd in sources.items():
+        ratio = np.abs(gp.fits[name].response(f)) / asd
+        assert np.all(np.abs(20 * np.log10(ratio)) <= gp.config.fit.target_db + 0.05), (name, ratio.round(3))

@@ -16,10 +16,10 @@ from offline_opt.synthesis.warm_start import shipped_reference_cost
 
 pytestmark = pytest.mark.slow
 
-#: xi_log_ratio theta each design is held to: the goal, 3, where it is met; BRS-T360's shipped design is at
-#: its shipped design's ratio on the plant with the noise fits to 512 Hz (the goal of 3 is missed: 3.05 and 6.45,
-#: docs/optimiser.md), held at no more than 5 % above it
-XI_THETA_HELD = {"omnisens": 3.05 * 1.05, "brs_t360": 6.45 * 1.05}
+#: xi_log_ratio theta each design is held to: the goal of 3 is missed on the plant whose noise fits reach 512 Hz
+#: (the high-frequency rule, now held against the true ground there, binds on theta): the worst of the grid,
+#: 4.88 (OmniSens) and 6.45 (BRS-T360) on 2026-12-17 (docs/optimiser.md), held at no more than 5 % above it
+XI_THETA_HELD = {"omnisens": 4.88 * 1.05, "brs_t360": 6.45 * 1.05}
 
 #: two core types other than a current x86 machine's own (AVX2 or newer): SSE3 and AVX kernels
 OTHER_CORES = ("Sandybridge", "Prescott")

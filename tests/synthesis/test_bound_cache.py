@@ -81,3 +81,25 @@ def test_the_bounds_key_covers_the_whole_package():
     from offline_opt.synthesis import bound_cache
 
     assert bound_cache._code_digest() == fit_cache._code_digest()
+
+
+def test_the_forked_path_gives_what_one_process_gives_fills_the_cache_and_carries_errors(counted, monkeypatch,
+                                                                                          tmp_path):
+    """jobs=2: the bounds not in the cache run in forked processes (the counters' calls happen there, not here);
+    the results and the cache are those of one process, and a bound that fails says why."""
+    calls, root = counted
+    gp = plant_for("brs_t360")
+
+    def failing_x_loop(gp, filters, delay_s=0.0):
+        raise ValueError("no stabilising solution")
+
+    forked = bound_cache.design_bounds(gp, gp, _filters(2.0), 1e-3, jobs=2)
+    assert calls == [] and not any(cached for _, _, cached in forked.values())
+    assert len(list((root / "bounds").glob("*.json"))) == 3
+    monkeypatch.setenv("ETISO_CACHE_DIR", str(tmp_path / "other"))
+    one = bound_cache.design_bounds(gp, gp, _filters(2.0), 1e-3, jobs=1)
+    assert {k: v[0] for k, v in forked.items()} == {k: v[0] for k, v in one.items()}
+    monkeypatch.setattr(riccati, "x_loop_h2", failing_x_loop)
+    monkeypatch.setenv("ETISO_CACHE_DIR", str(tmp_path / "third"))
+    failed = bound_cache.design_bounds(gp, gp, _filters(2.0), 1e-3, jobs=2)
+    assert failed["x_loop"][:2] == (None, "no stabilising solution") and failed["full"][0] is not None

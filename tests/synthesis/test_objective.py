@@ -86,6 +86,29 @@ class _SmallPlant:
         return self.ss.freqresp(f)
 
 
+def _adjoint_h2_gradient(prob, theta, h: float = 1e-30):
+    """d ||T_z2||_2^2 / d theta by the adjoint Lyapunov equation, with dA, dB, dC of the closed loop by complex
+    step: J = tr(C W C^T), A W + W A^T + B B^T = 0, A^T Q + Q A + C^T C = 0,
+    dJ = 2 tr(Q dA W) + 2 tr(B^T Q dB) + 2 tr(C W dC^T).  The tests' independent check of the grid gradient
+    (it was DesignProblem.exact_h2_gradient, which only the tests used)."""
+    from offline_opt.statespace import balanced_gramians
+
+    A, B, C, _ = (np.real(m) for m in prob.closed_loop(theta))
+    # Work in balanced coordinates x = diag(S) z (the same S for every derivative).
+    A, B, C, W, Q, S = balanced_gramians(A, B, C[1:2])
+    J = 0.5 * float(np.trace(C @ W @ C.T) + np.trace(B.T @ Q @ B))
+    g = np.zeros(theta.size)
+    for j in range(theta.size):
+        tc = theta.astype(complex)
+        tc[j] += 1j * h
+        Ac, Bc, Cc, _ = prob.closed_loop(tc)
+        dA = Ac.imag / h / S[:, None] * S[None, :]
+        dB = Bc.imag / h / S[:, None]
+        dC = Cc[1:2].imag / h * S[None, :]
+        g[j] = 2 * np.trace(Q @ dA @ W) + 2 * np.trace(B.T @ Q @ dB) + 2 * np.trace(C @ W @ dC.T)
+    return J, g
+
+
 def test_exact_h2_gradient_by_adjoint_matches_the_grid_gradient():
     """The adjoint (Lyapunov) gradient against the grid's analytic gradient, on a well-conditioned plant."""
     from offline_opt.synthesis.objective import h2_squared
@@ -99,7 +122,7 @@ def test_exact_h2_gradient_by_adjoint_matches_the_grid_gradient():
     assert prob.abscissa(th) < 0
     assert h2_squared(prob._scaled_closed_loop(th), output=1)[1] == "lyapunov"
     J_grid, dJ, _, _ = prob.grid(th)
-    J, g = prob.exact_h2_gradient(th)
+    J, g = _adjoint_h2_gradient(prob, th)
     assert J == pytest.approx(J_grid, rel=1e-4)
     assert np.allclose(g, dJ, rtol=1e-3, atol=1e-4 * np.abs(dJ).max())
 

@@ -35,13 +35,28 @@ def test_the_polished_starts_are_the_best_screens_and_only_get_better():
         if b.polished:
             assert b.nit > s.nit  # the screen's iterations and the polish's, counted together
             assert s.feasible <= b.feasible
-            if s.feasible:
-                assert b.h2_sq <= s.h2_sq
+            # (that the better of screen and polish is kept is _merged's rule, tested on its own below)
             # what it reports is what its filters score (the polish's filters, not the screen's)
             prob = DesignProblem(gp, b.filters, gamma=1e6, f_grid=design_grid(), constraints=_kw(gp)["constraints"])
             assert np.array_equal(prob.pack(), b.theta)
         else:
             assert (b.h2_sq, b.theta.tobytes(), b.nit) == (s.h2_sq, s.theta.tobytes(), s.nit)
+
+
+def test_the_merge_keeps_the_better_of_screen_and_polish_and_counts_both():
+    """multistart._merged on made-up results: a feasible polish replaces the screen only if it is no worse; an
+    infeasible one never replaces a feasible screen; the iterations, evaluations and time of both are counted."""
+    gp = plant_for("omnisens")
+    (r,) = synthesise(gp, **_kw(gp, starts=1, screen_iter=1, polish=0, max_iter=1, restarts=0)).starts
+    screen = dataclasses.replace(r, feasible=True, h2_sq=10.0, nit=3, nfev=5, wall_s=1.0, theta=np.zeros(2))
+    better = dataclasses.replace(r, feasible=True, h2_sq=9.0, nit=7, nfev=11, wall_s=2.0, theta=np.ones(2))
+    worse = dataclasses.replace(better, h2_sq=11.0)
+    infeasible = dataclasses.replace(better, feasible=False, h2_sq=1.0)
+    merged = multistart._merged(screen, better)
+    assert merged.h2_sq == 9.0 and (merged.nit, merged.nfev, merged.wall_s) == (10, 16, 3.0) and merged.polished
+    assert multistart._merged(screen, worse).h2_sq == 10.0
+    assert multistart._merged(screen, infeasible).h2_sq == 10.0
+    assert multistart._merged(dataclasses.replace(screen, feasible=False), worse).h2_sq == 11.0
 
 
 def test_a_polish_lowers_the_cost_of_a_screen_stopped_far_from_its_optimum():
