@@ -15,7 +15,9 @@ import time
 
 from rclpy.node import Node
 
-from . import cdr, common
+from offline_opt.runtime import cdr
+
+from . import common
 
 
 class BagReplay(Node):

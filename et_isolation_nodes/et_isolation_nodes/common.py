@@ -10,7 +10,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from .common_topics import *  # noqa: F401,F403  (the topic names, re-exported)
 from .common_topics import sensor_topics  # noqa: F401
-from .cdr import stamp_of, stamp_sec_nsec  # noqa: F401  (the graph's one sample-time formula, re-exported)
+from offline_opt.runtime.cdr import stamp_of, stamp_sec_nsec  # noqa: F401  (the graph's one sample-time formula, re-exported)
 
 #: Reliable and deep: in lockstep nothing may be dropped, and the runner bounds what is in flight.
 #: Transient local: a subscriber whose match with a publisher completes a moment after the first
@@ -55,7 +55,9 @@ class BlockPublisher:
     """
 
     def __init__(self, node, msg_type, topic: str, fs: float, channels, units, frame_id: str):
-        from . import cdr, intra_process
+        from offline_opt.runtime import cdr
+
+        from . import intra_process
 
         self.pub = node.create_publisher(msg_type, topic, DATA_QOS)
         self.topic = topic

@@ -19,7 +19,7 @@ its publisher's pool once every callback has had it (no callback keeps it:
 they copy what they need), so the hot path allocates no message.
 
 Raw subscribers (the recorder) get the message's serialised bytes with zero
-padding (:mod:`cdr`), the same bytes as a DDS message once its padding is
+padding (:mod:`offline_opt.runtime.cdr`), the same bytes as a DDS message once its padding is
 zeroed: a lockstep bag is the same with and without the bus.
 
 Callbacks run in the thread that publishes: every publisher on the bus must

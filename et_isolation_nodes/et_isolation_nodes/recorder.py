@@ -13,7 +13,7 @@ mode) goes into metadata.yaml's custom_data for the analysis.  /sim/recorded
 reports how far every SampleBlock topic is written (every 256 samples, at
 every flush, and at once for the last of ``samples``), so the runner can wait
 for the record.  Blocks are written with their alignment padding zeroed
-(:mod:`cdr`: Fast-CDR leaves it uninitialised), so a lockstep run's bag
+(:mod:`offline_opt.runtime.cdr`: Fast-CDR leaves it uninitialised), so a lockstep run's bag
 holds the same bytes for the same seed, over DDS or in-process.
 
 A SampleBlock whose samples are already written is dropped and counted
@@ -32,7 +32,7 @@ from pathlib import Path
 from rclpy.node import Node
 
 from . import common
-from .cdr import BlockCanonicaliser
+from offline_opt.runtime.cdr import BlockCanonicaliser
 
 TOPIC_TYPES = {t: full.rsplit("/", 1)[-1] for t, full in common.TOPIC_TYPES.items() if t != common.RECORDED}
 
@@ -122,7 +122,7 @@ class Recorder(Node):
         padding).  Rare (a re-delivered history that straddles what is written), so not the fast path."""
         import dataclasses
 
-        from .cdr import stamp_sec_nsec
+        from offline_opt.runtime.cdr import stamp_sec_nsec
 
         full = "msgs_schema/msg/SampleBlock"
         m = self.store.deserialize_cdr(bytes(raw), full)

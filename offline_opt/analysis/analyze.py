@@ -314,7 +314,7 @@ def settled_after_s(spreads: np.ndarray, window_s: float = SETTLE_WINDOW_S, fact
     spreads = np.asarray(spreads, float)
     k = spreads.shape[0]
     if k < 4:
-        raise ValueError(f"{k} windows of {window_s:g} s: too few to see where the start-up ends")
+        raise ValueError(f"too short to see where the start-up ends: {k} windows of {window_s:g} s")
     settled = np.max(spreads[k // 2:], axis=0)
     loud = np.flatnonzero(np.any(spreads[:k // 2] > factor * settled, axis=1))
     end = (int(loud[-1]) + 1) * window_s if loud.size else 0.0
@@ -326,12 +326,15 @@ def settled_after_s(spreads: np.ndarray, window_s: float = SETTLE_WINDOW_S, fact
 
 def measured_startup_s(bag, window_s: float = SETTLE_WINDOW_S) -> tuple[float, float]:
     """(the start-up's end measured on the bag's platform motion, the record's length), both in s."""
-    from .bag_io import stream_sample_blocks
+    from .bag_io import BagFormatError, stream_sample_blocks
 
     blocks, fs = [], None
-    for _topic, _firsts, _counts, data, rate, _channels in stream_sample_blocks(bag, {PLATFORM}):
-        fs = fs or rate
-        blocks.append(np.asarray(data, float))
+    try:
+        for _topic, _firsts, _counts, data, rate, _channels in stream_sample_blocks(bag, {PLATFORM}):
+            fs = fs or rate
+            blocks.append(np.asarray(data, float))
+    except BagFormatError as exc:  # the same bad bag that stream_bag would name; anything else is a bug
+        raise ConfigError(f"{bag}: the MCAP data cannot be read to its end ({exc}); a truncated bag?") from None
     if fs is None:
         raise ConfigError(f"{bag}: no {PLATFORM} samples")
     samples = np.concatenate(blocks)

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from offline_opt.config import ConfigError
+from offline_opt.runtime.cdr import BlockLayout
 
 SOURCE_MSG_DIR = Path(__file__).resolve().parents[2] / "msgs_schema" / "msg"
 
@@ -423,7 +424,7 @@ def _same_size_blocks(topic, records, buf, starts, size, parser):
     width = len(channels)
     if starts.size == 1 or not width or data0.size != n * width:
         return _joined(topic, [_one_block(parser, records[s:s + size]) for s in starts])
-    first_at = _first_index_offset(raw0)
+    first_at = BlockLayout.of(raw0).first_index_at
     data_at = size - 8 * n * width
     # Everything but the stamp (bytes 4-12), first_index and the samples must be the first message's: frame
     # id; rate, channels, units, samples_per_channel, the data's length and padding.
@@ -478,41 +479,20 @@ def read_channels(path, topic: str) -> dict[str, np.ndarray]:
 def parse_sample_block(raw: bytes):
     """(first_index, sample_rate_hz, channels, n, data) of a serialised SampleBlock, without a typestore.
 
+    The layout walked by :class:`offline_opt.runtime.cdr.BlockLayout` (the one walk of it, the recorder's too);
     ~20x faster than deserialising; data is a numpy view of shape (n, channels).
     """
     import struct
 
-    base = 4
-    pos = base + 8
-
-    def align(p, n):
-        return p + (-(p - base)) % n
-
-    def u32(p):
-        p = align(p, 4)
-        return struct.unpack_from("<I", raw, p)[0], p + 4
-
-    n, pos = u32(pos)
-    pos += n
-    pos = align(pos, 8)
-    first, fs = struct.unpack_from("<Qd", raw, pos)
-    pos += 16
-    names = []
-    for _ in range(2):
-        count, pos = u32(pos)
-        lst = []
-        for _ in range(count):
-            n, pos = u32(pos)
-            lst.append(raw[pos:pos + n - 1].decode())
-            pos += n
-        names.append(lst)
-    samples, pos = u32(pos)
-    count, pos = u32(pos)
-    pos = align(pos, 8)
-    if pos + 8 * count > len(raw):
-        raise BagFormatError(f"a SampleBlock message is cut short ({len(raw)} bytes, its data needs {pos + 8 * count})")
-    data = np.frombuffer(raw, dtype="<f8", count=count, offset=pos)
-    channels = names[0]
+    layout = BlockLayout.of(raw)
+    first, fs = struct.unpack_from("<Qd", raw, layout.first_index_at)
+    (samples,) = struct.unpack_from("<I", raw, layout.samples_at)
+    (count,) = struct.unpack_from("<I", raw, layout.count_at)
+    if layout.data_at + 8 * count > len(raw):
+        raise BagFormatError(f"a SampleBlock message is cut short ({len(raw)} bytes, its data needs "
+                             f"{layout.data_at + 8 * count})")
+    data = np.frombuffer(raw, dtype="<f8", count=count, offset=layout.data_at)
+    channels = list(layout.channels)
     return first, fs, channels, samples, data.reshape(samples, len(channels)) if channels else data
 
 
@@ -546,16 +526,7 @@ class SampleBlockParser:
         width = len(channels)
         if width and data.size == n * width:
             data_at = len(raw) - 8 * n * width
-            first_at = _first_index_offset(raw)
+            first_at = BlockLayout.of(raw).first_index_at
             self._layouts[len(raw)] = (raw[12:first_at], raw[first_at + 8:data_at], first_at, data_at, n, width,
                                        rate, channels)
         return first, rate, channels, n, data
-
-
-def _first_index_offset(raw) -> int:
-    """Byte offset of first_index: after the stamp and the frame id string, aligned to 8 (CDR, from byte 4)."""
-    import struct
-
-    n = struct.unpack_from("<I", raw, 12)[0]
-    pos = 16 + n
-    return pos + (-(pos - 4)) % 8

@@ -1,6 +1,6 @@
 """In-process delivery, the recorder's bytes and real-time scheduling (issue 16).
 
-* the CDR that :mod:`et_isolation_nodes.cdr` writes is rmw_fastrtps's, padding zeroed;
+* the CDR that :mod:`offline_opt.runtime.cdr` writes is rmw_fastrtps's, padding zeroed;
 * the recorder's one-pack MCAP write gives the file that rosbags' Writer gives;
 * a lockstep run's bag holds the same bytes with and without in-process delivery;
 * a subscriber in another process receives every message of a composed run;
@@ -30,7 +30,8 @@ def test_the_encoder_writes_what_rmw_serialises_with_the_padding_zeroed(frame_id
     from msgs_schema.msg import SampleBlock
     from rclpy.serialization import deserialize_message, serialize_message
 
-    from et_isolation_nodes import cdr, common
+    from et_isolation_nodes import common
+    from offline_opt.runtime import cdr
 
     values = list(np.random.default_rng(7).normal(size=n * len(channels)))
     msg = common.make_block(SampleBlock, 0, FS, channels, units, [0.0] * len(channels), frame_id)
@@ -45,7 +46,7 @@ def test_the_encoder_writes_what_rmw_serialises_with_the_padding_zeroed(frame_id
 
 
 def test_a_canonicaliser_follows_a_change_of_layout():
-    from et_isolation_nodes import cdr
+    from offline_opt.runtime import cdr
 
     canon = cdr.BlockCanonicaliser()
     a = cdr.BlockEncoder("a", ("x",), ("m",), FS).encode(1, 0, 1, [1.0])
@@ -72,7 +73,7 @@ def test_the_bus_delivers_breadth_first_in_publishing_order_and_releases_each_me
 def test_the_recorders_write_and_flush_give_the_file_that_rosbags_gives(tmp_path):
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from et_isolation_nodes import cdr
+    from offline_opt.runtime import cdr
     from et_isolation_nodes.recorder import append_message, close_chunk
     from offline_opt.analysis.bag_io import typestore_with_schema
 

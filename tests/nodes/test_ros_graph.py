@@ -464,7 +464,7 @@ def test_the_controllers_status_stamps_the_sample_its_index_names(tmp_path, nomi
     """One formula, one meaning: a status after k commands is of sample k - 1, and its stamp is that sample's
     (cdr.stamp_of), as the blocks' and the grants' are; at fs = 1000.5 Hz too (not an integer rate)."""
     code = ("import rclpy; rclpy.init(); from et_isolation_nodes.controller import Controller; "
-            "from et_isolation_nodes.cdr import stamp_of; "
+            "from offline_opt.runtime.cdr import stamp_of; "
             f"c = Controller({{'filters': {str(nominal_filters['omnisens'])!r}, 'sensors': 'omnisens', 'fs': 1024.0}}); "
             "out = []\n"
             "for fs, k in ((1024.0, 2048), (1000.5, 7)):\n"

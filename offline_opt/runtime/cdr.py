@@ -1,5 +1,9 @@
 """cdr: a SampleBlock's serialised form (little-endian CDR, as rmw_fastrtps writes it), read and written without rclpy.
 
+The one walk of the layout: the nodes (the recorder's canonical bytes, the in-process encoder, the replay)
+and the bag reader (:mod:`offline_opt.analysis.bag_io`) both use :class:`BlockLayout`.  Standard library only,
+so the controller node on a rig loads it with the runtime.
+
 Two things rclpy cannot do cheaply:
 
 * :class:`BlockLayout` finds where the fields of a serialised block sit, once
@@ -48,11 +52,14 @@ class BlockLayout:
     zeroed): :meth:`matches` tells whether another block has this layout.
     """
 
-    __slots__ = ("first_index_at", "samples_at", "count_at", "data_at", "padding", "key_spans", "key")
+    __slots__ = ("first_index_at", "rate_at", "samples_at", "count_at", "data_at", "padding", "key_spans", "key",
+                 "channels", "units")
 
-    def __init__(self, first_index_at, samples_at, count_at, data_at, padding, key_spans, key):
+    def __init__(self, first_index_at, samples_at, count_at, data_at, padding, key_spans, key, rate_at=0,
+                 channels=(), units=()):
         self.first_index_at, self.samples_at, self.count_at, self.data_at = first_index_at, samples_at, count_at, data_at
         self.padding, self.key_spans, self.key = padding, key_spans, key
+        self.rate_at, self.channels, self.units = rate_at, channels, units
 
     @classmethod
     def of(cls, raw) -> "BlockLayout":
@@ -74,13 +81,17 @@ class BlockLayout:
         pos += 8
         rate_at = pos  # already 8-aligned after a uint64
         pos += 8
-        for _ in range(2):
+        names = []
+        for _ in range(2):  # channels, then units: string[] (each string's length counts its NUL)
             pos = align(pos, 4)
             count, pos = _u32(raw, pos)
+            strings = []
             for _ in range(count):
                 pos = align(pos, 4)
                 n, pos = _u32(raw, pos)
+                strings.append(bytes(raw[pos:pos + n - 1]).decode())
                 pos += n
+            names.append(tuple(strings))
         pos = align(pos, 4)
         samples_at = pos
         pos += 4
@@ -89,7 +100,7 @@ class BlockLayout:
         data_at = align(pos, 8)
         padding = tuple(padding)
         key_spans = ((_BASE + 8, frame_end), (rate_at, samples_at))
-        layout = cls(first_index_at, samples_at, count_at, data_at, padding, key_spans, b"")
+        layout = cls(first_index_at, samples_at, count_at, data_at, padding, key_spans, b"", rate_at, *names)
         layout.key = layout._key(layout.zero_padding(raw))
         return layout
 
