@@ -83,23 +83,34 @@ def test_the_bounds_key_covers_the_whole_package():
     assert bound_cache._code_digest() == fit_cache._code_digest()
 
 
+def _forked_full_order_h2(gp, delay_s=0.0):
+    """The counters' stand-ins at module level: the forked pool pickles its jobs, a local function would not go."""
+    return {"h2_cost": float(np.sum(gp.ss.A)) + delay_s, "residual": 1e-40}
+
+
+def _forked_x_loop_h2(gp, filters, delay_s=0.0):
+    return {"h2_cost": float(filters[1].D[0, 0])}
+
+
+def _failing_x_loop_h2(gp, filters, delay_s=0.0):
+    raise ValueError("no stabilising solution")
+
+
 def test_the_forked_path_gives_what_one_process_gives_fills_the_cache_and_carries_errors(counted, monkeypatch,
                                                                                           tmp_path):
-    """jobs=2: the bounds not in the cache run in forked processes (the counters' calls happen there, not here);
-    the results and the cache are those of one process, and a bound that fails says why."""
-    calls, root = counted
+    """jobs=2: the bounds not in the cache run in forked processes; the results and the cache are those of one
+    process, and a bound that fails there says why."""
+    _calls, root = counted
+    monkeypatch.setattr(riccati, "full_order_h2", _forked_full_order_h2)
+    monkeypatch.setattr(riccati, "x_loop_h2", _forked_x_loop_h2)
     gp = plant_for("brs_t360")
-
-    def failing_x_loop(gp, filters, delay_s=0.0):
-        raise ValueError("no stabilising solution")
-
     forked = bound_cache.design_bounds(gp, gp, _filters(2.0), 1e-3, jobs=2)
-    assert calls == [] and not any(cached for _, _, cached in forked.values())
+    assert not any(cached for _, _, cached in forked.values())
     assert len(list((root / "bounds").glob("*.json"))) == 3
     monkeypatch.setenv("ETISO_CACHE_DIR", str(tmp_path / "other"))
     one = bound_cache.design_bounds(gp, gp, _filters(2.0), 1e-3, jobs=1)
     assert {k: v[0] for k, v in forked.items()} == {k: v[0] for k, v in one.items()}
-    monkeypatch.setattr(riccati, "x_loop_h2", failing_x_loop)
+    monkeypatch.setattr(riccati, "x_loop_h2", _failing_x_loop_h2)
     monkeypatch.setenv("ETISO_CACHE_DIR", str(tmp_path / "third"))
     failed = bound_cache.design_bounds(gp, gp, _filters(2.0), 1e-3, jobs=2)
     assert failed["x_loop"][:2] == (None, "no stabilising solution") and failed["full"][0] is not None
