@@ -92,12 +92,16 @@ class ControllerCore:
         #: x_inertial - T(theta_inertial) before the blend (None: no tilt subtraction); its state resets with the filters
         self.tilt = SosFilter(structure.tilt_sos) if structure.tilt_sos is not None else None
         self.fs = float(fs)
-        # The states held while clipped: (K's state list, its slow sections); with the actuation matrix's
-        # mixing, either command's clipping holds both K's (each command is made of both).
+        # The states held while clipped; with the actuation matrix's mixing, either command's clipping holds
+        # both K's (each command is made of both).
         self.windup_below_hz = float(windup_below_hz)
-        held = {name: (self.filters[name].state, slow_sections(sos[name], self.fs, self.windup_below_hz))
-                for name in ("K_x", "K_theta") if anti_windup and name in sos}
-        self._held = {name: (state, idx) for name, (state, idx) in held.items() if idx}
+        # Per K: (its slow sections' state pairs, a copy of each made before every sample), all allocated here:
+        # the hot path only copies floats between them.
+        self._held = {}
+        for name in ("K_x", "K_theta"):
+            idx = slow_sections(sos[name], self.fs, self.windup_below_hz) if anti_windup and name in sos else ()
+            if idx:
+                self._held[name] = ([self.filters[name].state[i] for i in idx], [[0.0, 0.0] for _ in idx])
         self.force_limit = float(force_limit_n)
         self.torque_limit = float(torque_limit_nm)
         self.ramp_samples = max(int(round(ramp_s * fs)), 0)
@@ -168,7 +172,9 @@ class ControllerCore:
             xi = xi - self.tilt.step(ti)
         held = self._held
         if held:  # the slow sections' states before this sample, put back if its command is clipped
-            before = {name: [(z[0], z[1]) for z in (state[i] for i in idx)] for name, (state, idx) in held.items()}
+            for states, saved in held.values():
+                for z, keep in zip(states, saved):
+                    keep[0], keep[1] = z[0], z[1]
         u2 = f["K_theta"].step(td + f["H_theta"].step(ti - td))
         u4 = f["K_x"].step(xd + f["H_x"].step(xi - xd))
         if self._ramp_pos < self.ramp_samples:
@@ -183,17 +189,17 @@ class ControllerCore:
             force = max(-self.force_limit, min(self.force_limit, force))
             torque = max(-self.torque_limit, min(self.torque_limit, torque))
             if held:
-                self._hold(before, force_clipped or self._mixed, torque_clipped or self._mixed)
+                self._hold(force_clipped or self._mixed, torque_clipped or self._mixed)
         self._last = (force, torque)
         return self._last
 
-    def _hold(self, before: dict, x: bool, theta: bool) -> None:
+    def _hold(self, x: bool, theta: bool) -> None:
         """Conditional integration: the slow sections of the clipped command's K keep the state they had."""
         for name, wanted in (("K_x", x), ("K_theta", theta)):
             if wanted and name in self._held:
-                state, idx = self._held[name]
-                for i, (z0, z1) in zip(idx, before[name]):
-                    state[i][0], state[i][1] = z0, z1
+                states, saved = self._held[name]
+                for z, keep in zip(states, saved):
+                    z[0], z[1] = keep[0], keep[1]
 
     def _bad(self) -> tuple[float, float]:
         self._bad_run += 1

@@ -3,8 +3,6 @@ collections between grants."""
 import gc
 import os
 
-import pytest
-
 from et_isolation_nodes import realtime
 
 
@@ -32,7 +30,7 @@ def test_a_cycle_promoted_to_the_oldest_generation_is_freed_by_the_periodic_full
     import weakref
 
     class Node:
-        pass
+        """A plain object that can sit in a reference cycle (and be weakly referenced)."""
 
     with realtime.QuietGC(full_every_s=3600.0) as quiet:
         a, b = Node(), Node()
@@ -47,4 +45,5 @@ def test_a_cycle_promoted_to_the_oldest_generation_is_freed_by_the_periodic_full
         quiet.full_every_s = 0.0
         quiet.collect()
         assert alive() is None and quiet.full_collections == 1
-        assert quiet.report()["max_full_pause_ms"] >= 0.0
+        report = quiet.report()
+        assert report["full_collections"] == 1 and report["collections"] == 4 and report["max_full_pause_ms"] > 0.0
