@@ -137,7 +137,9 @@ def main(argv=None) -> int:
                     help="every topic in blocks of this many samples (default 0: as the graph records)")
     args = ap.parse_args(argv)
     from offline_opt.export.nominal import nominal_filters_document
+    from offline_opt.runtime.machine import machine_line
 
+    print(f"analysis benchmark; {machine_line()}", flush=True)
     with tempfile.TemporaryDirectory(prefix="etiso-analysis-bench-") as tmp:
         tmp = Path(tmp)
         filters = tmp / "filters.json"

@@ -26,18 +26,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    import platform
-
-    return platform.processor() or "unknown"
+sys.path.insert(0, str(ROOT))
+from offline_opt.runtime.machine import cpu_model  # noqa: E402
 
 
 def run_cell(config: str, core: str, seed: int, starts: int, jobs: int, out: Path, shipped: bool) -> dict:

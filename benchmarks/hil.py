@@ -1,6 +1,6 @@
-"""Benchmark: a hardware-in-the-loop rig around the controller node alone.
+"""Benchmark: a hardware-in-the-loop rig around the controller node alone, beside the machine's floors.
 
-Run:  .venv/bin/python benchmarks/hil.py [--config omnisens] [--duration 60] [--rates 512 1024 2048 4096]
+Run:  .venv/bin/python benchmarks/hil.py [--config omnisens] [--duration 10] [--rates 1024] [--pairs 5]
                                         [--rt-priority N]
 
 What a HIL bench has: the controller runs in its own process
@@ -11,17 +11,21 @@ the wall clock publishes sample k of the HoQI and of the inertial sensor(s)
 every 1/fs s (seeded noise at the sensors' level), and the executor's thread
 timestamps each command that comes back on /controller/command.
 
-Per rate it prints the misses (a command not back when the next sample is
-due, or never back) and the round trip from the last sensor message of
-sample k to its command (p50, p99, p99.9, max).  Goal: 1024 Hz with no miss
-in 60 s and a p99 round trip < 0.5 ms; moonshot 4096 Hz.  ``--rt-priority``:
-SCHED_FIFO for the controller and for the rig (said once where refused).
+Each of ``--pairs`` rounds, per rate, measures three things one after the other (benchmarks/floors.py):
+the bare C loop's late wake-ups (the machine's floor for a deadline), the same rig around a bare rclpy
+echo node (the controller's topics, types, QoS and executor, answering at once: the floor for a round
+trip), and the rig around the controller.  It prints the controller's late commands (a command not back
+when the next sample is due, or never back) over the bare loop's late fraction, and its round trip (from
+the last sensor message of sample k to its command: p50, p99, max) over the echo's, then the medians over
+the rounds.  Goals (issue 25): late / floor <= 2x and round trip p50 < 1 ms in every round; moonshot 1.2x
+and 0.5 ms.  ``--rt-priority``: SCHED_FIFO for the controller and for the rig (said once where refused).
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -33,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # floors.py
 
 
 def start_controller(config: str, filters: Path, fs: float, env: dict, log: Path) -> subprocess.Popen:
@@ -52,7 +57,15 @@ def wait_for(predicate, timeout_s: float, what: str, spin) -> None:
         spin(0.05)
 
 
-def run_rate(config: str, fs: float, duration: float, filters: Path, env: dict, tmp: Path, rt_priority) -> dict:
+def start_echo(config: str, fs: float, env: dict, log: Path) -> subprocess.Popen:
+    from floors import echo_command
+
+    return subprocess.Popen(echo_command(config, fs), env=env, stdout=log.open("w"), stderr=subprocess.STDOUT,
+                            text=True)
+
+
+def run_rate(config: str, fs: float, duration: float, filters: Path, env: dict, tmp: Path, rt_priority,
+             responder: str = "controller") -> dict:
     import rclpy
     from msgs_schema.msg import SampleBlock
     from rclpy.experimental import EventsExecutor
@@ -61,8 +74,9 @@ def run_rate(config: str, fs: float, duration: float, filters: Path, env: dict, 
     from et_isolation_nodes.common_topics import COMMAND, HOQI, sensor_topics
     from et_isolation_nodes.realtime import wait_until
 
-    log = tmp / f"controller_{int(fs)}.log"
-    ctrl = start_controller(config, filters, fs, env, log)
+    log = tmp / f"{responder}_{int(fs)}.log"
+    ctrl = (start_controller(config, filters, fs, env, log) if responder == "controller"
+            else start_echo(config, fs, env, log))
     rclpy.init()
     node = rclpy.create_node("hil_rig")
     executor = EventsExecutor()
@@ -92,7 +106,7 @@ def run_rate(config: str, fs: float, duration: float, filters: Path, env: dict, 
 
         wait_for(lambda: all(p.get_subscription_count() >= 1 for p in pubs.values())
                  and node.count_publishers(COMMAND) >= 1, 60.0, "the controller's topics not matched", spin)
-        wait_for(lambda: "active:" in log.read_text(), 60.0, "the controller not active (see " + str(log) + ")", spin)
+        wait_for(lambda: "active:" in log.read_text(), 60.0, f"the {responder} not active (see {log})", spin)
         rng = np.random.default_rng(0)
         noise = rng.normal(scale=1e-9, size=(n, 2))
         period = 1.0 / fs
@@ -133,22 +147,25 @@ def run_rate(config: str, fs: float, duration: float, filters: Path, env: dict, 
     missed = int(np.sum(~(back <= next_due)))  # late, or never back
     rtt = (back - sent)[np.isfinite(back)] * 1e3
     pct = {p: float(np.percentile(rtt, p)) if rtt.size else None for p in (50, 99, 99.9)}
-    return {"fs": fs, "samples": n, "missed": missed, "never_back": int(np.sum(np.isnan(back))),
+    return {"responder": responder, "fs": fs, "samples": n, "missed": missed, "late_fraction": missed / n, "never_back": int(np.sum(np.isnan(back))),
             "rtt_ms": {"p50": pct[50], "p99": pct[99], "p99.9": pct[99.9], "max": float(rtt.max()) if rtt.size else None}}
 
 
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--config", default="omnisens", choices=("omnisens", "brs_t360"))
-    ap.add_argument("--duration", type=float, default=60.0, help="s of wall time per rate")
-    ap.add_argument("--rates", type=float, nargs="+", default=[512.0, 1024.0, 2048.0, 4096.0])
+    ap.add_argument("--duration", type=float, default=10.0, help="s of wall time per run")
+    ap.add_argument("--rates", type=float, nargs="+", default=[1024.0])
+    ap.add_argument("--pairs", type=int, default=5, help="rounds of (bare loop, echo, controller) per rate")
     ap.add_argument("--rt-priority", type=int)
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     from et_isolation_nodes.common import localhost_env
     from et_isolation_nodes.domain import reserve_domain_id
     from et_isolation_nodes.realtime import PRIORITY_ENV, request_scheduling
+    from floors import bare_loop, floor_text, ratio
     from offline_opt.export.nominal import nominal_filters_document
+    from offline_opt.runtime.machine import machine_line
 
     domain = reserve_domain_id()
     os.environ.update(localhost_env(domain))
@@ -157,21 +174,36 @@ def main() -> int:
         env[PRIORITY_ENV] = str(args.rt_priority)
     sched = request_scheduling(args.rt_priority)
     tmp = Path(tempfile.mkdtemp(prefix="etiso-hil-"))
-    print(f"HIL rig benchmark, {args.config}, nominal filters, controller in its own process; {os.cpu_count()} cores; "
+    print(f"HIL rig benchmark, {args.config}, nominal filters, controller in its own process; {machine_line()}; "
           f"rig {sched['policy']} (rt-priority {args.rt_priority or 'not asked'})", flush=True)
-    best, clean = None, True
+
+    def rtt_text(r):
+        rtt = r["rtt_ms"]
+        return (f"late {r['missed']} of {r['samples']} ({100 * r['late_fraction']:.2f} %, {r['never_back']} never back), "
+                f"round trip p50 {rtt['p50']:.3f} ms p99 {rtt['p99']:.3f} ms max {rtt['max']:.1f} ms")
+
     for fs in sorted(args.rates):
         filters = tmp / f"filters_{int(fs)}.json"
         filters.write_text(json.dumps(nominal_filters_document(args.config, fs)))
-        r = run_rate(args.config, fs, args.duration, filters, env, tmp, args.rt_priority)
-        rtt = r["rtt_ms"]
-        print(f"HIL {fs:6.0f} Hz, {args.duration:g} s: missed {r['missed']} of {r['samples']} "
-              f"({r['never_back']} never back); round trip p50 {rtt['p50']:.3f} ms p99 {rtt['p99']:.3f} ms "
-              f"p99.9 {rtt['p99.9']:.3f} ms max {rtt['max']:.3f} ms", flush=True)
-        clean = clean and r["missed"] == 0  # the highest rate below which every rate was clean
-        best = fs if clean else best
-    print(f"HIL: highest fs with no miss in {args.duration:g} s: {best or 'none'} Hz "
-          f"(goal 1024 Hz with p99 < 0.5 ms, moonshot 4096 Hz)", flush=True)
+        late_ratios, p50s, rtt_ratios = [], [], []
+        for round_ in range(1, args.pairs + 1):
+            floor = bare_loop(fs, args.duration)
+            echo = run_rate(args.config, fs, args.duration, filters, env, tmp, args.rt_priority, "echo")
+            ctrl = run_rate(args.config, fs, args.duration, filters, env, tmp, args.rt_priority, "controller")
+            late_ratios.append(ratio(ctrl["late_fraction"], floor["late_fraction"]))
+            p50s.append(ctrl["rtt_ms"]["p50"])
+            rtt_ratios.append(ratio(ctrl["rtt_ms"]["p50"], echo["rtt_ms"]["p50"]))
+            print(f"round {round_}, {fs:g} Hz, {args.duration:g} s each:\n  {floor_text(floor)}\n"
+                  f"  echo node: {rtt_text(echo)}\n  controller: {rtt_text(ctrl)}\n"
+                  f"  controller late / bare loop late {late_ratios[-1]:.2f}x; round trip p50 / echo's "
+                  f"{rtt_ratios[-1]:.2f}x", flush=True)
+        med = statistics.median
+        print(f"HIL {fs:g} Hz, median of {args.pairs}: controller late / bare loop late {med(late_ratios):.2f}x "
+              f"(rounds: {', '.join(f'{r:.2f}' for r in late_ratios)}; goal <= 2x in every round: "
+              f"{'met' if max(late_ratios) <= 2 else 'missed'}, moonshot 1.2x); round trip p50 {med(p50s):.3f} ms "
+              f"(rounds: {', '.join(f'{p:.3f}' for p in p50s)}; goal < 1 ms in every round: "
+              f"{'met' if max(p50s) < 1 else 'missed'}, moonshot 0.5 ms); over the echo's {med(rtt_ratios):.2f}x",
+              flush=True)
     return 0
 
 

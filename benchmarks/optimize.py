@@ -41,6 +41,9 @@ def main() -> int:
     ap.add_argument("--no-screen", action="store_true", help="every start runs max_iter (no screen and polish)")
     ap.add_argument("--no-shipped-start", action="store_true", help="start 0 from the nominal design")
     args = ap.parse_args()
+    from offline_opt.runtime.machine import machine_line
+
+    print(f"optimiser benchmark; {machine_line()}", flush=True)
     if args.constraint_costs or args.profile:
         for name in args.configs:
             extras(name, args)

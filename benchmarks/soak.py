@@ -6,7 +6,9 @@
 Prints the resident memory of the `etiso sim` process every ``--every`` seconds of wall time, its growth
 from the first sample taken after the start-up to the last (target: < 20 MB), the platform's x and theta
 RMS in each tenth of the record (bounded: no window far above the others), and whether the bag holds
-every sample of every topic (the counts in metadata.yaml against duration x fs).
+every sample of every topic (the counts in metadata.yaml against duration x fs), and what the garbage
+collector did (realtime.QuietGC: its young and full collections and their longest pauses).  ``--mode realtime``
+runs the graph on the wall clock, as a rig would for an hour; lockstep runs the same samples faster.
 """
 from __future__ import annotations
 
@@ -41,6 +43,7 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=3600.0, help="sim time, s")
     ap.add_argument("--fs", type=float, default=1024.0)
     ap.add_argument("--every", type=float, default=10.0, help="memory sample period, wall s")
+    ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     args = ap.parse_args(argv)
     from offline_opt.analysis.bag_io import SampleBlockParser, bag_info, stream_messages
 
@@ -50,7 +53,8 @@ def main(argv=None) -> int:
         env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
         t0 = time.perf_counter()
         proc = subprocess.Popen([str(exe), "sim", args.config, "--filters", args.filters, "--duration",
-                                 f"{args.duration:g}", "--fs", f"{args.fs:g}", "--bag", str(bag), "--json"],
+                                 f"{args.duration:g}", "--fs", f"{args.fs:g}", "--bag", str(bag), "--json",
+                                 "--mode", args.mode],
                                 env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         samples = []
         while proc.poll() is None:
@@ -62,8 +66,19 @@ def main(argv=None) -> int:
             print(err[-3000:], file=sys.stderr)
             return proc.returncode
         mem = [(t, m) for t, m in samples if np.isfinite(m) and t > 30.0]  # after the start-up
-        print(f"soak: {args.config}, {args.duration:g} s of sim time at {args.fs:g} Hz in {wall:.0f} s wall "
-              f"({args.duration / wall:.2f}x real time)")
+        import json
+
+        from offline_opt.runtime.machine import machine_line
+
+        report = json.JSONDecoder().raw_decode(out[out.index("{"):])[0]  # --json: the summary (indented)
+        print(f"soak: {args.config}, {args.mode}, {args.duration:g} s of sim time at {args.fs:g} Hz in {wall:.0f} s wall "
+              f"({args.duration / wall:.2f}x real time); {machine_line()}")
+        gc_report = report.get("gc") or {}
+        print(f"garbage collector: {gc_report.get('collections')} young collections (longest "
+              f"{gc_report.get('max_pause_ms', float('nan')):.2f} ms), {gc_report.get('full_collections')} full ones "
+              f"(longest {gc_report.get('max_full_pause_ms', float('nan')):.2f} ms)")
+        if args.mode == "realtime":
+            print(f"deadlines missed: {report.get('missed_deadlines')} of {report.get('steps')}")
         for t, m in samples[:: max(1, len(samples) // 12)]:
             print(f"  t = {t:7.0f} s  RSS {m:7.1f} MiB")
         info = bag_info(bag)

@@ -18,6 +18,33 @@ if not os.environ.get("ETISO_TEST_KEEP_CACHE"):
     os.environ["ETISO_CACHE_DIR"] = tempfile.mkdtemp(prefix="etiso-test-fits-")
 
 
+#: The fits besides the first configuration's that a whole run needs, in about the order it needs them: a
+#: process of their own makes them into the session's cache on the second core while the tests start on the
+#: first one (offline_opt.plant.fit_cache: a test that needs one being made waits for it, then reads it).
+WARM_FITS = [("brs_t360", None), ("omnisens", "paper"), ("brs_t360", "paper"), ("omnisens", "diagonal")]
+_warmer: list = []
+
+
+def pytest_collection_finish(session):
+    # only a run of many tests in a fresh cache gains from it (one module's run would wait on fits it never uses)
+    if os.environ.get("ETISO_TEST_KEEP_CACHE") or len(session.items) < 100 or _warmer:
+        return
+    import subprocess
+
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); from conftest import plant_for, WARM_FITS\n"
+            "for name, kind in WARM_FITS: plant_for(name, kind)\n")
+    _warmer.append(subprocess.Popen([sys.executable, "-c", code, str(Path(__file__).parent)],
+                                    env=dict(os.environ, ETISO_TEST_KEEP_CACHE="1"),  # this session's cache
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+
+
+def pytest_sessionfinish(session, exitstatus):
+    for proc in _warmer:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+
+
 def config_for(name: str, **synthesis):
     """A shipped configuration, its synthesis section changed by ``synthesis`` (e.g. design_plant="diagonal")."""
     import dataclasses

@@ -20,7 +20,11 @@ they copy what they need), so the hot path allocates no message.
 
 Raw subscribers (the recorder) get the message's serialised bytes with zero
 padding (:mod:`offline_opt.runtime.cdr`), the same bytes as a DDS message once its padding is
-zeroed: a lockstep bag is the same with and without the bus.
+zeroed: a lockstep bag is the same with and without the bus.  They are called
+once every other callback of the chain has run, in the order the messages were
+published (the bytes are made at once, so the pooled block goes back as
+before): the recorder's work (a third of a realtime sample's chain) comes after
+the command, off its path.
 
 Callbacks run in the thread that publishes: every publisher on the bus must
 publish from the executor's thread (the realtime runner's clock thread
@@ -68,6 +72,7 @@ class Bus:
         self.topics = frozenset(topics)
         self._subscribers: dict[str, list] = {t: [] for t in self.topics}
         self._queue: collections.deque = collections.deque()
+        self._deferred: collections.deque = collections.deque()  #: (raw callback, bytes), after the chain
         self._draining = False
         self.delivered = 0  #: messages delivered (each once, to every in-process subscriber of its topic)
 
@@ -94,16 +99,20 @@ class Bus:
         if self._draining:
             return
         self._draining = True
-        queue = self._queue
+        queue, deferred = self._queue, self._deferred
         try:
-            while queue:
+            while queue or deferred:
+                if not queue:  # the chain is done (its command out): now the raw subscribers, in publish order
+                    callback, raw = deferred.popleft()
+                    callback(raw)
+                    continue
                 topic, msg, raw_of, release = queue.popleft()
                 raw = None
                 for callback, wants_raw in self._subscribers[topic]:
                     if wants_raw:
                         if raw is None:
                             raw = raw_of(msg)
-                        callback(raw)
+                        deferred.append((callback, raw))
                     else:
                         callback(msg)
                 self.delivered += 1
@@ -111,6 +120,7 @@ class Bus:
                     release(msg)
         except BaseException:
             queue.clear()  # the run is failing: what is queued would be delivered into a graph in an unknown state
+            deferred.clear()
             raise
         finally:
             self._draining = False

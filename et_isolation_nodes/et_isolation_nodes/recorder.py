@@ -27,6 +27,10 @@ as it comes: the analysis names it.
 from __future__ import annotations
 
 import struct
+from array import array
+from collections import defaultdict
+from io import BytesIO
+from itertools import chain
 from pathlib import Path
 
 from rclpy.node import Node
@@ -82,6 +86,7 @@ class Recorder(Node):
                 self.counts[topic] = 0
                 # in-process (sub is None), the bytes come from cdr.BlockEncoder: their padding is zero already
                 self.canonical[topic] = BlockCanonicaliser(zeroed=sub is None)
+        adopt_chunk(self.writer.storage)  # after the connections: their records are in the first chunk
         self.recorded_pub = common.Publisher(self, schema.Step, common.RECORDED)
         from rclpy.serialization import serialize_message
 
@@ -158,7 +163,7 @@ class Recorder(Node):
             self.get_logger().warning("partly re-delivered blocks written from their first new sample: "
                                       + ", ".join(f"{t} {n}" for t, n in sorted(self.trimmed.items())))
         if self.writer.storage is not None:
-            self.writer.close()
+            finish_bag(self.writer)
 
 
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # MCAP Message record: opcode, length, channel, sequence, log and publish time
@@ -182,7 +187,7 @@ def append_message(writer, connection, timestamp: int, data: bytes) -> None:
     chunk.message_start_time = min(timestamp, chunk.message_start_time)
     chunk.message_end_time = max(timestamp, chunk.message_end_time)
     bio = chunk.bio
-    chunk.msgs[cid].append((timestamp, bio.tell()))
+    chunk.msgs[cid].extend((timestamp, bio.tell()))  # flat (log time, offset) pairs: see adopt_chunk
     bio.write(_MESSAGE_HEAD.pack(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
     bio.write(data)
     writer.counts[cid] += 1
@@ -192,41 +197,52 @@ def append_message(writer, connection, timestamp: int, data: bytes) -> None:
         close_chunk(storage)
 
 
-def close_chunk(storage) -> None:
-    """``rosbags``' MCAP ``close_chunk`` (0.11.9), the message index packed in one call: the same bytes.
+_CHUNK_HEAD = struct.Struct("<BQQQQI")  # opcode, record length, start and end time, uncompressed size and CRC (0)
+_INDEX_HEAD = struct.Struct("<BQHI")  # MessageIndex: opcode, record length, channel, the pairs' byte length
 
-    rosbags writes the index of a chunk two integers at a time (about 3 ms for
-    the 2,500 messages of half a second at 1024 Hz, a realtime run's deadline
-    missed three times over at every flush).
+
+def _new_index() -> array:
+    return array("Q")
+
+
+def adopt_chunk(storage) -> None:
+    """Keep the pending chunk's message index as flat arrays of (log time, offset) pairs, as close_chunk packs it.
+
+    rosbags keeps a list of tuples a channel, which its writer packs two integers at a time.  Call once the
+    connections are added (their records are in the first chunk); then write with :func:`append_message`,
+    flush with :func:`close_chunk` and end with :func:`finish_bag`, never with rosbags' own ``write``.
     """
-    from collections import defaultdict
-    from io import BytesIO
-    from itertools import chain
+    chunk = storage.chunk
+    chunk.msgs = defaultdict(_new_index, {cid: array("Q", chain.from_iterable(pairs)) for cid, pairs in chunk.msgs.items()})
 
-    from rosbags.rosbag2.storage_mcap import (PendingChunk, write_record, write_string, write_uint16, write_uint32,
-                                              write_uint64)
+
+def close_chunk(storage) -> None:
+    """``rosbags``' MCAP ``close_chunk`` (0.11.9) with the same bytes: each record written in two calls.
+
+    rosbags copies the chunk into a new buffer (1 ms for 1 MiB) and writes the index of a chunk two integers
+    at a time (about 3 ms for the 2,500 messages of half a second at 1024 Hz, a realtime run's deadline
+    missed three times over at every flush; 1.6 ms at the median with the index packed in one call, the
+    cause of two thirds of a realtime run's misses here).  Here a record is its packed head and its data,
+    and the index is an array's bytes (see :func:`adopt_chunk`).
+    """
+    from rosbags.rosbag2.storage_mcap import PendingChunk, write_string, write_uint16, write_uint32, write_uint64
 
     chunk = storage.chunk
-    rec = BytesIO()
-    write_uint64(rec, chunk.message_start_time)
-    write_uint64(rec, chunk.message_end_time)
-    write_uint64(rec, chunk.bio.tell())
-    write_uint32(rec, 0)
-    compressed = storage.compressor(chunk.bio.getvalue())
-    write_string(rec, storage.compression)
-    write_uint64(rec, len(compressed))
-    rec.write(compressed)
-    chunk_start = storage.bio.tell()
-    write_record(storage.bio, 0x06, rec)
-    chunk_end = storage.bio.tell()
+    data = storage.compressor(chunk.bio.getvalue())
+    name = storage.compression.encode()
+    out = storage.bio
+    chunk_start = out.tell()
+    body = 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(data)
+    out.write(_CHUNK_HEAD.pack(0x06, body, chunk.message_start_time, chunk.message_end_time, chunk.bio.tell(), 0)
+              + struct.pack("<I", len(name)) + name + struct.pack("<Q", len(data)))
+    out.write(data)
+    chunk_end = out.tell()
     offsets = []
-    for cid, msgs in chunk.msgs.items():
-        offsets.append((cid, storage.bio.tell()))
-        rec = BytesIO()
-        write_uint16(rec, cid)
-        write_uint32(rec, len(msgs) * 16)
-        rec.write(struct.pack(f"<{2 * len(msgs)}Q", *chain.from_iterable(msgs)))  # (log time, offset) pairs
-        write_record(storage.bio, 0x07, rec)
+    for cid, pairs in chunk.msgs.items():
+        offsets.append((cid, out.tell()))
+        raw = pairs.tobytes()
+        out.write(_INDEX_HEAD.pack(0x07, 2 + 4 + len(raw), cid, len(raw)))
+        out.write(raw)
     rec = BytesIO()
     write_uint64(rec, chunk.message_start_time)
     write_uint64(rec, chunk.message_end_time)
@@ -236,12 +252,20 @@ def close_chunk(storage) -> None:
     for cid, offset in offsets:
         write_uint16(rec, cid)
         write_uint64(rec, offset)
-    write_uint64(rec, storage.bio.tell() - chunk_end)
+    write_uint64(rec, out.tell() - chunk_end)
     write_string(rec, storage.compression)
-    write_uint64(rec, len(compressed))
+    write_uint64(rec, len(data))
     write_uint64(rec, chunk.bio.tell())
     storage.chunks.append(rec)
-    storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+    storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(_new_index))
+
+
+def finish_bag(writer) -> None:
+    """Close the pending chunk (ours: rosbags' close_chunk cannot read the flat index), then the bag."""
+    storage = writer.storage
+    if storage is not None and storage.chunk.bio.tell():
+        close_chunk(storage)
+    writer.close()
 
 
 def main(args=None) -> int:

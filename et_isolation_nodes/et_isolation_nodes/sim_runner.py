@@ -40,6 +40,9 @@ GRANT_SLICE_S = 0.02
 
 
 class SimRunner(Node):
+    #: realtime in-process: timer ticks a sample period (a tick finds nothing due in a few us)
+    TICKS_PER_SAMPLE = 10
+
     def __init__(self, n_samples: int, fs: float, expected: dict, mode: str = "lockstep", window: int = 1,
                  backlog: int = 8192, stall_timeout_s: float = 30.0, match_timeout_s: float = 60.0, progress=None,
                  max_lag_s: float = 0.5, collect_garbage=None):
@@ -73,6 +76,8 @@ class SimRunner(Node):
         # for the report's percentiles: 8 bytes a sample, 29 MB an hour, all of it written (NaN) here at once.
         self.grant_times = np.zeros(GRANT_RING)
         self.latency = np.full(self.n, np.nan)
+        #: realtime in-process: each sample's whole chain (ground to command), timed around its grant's publish
+        self.chain_s = np.full(self.n if mode == "realtime" else 0, np.nan)
         self.missed = 0
         #: the realtime thread writes granted, grant_times and missed while on_command reads them
         self._lock = threading.Lock()
@@ -158,7 +163,7 @@ class SimRunner(Node):
             self._rt_t0 = time.perf_counter()
             # ten ticks a sample (a tick finds nothing due in a few us): a sample is granted at most a tenth of
             # a period after it is due; the callback grants everything due, however late it runs
-            self._rt_timer = self.create_timer(0.1 / self.fs, self._realtime_tick)
+            self._rt_timer = self.create_timer(1.0 / (self.TICKS_PER_SAMPLE * self.fs), self._realtime_tick)
         else:
             self._thread = threading.Thread(target=self.realtime_loop, daemon=True)
             self._thread.start()
@@ -218,7 +223,9 @@ class SimRunner(Node):
                 self.fail(self._behind_message(k, int(lag_s * self.fs)))
                 return
             self.granted = k
+            t_chain = time.perf_counter()
             self.publish_step(k, self._rt_t0 + k / self.fs)  # the chain runs in this call
+            self.chain_s[k] = time.perf_counter() - t_chain
         if self.granted >= self.n - 1:
             self._rt_timer.cancel()
 
@@ -292,4 +299,8 @@ class SimRunner(Node):
                                    "p99": float(np.percentile(lat, 99) * 1e3) if lat.size else None,
                                    "p99.9": float(np.percentile(lat, 99.9) * 1e3) if lat.size else None,
                                    "max": float(np.max(lat) * 1e3) if lat.size else None})
+            chain = self.chain_s[np.isfinite(self.chain_s)]
+            if chain.size:  # composed: the chain runs inside the grant (with --processes it spans processes)
+                out["chain_ms"] = {"median": float(np.median(chain) * 1e3),
+                                   "p99": float(np.percentile(chain, 99) * 1e3), "max": float(chain.max() * 1e3)}
         return out

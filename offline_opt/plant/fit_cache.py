@@ -10,7 +10,10 @@ SHA-256 of the configuration's values, the bytes of its ground file (an
 the numpy and scipy versions: change any of them and the fits are made
 again.  ``ETISO_NO_CACHE=1`` turns the cache off.  Entries are ``.npz``
 files (read with ``allow_pickle=False``), written atomically; one that
-cannot be read is ignored and replaced.
+cannot be read is ignored and replaced.  Two processes that need the same
+missing entry fit it once: the first holds the entry's lock
+(:func:`fitting`, an advisory ``flock`` released when its process ends,
+however it ends), the other waits for it and then reads its entry.
 
 Examples
 --------
@@ -20,6 +23,7 @@ Examples
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import hashlib
@@ -95,6 +99,37 @@ def load(cfg) -> tuple | None:
             return tuple(out)
     except (OSError, KeyError, ValueError):  # absent, or unreadable: fit again (and replace it)
         return None
+
+
+@contextlib.contextmanager
+def fitting(cfg):
+    """Hold ``cfg``'s entry's lock while its fits are made: another process that wants them waits, then loads.
+
+    A no-op where the cache is off or its folder cannot be written (each process then fits on its own).
+
+    >>> from offline_opt.models.configuration import load_configuration
+    >>> with fitting(load_configuration("omnisens")):
+    ...     pass
+    """
+    import fcntl
+
+    where = cache_dir()
+    handle = None
+    if where is not None:
+        try:
+            where.mkdir(parents=True, exist_ok=True)
+            handle = open(where / f"{cache_key(cfg)}.lock", "a")
+            fcntl.flock(handle, fcntl.LOCK_EX)
+        except OSError:
+            if handle is not None:
+                handle.close()
+            handle = None
+    try:
+        yield
+    finally:
+        if handle is not None:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+            handle.close()
 
 
 def store(cfg, fits: tuple) -> None:

@@ -322,8 +322,12 @@ def _fits(cfg: Configuration) -> tuple:
     cached = fit_cache.load(cfg)
     if cached is not None:
         return cached
-    fits = _fit_all(cfg)
-    fit_cache.store(cfg, fits)
+    with fit_cache.fitting(cfg):  # another process fitting the same entry: wait for it, then read it
+        cached = fit_cache.load(cfg)
+        if cached is not None:
+            return cached
+        fits = _fit_all(cfg)
+        fit_cache.store(cfg, fits)
     return fits
 
 
@@ -506,18 +510,36 @@ def close_loop(P: StateSpace, filters: list[StateSpace], n_u: int = 4) -> StateS
 
 
 def lft_response(P_f: np.ndarray, filters_f: list[np.ndarray], n_u: int = 4) -> np.ndarray:
-    """Closed loop w -> z on a frequency grid from P(j w) and the filters' responses.
+    """Closed loop w -> z on a frequency grid from P(j w), (ny, nu, nf), and the filters' responses.
 
-    Frequency by frequency, T = P11 + P12 K (I - P22 K)^-1 P21 with
-    K = diag(filters), for a frequency-grid objective or a plot; it agrees
-    with :func:`close_loop` to rounding (see the tests).
+    :func:`closed_loop_lft` in the (ny, nu, nf) layout of :meth:`StateSpace.freqresp`, for a plot or a test;
+    it agrees with :func:`close_loop` to rounding (see the tests).
     """
-    ny, nu, nf = P_f.shape
-    nz, nw = ny - n_u, nu - n_u
-    out = np.empty((nz, nw, nf), dtype=complex)
-    for i in range(nf):
-        Pi = P_f[:, :, i]
-        K = np.diag([flt[i] for flt in filters_f])
-        P11, P12, P21, P22 = Pi[:nz, :nw], Pi[:nz, nw:], Pi[nz:, :nw], Pi[nz:, nw:]
-        out[:, :, i] = P11 + P12 @ K @ np.linalg.solve(np.eye(n_u) - P22 @ K, P21)
-    return out
+    T = closed_loop_lft(np.moveaxis(P_f, -1, 0), np.stack([np.asarray(flt) for flt in filters_f], 1), n_u=n_u)
+    return np.moveaxis(T, 0, -1)
+
+
+def closed_loop_lft(P: np.ndarray, Kv: np.ndarray, parts: bool = False, n_u: int = 4):
+    """The closed loop T = P11 + P12 K M P21, M = (I - P22 K)^-1, on a grid: the one place it is formed.
+
+    ``P`` is the generalized plant's response, (nf, ny, nu), its last ``n_u`` outputs the measurements and
+    its last ``n_u`` inputs the filters' outputs (Appendix C's partition: (nf, 6, 10)); ``Kv`` the filters'
+    responses, (nf, n_u), K = diag(Kv).  ``parts``: also a = P12 N and b = M P21 (N = (I - K P22)^-1), whose products
+    with dK are T's derivatives (dT = a dK b), for the gradient.
+
+    >>> P = np.zeros((1, 6, 10), complex); P[0, 0, 0] = 1.0; P[0, 0, 6] = 1.0; P[0, 2, 0] = 1.0
+    >>> P[0, 2, 6] = 0.5                                   # z1 = w + u, y = w + u/2, u = k y
+    >>> T = closed_loop_lft(P, np.array([[1.0, 0, 0, 0]]))
+    >>> complex(T[0, 0, 0])                                # 1 + k / (1 - k/2) at k = 1: 3
+    (3+0j)
+    """
+    nz, nw = P.shape[1] - n_u, P.shape[2] - n_u
+    P11, P12, P21, P22 = P[:, :nz, :nw], P[:, :nz, nw:], P[:, nz:, :nw], P[:, nz:, nw:]
+    eye = np.eye(n_u)
+    Kd = Kv[:, :, None] * eye
+    M = np.linalg.inv(eye - P22 @ Kd)
+    T = P11 + P12 @ Kd @ M @ P21
+    if not parts:
+        return T
+    N = np.linalg.inv(eye - Kd @ P22)
+    return T, P12 @ N, M @ P21

@@ -25,7 +25,7 @@ import dataclasses
 import numpy as np
 import scipy.linalg
 
-from offline_opt.plant.genplant import GeneralizedPlant, lft_matrices
+from offline_opt.plant.genplant import GeneralizedPlant, closed_loop_lft, lft_matrices
 from offline_opt.statespace import balanced_gramians, structural_subsystem
 from .tunable import TunableFilter
 
@@ -205,14 +205,8 @@ class DesignProblem:
         return Kv, dK
 
     def _lft_parts(self, Kv):
-        """T = P11 + P12 K M P21 on the grid, a = P12 N, b = M P21 (M = (I - P22 K)^-1, N = (I - K P22)^-1)."""
-        P = self.Pf
-        P11, P12, P21, P22 = P[:, :2, :6], P[:, :2, 6:], P[:, 2:, :6], P[:, 2:, 6:]
-        eye = np.eye(N_U)
-        Kd = Kv[:, :, None] * eye
-        M = np.linalg.inv(eye - P22 @ Kd)
-        N = np.linalg.inv(eye - Kd @ P22)
-        return P11 + P12 @ Kd @ M @ P21, P12 @ N, M @ P21
+        """T on the grid, a = P12 N and b = M P21 (see :func:`closed_loop_lft`): the gradient's factors."""
+        return closed_loop_lft(self.Pf, Kv, parts=True)
 
     # -- parameters ------------------------------------------------------------------------------
     def pack(self) -> np.ndarray:
@@ -241,9 +235,7 @@ class DesignProblem:
     def _closed_loop_power(self, theta, f: np.ndarray, P: np.ndarray) -> np.ndarray:
         """sum over the noise inputs of |T_w->z(j 2 pi f)|^2, (nf, 2), from P's response P (nf, 6, 10) on f."""
         Kv = np.stack([flt.response_and_jac(np.real(th), f)[0] for flt, th in zip(self.filters, self.split(theta))], 1)
-        Kd = Kv[:, :, None] * np.eye(N_U)
-        T = P[:, :2, :6] + P[:, :2, 6:] @ Kd @ np.linalg.solve(np.eye(N_U) - P[:, 2:, 6:] @ Kd, P[:, 2:, :6])
-        return np.sum(np.abs(T) ** 2, axis=2)
+        return np.sum(np.abs(closed_loop_lft(P, Kv)) ** 2, axis=2)
 
     def output_power(self, theta) -> np.ndarray:
         """|T_w->z(j w_k)|^2 summed over the noise inputs, shape (nf, 2): z1, z2 (the grid H2's integrand)."""

@@ -45,6 +45,19 @@ def test_the_encoder_writes_what_rmw_serialises_with_the_padding_zeroed(frame_id
     assert (back.header.stamp.sec, back.header.stamp.nanosec) == (msg.header.stamp.sec, msg.header.stamp.nanosec)
 
 
+def test_the_raw_subscribers_come_after_the_chain_in_publishing_order():
+    """The recorder (raw) is off the command's path: every plain callback of a chain first, then the raw ones."""
+    from et_isolation_nodes.intra_process import Bus
+
+    bus, seen = Bus({"/sensor", "/command"}), []
+    bus.subscribe("/sensor", lambda raw: seen.append(("recorder", raw)), raw=True)  # subscribed first
+    bus.subscribe("/sensor", lambda m: (seen.append(("controller", m)), bus.publish("/command", m + 1, str)))
+    bus.subscribe("/command", lambda m: seen.append(("plant", m)))
+    bus.subscribe("/command", lambda raw: seen.append(("recorder", raw)), raw=True)
+    bus.publish("/sensor", 1, str)
+    assert seen == [("controller", 1), ("plant", 2), ("recorder", "1"), ("recorder", "2")]
+
+
 def test_a_canonicaliser_follows_a_change_of_layout():
     from offline_opt.runtime import cdr
 
@@ -74,7 +87,7 @@ def test_the_recorders_write_and_flush_give_the_file_that_rosbags_gives(tmp_path
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     from offline_opt.runtime import cdr
-    from et_isolation_nodes.recorder import append_message, close_chunk
+    from et_isolation_nodes.recorder import adopt_chunk, append_message, close_chunk, finish_bag
     from offline_opt.analysis.bag_io import typestore_with_schema
 
     store = typestore_with_schema()
@@ -86,13 +99,17 @@ def test_the_recorders_write_and_flush_give_the_file_that_rosbags_gives(tmp_path
         w = Writer(tmp_path / name / "bag", version=9, storage_plugin=StoragePlugin.MCAP)  # one name: it is inside
         w.open()
         conn = w.add_connection("/platform/motion", "msgs_schema/msg/SampleBlock", typestore=store)
+        if name == "ours":
+            adopt_chunk(w.storage)
         for k, raw in enumerate(msgs):
             write(w, conn, cdr.stamp_of(k, FS), raw)
             if name == "ours" and k % 5000 == 4999:  # the recorder's flush
                 close_chunk(w.storage)
             elif k % 5000 == 4999:
                 w.storage.close_chunk()
-        w.close()
+        for k, raw in enumerate(msgs[:1234]):  # a pending chunk at the end, closed by the bag's close
+            write(w, conn, cdr.stamp_of(40_000 + k, FS), raw)
+        finish_bag(w) if name == "ours" else w.close()
         files.append(((tmp_path / name / "bag" / "bag.mcap").read_bytes(),
                       (tmp_path / name / "bag" / "metadata.yaml").read_text()))
     assert files[0] == files[1]

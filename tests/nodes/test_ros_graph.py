@@ -149,6 +149,9 @@ def test_realtime_reports_deadlines_and_latency(tmp_path, nominal_filters, etiso
     assert 0 <= report["missed_deadlines"] <= n
     lat = report["latency_ms"]
     assert 0 < lat["median"] <= lat["p99"] <= lat["max"]
+    # composed: each sample's whole chain (the recorder's part included) is timed around its grant
+    chain = report["chain_ms"]
+    assert 0 < chain["median"] <= chain["p99"] <= chain["max"]
     # Paced by the wall clock: a realtime run cannot end before its last sample is due (2 s), however fast
     # the machine.  How much later it ends is the machine's business: no upper bound.
     assert report["wall_s"] >= 2.0 - 1.0 / FS

@@ -54,3 +54,32 @@ def test_a_damaged_entry_is_ignored_and_the_cache_can_be_turned_off(cache, monke
     assert fit_cache.cache_dir() is None and fit_cache.load(cfg) is None
     fit_cache.store(cfg, ())  # nothing written, no error
     assert (cache / f"{fit_cache.cache_key(cfg)}.npz").read_bytes() == b"not an npz file"
+
+
+def test_a_second_process_waits_for_the_fit_in_progress_and_reads_it(cache):
+    """Two processes that need the same missing entry fit it once (the first's lock; the second reads)."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    cfg = load_configuration("brs_t360")
+    code = ("import sys\n"
+            "import offline_opt.plant.genplant as g\n"
+            "from offline_opt.models.configuration import load_configuration\n"
+            "def refuse(cfg):\n"
+            "    sys.exit('fitted again')\n"
+            "g._fit_all = refuse\n"
+            "cfg = load_configuration('brs_t360')\n"
+            "print('waiting', flush=True)\n"
+            "print(len(g._fits(cfg)), flush=True)\n")
+    with fit_cache.fitting(cfg):  # this process is "fitting"
+        proc = subprocess.Popen([sys.executable, "-c", code], env=dict(os.environ), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        assert proc.stdout.readline().strip() == "waiting"
+        time.sleep(0.5)
+        assert proc.poll() is None  # blocked on the lock, not fitting
+        fit_cache.store(cfg, ())  # the fits made (an empty set stands in for them)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    assert out.strip() == "0"  # it read this process's entry
