@@ -78,7 +78,7 @@ def main(argv=None) -> int:
               f"{gc_report.get('max_pause_ms', float('nan')):.2f} ms), {gc_report.get('full_collections')} full ones "
               f"(longest {gc_report.get('max_full_pause_ms', float('nan')):.2f} ms)")
         if args.mode == "realtime":
-            print(f"deadlines missed: {report.get('missed_deadlines')} of {report.get('steps')}")
+            print(f"deadlines missed: {report.get('missed_deadlines')} of {report.get('samples')}; per-sample chain {report.get('chain_ms')}")
         for t, m in samples[:: max(1, len(samples) // 12)]:
             print(f"  t = {t:7.0f} s  RSS {m:7.1f} MiB")
         info = bag_info(bag)
