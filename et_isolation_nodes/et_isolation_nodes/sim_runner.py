@@ -76,8 +76,6 @@ class SimRunner(Node):
         # for the report's percentiles: 8 bytes a sample, 29 MB an hour, all of it written (NaN) here at once.
         self.grant_times = np.zeros(GRANT_RING)
         self.latency = np.full(self.n, np.nan)
-        #: realtime in-process: each sample's whole chain (ground to command), timed around its grant's publish
-        self.chain_s = np.full(self.n if mode == "realtime" else 0, np.nan)
         self.missed = 0
         #: the realtime thread writes granted, grant_times and missed while on_command reads them
         self._lock = threading.Lock()
@@ -96,6 +94,9 @@ class SimRunner(Node):
         # than GRANT_SLICE_S, and otherwise at the executor's next event: a cancelled timer, reset (a few us
         # here, but now and then some ms: a slice of 20 ms makes that rare and cheap).
         self._in_process = self.step_pub.bus is not None
+        #: realtime in-process: each sample's whole chain (ground to command), timed around its grant's publish
+        #: (with --processes the chain spans processes and is not timed: nothing allocated for it)
+        self.chain_s = np.full(self.n if mode == "realtime" and self._in_process else 0, np.nan)
         self._grant_timer = self.create_timer(1e-9, self._deferred_grant)
         self._grant_timer.cancel()
         self._slice_start = 0.0  #: when the executor callback that runs the current chain began
