@@ -217,6 +217,62 @@ def _cmd_analyze(args) -> int:
     return 0
 
 
+def _cmd_identify(args) -> int:
+    from offline_opt.analysis.identify import identify
+
+    r = identify(args.bags, args.out, config=args.config, channel=args.channel, band_hz=tuple(args.band),
+                 min_coherence=args.min_coherence, segment_s=args.segment_s, settle_s=args.settle_s,
+                 force=args.force)
+    print(f"etiso identify: {len(r['bags'])} bag(s) of {r['config']} at {r['fs_hz']:g} Hz, loop "
+          f"{'closed' if r['loop_closed'] else 'open'}, {', '.join(r['inputs'])} -> {r['output']}; "
+          f"{r['bins_used']} bins of {r['band_hz'][0]:g}-{r['band_hz'][1]:g} Hz with coherence > {r['min_coherence']:g}")
+    for b in r["bags"]:
+        print(f"  {b['bag']}: {b['kind']} on {', '.join(b['excited'])}, {b['averages']} averages ({b['estimator']})")
+    for name, v in r["fit"].items():
+        print(f"  {name:<14} {v['value']:.6g}  +- {100 * v['relative_std']:.2g} %   configured {v['configured']:.6g} "
+              f"(ratio {v['ratio']:.4f})")
+    c, fz = r["response_vs_configured"], r["response_vs_fitted"]
+    print(f"  response against the configured model: worst {c['worst_db']:.3f} dB, {c['worst_deg']:.2f} deg; "
+          f"against the fit: {fz['worst_db']:.3f} dB, {fz['worst_deg']:.2f} deg (chi2/dof {r['chi2_reduced']:.3g})")
+    for name in ("identify.json", "responses.npz", "identified.yaml"):
+        print(f"  wrote {Path(args.out) / name}")
+    return 0
+
+
+def _cmd_huddle(args) -> int:
+    from offline_opt.analysis.huddle import huddle
+
+    r = huddle(args.bag, args.out, config=args.config, segment_s=args.segment_s, band_hz=tuple(args.band),
+               force=args.force)
+    w = r["welch"]
+    print(f"etiso huddle: {r['bag']} ({r['config']}): three {r['kind']} sensors, {r['duration_s']:.0f} s, Welch "
+          f"{w['segment_s']:g} s segments, {w['averages']} averages; self-noise / model in 1/6-decade bands of "
+          f"{r['bands_hz'][0]:g}-{r['bands_hz'][-1]:g} Hz")
+    for channel, c in r["channels"].items():
+        for inst in c["instruments"]:
+            worst = "-" if inst["worst_db"] is None else f"{inst['worst_db']:.2f} dB"
+            print(f"  {channel} ({c['source']}) {inst['topic']}: worst {worst}, "
+                  f"{inst['bands_resolved']}/{len(r['bands_hz']) - 1} bands resolved")
+        print(f"  wrote {Path(args.out) / c['noise_file']}")
+    print(f"  wrote {Path(args.out) / 'huddle.json'}")
+    return 0
+
+
+def _cmd_redesign(args) -> int:
+    from offline_opt.analysis.redesign import redesign
+
+    r = redesign(args.bags, args.out, args.from_config, ground_bag=args.ground_bag, settle_s=args.settle_s,
+                 huddle_segment_s=args.segment_s, force=args.force)
+    print(f"etiso redesign: {r['from']} made again from {len(r['bags'])} bag(s)")
+    for key, v in r["replaced"].items():
+        shown = f"{v['value']:.6g} (was {v['was']:.6g})" if "value" in v else v["file"]
+        print(f"  {key}: {shown}")
+    out = Path(args.out)
+    print(f"  wrote {out / 'redesign.yaml'} and {out / 'redesign.json'}")
+    print(f"  next: etiso optimize {out / 'redesign.yaml'} --out {out / 'design'}")
+    return 0
+
+
 class _DefaultsShown(argparse.HelpFormatter):
     """Each option's default after its help line, unless it has none (None, a flag's False)."""
 
@@ -302,6 +358,49 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--force", action="store_true",
                    help="overwrite an existing analysis in --out; analyse with a --config or --filters other than the run's")
     a.set_defaults(func=_cmd_analyze)
+    i = sub.add_parser("identify", help="the platform's response from bags with an excitation (etiso sim --excite), "
+                                        "its parameters fitted; writes identified.yaml")
+    i.add_argument("bags", nargs="+", metavar="BAG", help="bags that etiso sim --excite recorded (with the loop "
+                                                         "closed, both actuators excited across them)")
+    i.add_argument("--out", required=True, help="folder for identify.json, responses.npz and identified.yaml")
+    i.add_argument("--config", help="the configuration the fit starts from (default: the bags' run's)")
+    i.add_argument("--channel", choices=("hoqi", "platform"), default="hoqi",
+                   help="the platform's motion as read: the HoQI (x - x_g, theta - theta_g, as a rig measures "
+                        "it) or the graph's true inertial motion")
+    i.add_argument("--band", type=float, nargs=2, default=(0.1, 100.0), metavar=("F_LO", "F_HI"),
+                   help="the fit's band, Hz")
+    i.add_argument("--min-coherence", type=float, default=0.9,
+                   help="an element's bins whose equivalent coherence (from its random error) is below this are left out")
+    i.add_argument("--segment-s", type=float, default=64.0,
+                   help="white excitation: Welch's Hann segment, s (a sweep's segment is its period)")
+    i.add_argument("--settle-s", type=float, metavar="S",
+                   help="sweep: the start-up left out, rounded up to whole periods (default: 8 decay times of "
+                        "the open platform's slowest mode; with the loop closed its modes are damped, and less "
+                        "will do)")
+    i.add_argument("--force", action="store_true", help="overwrite an identification in --out")
+    i.set_defaults(func=_cmd_identify)
+    h = sub.add_parser("huddle", help="each of three co-located sensors' self-noise (three-channel method) from a "
+                                      "bag of etiso sim --huddle KIND, beside the configured model")
+    h.add_argument("bag", help="a bag that etiso sim --huddle KIND recorded")
+    h.add_argument("--out", required=True, help="folder for huddle.json and the noise_<source>.json files")
+    h.add_argument("--config", help="the configuration whose models the noise is set beside (default: the run's)")
+    h.add_argument("--segment-s", type=float, default=64.0, help="Welch's Hann segment, s (half overlapping)")
+    h.add_argument("--band", type=float, nargs=2, default=(0.1, 100.0), metavar=("F_LO", "F_HI"),
+                   help="the compared band, Hz")
+    h.add_argument("--force", action="store_true", help="overwrite a huddle analysis in --out")
+    h.set_defaults(func=_cmd_huddle)
+    d = sub.add_parser("redesign", help="a configuration made from bags: the platform from excitations (identify), "
+                                        "the sensors' noise from huddles; for etiso optimize")
+    d.add_argument("bags", nargs="+", metavar="BAG", help="bags of etiso sim --excite and/or --huddle")
+    d.add_argument("--from", dest="from_config", required=True, metavar="CONFIG",
+                   help="the configuration the bags' runs started from: what is not measured stays as it says")
+    d.add_argument("--out", required=True, help="folder for redesign.yaml, redesign.json and the analyses")
+    d.add_argument("--ground-bag", metavar="BAG",
+                   help="also take the ground's x from this bag (its platform motion minus the HoQI's reading)")
+    d.add_argument("--settle-s", type=float, metavar="S", help="as etiso identify --settle-s")
+    d.add_argument("--segment-s", type=float, default=64.0, help="as etiso huddle --segment-s")
+    d.add_argument("--force", action="store_true", help="overwrite a redesign in --out")
+    d.set_defaults(func=_cmd_redesign)
     for plugin in _command_plugins():
         plugin(sub)
     return parser

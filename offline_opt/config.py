@@ -220,6 +220,33 @@ def require_asd_table(where: str, prefix: str, freq_name: str, asd_name: str, fr
         raise _fail(where, fk, "frequencies must be strictly increasing")
 
 
+def read_json_table(path, asd_key: str, made_by: str, where: str = "", key: str = ""):
+    """The (freq_hz, values) lists of a JSON table file (``freq_hz`` and ``asd_key``) as float arrays.
+
+    ``made_by`` names the command that writes such files, for the message when the keys are not there;
+    ``where`` and ``key`` (the configuration file and key that named it) prefix a file that cannot be read.
+    The caller checks the values (:func:`require_asd_table`).
+    """
+    import json
+
+    import numpy as np
+
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except OSError as exc:
+        named = f"{where or path}: {key + ': ' if key else ''}"
+        raise ConfigError(f"{named}cannot read {path} ({exc.strerror or exc})") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ConfigError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(doc, dict) or "freq_hz" not in doc or asd_key not in doc:
+        raise ConfigError(f"{path}: expected the JSON of {made_by} (keys freq_hz, {asd_key})")
+    try:
+        return np.asarray(doc["freq_hz"], float), np.asarray(doc[asd_key], float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{path}: freq_hz, {asd_key}: not lists of numbers") from None
+
+
 def read_yaml(path: str | Path) -> dict:
     """Read a YAML file safely; errors name the file."""
     path = Path(path)

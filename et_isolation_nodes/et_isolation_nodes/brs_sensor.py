@@ -8,12 +8,13 @@ from .sensor_node import SensorNode
 class BrsSensor(SensorNode):
     node_name = "brs_sensor"
     topic = common.BRS
+    kind = "brs"
     needs_ground = False
 
-    def make_emulator(self, cfg, fs, seed, calibration):
+    def make_emulator(self, cfg, fs, seed, calibration, name):
         from offline_opt.models.emulation import inertial_theta_emulator
 
-        return inertial_theta_emulator(cfg, fs, seed, "brs", calibration=calibration[0])
+        return inertial_theta_emulator(cfg, fs, seed, name, calibration=calibration[0])
 
 
 def main(args=None) -> int:

@@ -55,6 +55,24 @@ def register(sub) -> None:
     r.add_argument("--progress", action="store_true", help="a progress bar on stderr, in sim-seconds")
     r.add_argument("--force", action="store_true", help="run filters designed for another configuration")
     r.add_argument("--progress-position", type=int, default=0, help=argparse.SUPPRESS)
+    r.add_argument("--excite", action="append", default=[], metavar="CHANNEL", choices=("force_x", "torque_y"),
+                   help="add a seeded excitation to this actuator channel (force_x, N; torque_y, N m; repeatable: "
+                        "each channel its own uncorrelated stream), recorded on /excitation, for etiso identify")
+    r.add_argument("--excite-kind", choices=("white", "sweep"), default="white",
+                   help="white: Gaussian, flat over the band; sweep: a logarithmic chirp over the band, repeated")
+    r.add_argument("--excite-amplitude", type=float, default=10.0, metavar="RMS",
+                   help="RMS of each excited channel over its band, in its SI unit (N or N m)")
+    r.add_argument("--excite-band", type=float, nargs=2, default=(0.05, 200.0), metavar=("F_LO", "F_HI"),
+                   help="the excitation's band, Hz")
+    r.add_argument("--excite-period", type=float, default=32.0, metavar="S",
+                   help="sweep: the length of one chirp from F_LO to F_HI, s")
+    r.add_argument("--open-loop", action="store_true",
+                   help="the controller runs but its commands are not applied: the platform moves with the "
+                        "ground and the excitation alone")
+    r.add_argument("--huddle", choices=("hoqi", "omnisens", "t360", "brs"), metavar="KIND",
+                   help="three more KIND sensors (hoqi, omnisens, t360 or brs: one the configuration has) side by "
+                        "side on the platform, each with its own seeded noise, recorded on /huddle/KIND_0..2 for "
+                        "etiso huddle (composed runs only)")
     r.set_defaults(func=_cmd_sim)
 
     p = sub.add_parser("replay", help="feed a bag's sensor topics to a fresh controller; compare its commands")
@@ -104,7 +122,8 @@ def _cmd_sim(args) -> int:
                          await_subscribers=tuple(args.await_subscriber), rt_priority=args.rt_priority,
                          cpus=_cpus(args.cpus),
                          domain_id=args.domain_id,
-                         progress=progress, force=args.force)
+                         progress=progress, force=args.force, excitation=_excitation(args),
+                         loop_closed=not args.open_loop, huddle=args.huddle or "")
     finally:
         if bar is not None:
             bar.close()
@@ -129,6 +148,16 @@ def _cmd_sim(args) -> int:
     if report.get("error"):
         print(f"etiso sim: error: {report['error']}", file=sys.stderr)
     return int(report.get("exit_code", 0))
+
+
+def _excitation(args):
+    """The run's ExcitationSpec from the --excite options (None without --excite)."""
+    if not args.excite:
+        return None
+    from offline_opt.runtime.excitation import ExcitationSpec
+
+    return ExcitationSpec(channels=tuple(args.excite), kind=args.excite_kind, amplitude=args.excite_amplitude,
+                          band_hz=tuple(args.excite_band), period_s=args.excite_period)
 
 
 def _cpus(text: str):

@@ -14,6 +14,10 @@ topic                      channels (units)       published by
 /controller/command        force_x (N),           controller: applied to the platform
                            torque_y (N m)
 /controller/status         ControllerStatus       controller
+/excitation                force_x (N) and/or     plant_sim, with ``--excite``: what was added
+                           torque_y (N m)         to the actuators at each sample
+/huddle/KIND_I             the KIND's channels    the I-th (0-2) of three KIND sensors side by side,
+                                                  with ``--huddle KIND`` (not read by the controller)
 /sim/step                  Step                   the runner: samples granted up to ``index``
 /sim/recorded              Step                   recorder: last index written on every topic
 =========================  =====================  ==========================================
@@ -30,10 +34,23 @@ COMMAND = "/controller/command"
 STATUS = "/controller/status"
 STEP = "/sim/step"
 RECORDED = "/sim/recorded"
+EXCITATION = "/excitation"
+#: The sensors a huddle test can place three of (etiso sim --huddle KIND): KIND -> the sensor node.
+HUDDLE_NODES = {"hoqi": "hoqi_sensor", "omnisens": "omnisens_sensor", "t360": "t360_sensor", "brs": "brs_sensor"}
+HUDDLE_SIZE = 3
+
+
+def huddle_topic(kind: str, index: int) -> str:
+    """The topic of the ``index``-th of a huddle's three ``kind`` sensors."""
+    return f"/huddle/{kind}_{index}"
+
 
 #: The ROS type of each topic of the graph.
 TOPIC_TYPES = {
-    **{t: "msgs_schema/msg/SampleBlock" for t in (GROUND, PLATFORM, HOQI, OMNISENS, T360, BRS, COMMAND)},
+    **{t: "msgs_schema/msg/SampleBlock" for t in (GROUND, PLATFORM, HOQI, OMNISENS, T360, BRS, COMMAND,
+                                                            EXCITATION,
+                                                            *(huddle_topic(k, i) for k in HUDDLE_NODES
+                                                              for i in range(HUDDLE_SIZE)))},
     STATUS: "msgs_schema/msg/ControllerStatus", STEP: "msgs_schema/msg/Step", RECORDED: "msgs_schema/msg/Step",
 }
 

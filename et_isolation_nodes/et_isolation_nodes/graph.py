@@ -25,7 +25,11 @@ class NodeSpec:
 
 def build_graph(config: str, filters: str, bag: str, fs: float, seed: int, ground_source: str = "model",
                 ground_path: str = "", kind: str | None = None, mode: str = "lockstep",
-                ground_response: str = "", samples: int = 0) -> list[NodeSpec]:
+                ground_response: str = "", samples: int = 0, excitation: str = "",
+                loop_closed: bool = True, huddle: str = "") -> list[NodeSpec]:
+    """The nodes of a run.  ``excitation``: an ExcitationSpec's JSON (offline_opt.runtime.excitation), added by
+    the plant to its actuators and recorded on /excitation; ``loop_closed`` False: the commands are not applied;
+    ``huddle``: a sensor kind (common_topics.HUDDLE_NODES) of which three more sit on the platform, recorded."""
     if kind is None:
         from offline_opt.models.configuration import load_configuration
 
@@ -38,19 +42,33 @@ def build_graph(config: str, filters: str, bag: str, fs: float, seed: int, groun
         NodeSpec("ground_playback", {**base, "seed": int(seed), "source": ground_source, "path": ground_path,
                                      "response": ground_response},
                  (t.GROUND,), (t.STEP,)),
-        NodeSpec("plant_sim", dict(base), (t.PLATFORM,), (t.GROUND, t.COMMAND)),
+        NodeSpec("plant_sim", {**base, "seed": int(seed), "excitation": excitation, "loop_closed": bool(loop_closed)},
+                 (t.PLATFORM,) + ((t.EXCITATION,) if excitation else ()), (t.GROUND, t.COMMAND)),
         NodeSpec("hoqi_sensor", {**base, "seed": int(seed)}, (t.HOQI,), (t.PLATFORM, t.GROUND)),
     ]
     nodes += [NodeSpec(name, {**base, "seed": int(seed)}, (topic,), (t.PLATFORM,)) for name, topic in inertial]
+    huddle_topics = ()
+    if huddle:
+        node = t.HUDDLE_NODES[huddle]
+        huddle_topics = tuple(t.huddle_topic(huddle, i) for i in range(t.HUDDLE_SIZE))
+        inputs = (t.PLATFORM, t.GROUND) if huddle == "hoqi" else (t.PLATFORM,)
+        nodes += [NodeSpec(node, {**base, "seed": int(seed), "huddle_index": i}, (topic,), inputs)
+                  for i, topic in enumerate(huddle_topics)]
     sensor_set = tuple(dict.fromkeys((t.HOQI, sensors["x"], sensors["theta"])))
     nodes.append(NodeSpec("controller", {"filters": filters, "sensors": kind, "fs": float(fs),
                                          "missing_after": 2 if mode == "realtime" else 0},
                           (t.COMMAND, t.STATUS), sensor_set + (t.STEP,)))
-    recorded = (t.GROUND, t.PLATFORM) + sensor_set + (t.COMMAND, t.STATUS)
+    recorded = ((t.GROUND, t.PLATFORM) + sensor_set + (t.COMMAND, t.STATUS) + ((t.EXCITATION,) if excitation else ())
+                + huddle_topics)
     import json
 
-    run_info = json.dumps({"config": config, "filters": filters, "fs_hz": float(fs), "seed": int(seed), "mode": mode,
-                           "sensors": kind, "ground_source": ground_source})
+    info = {"config": config, "filters": filters, "fs_hz": float(fs), "seed": int(seed), "mode": mode,
+            "sensors": kind, "ground_source": ground_source}
+    if excitation or not loop_closed:  # only then, so that the bags of the other runs keep their bytes
+        info.update(excitation=json.loads(excitation) if excitation else None, loop_closed=bool(loop_closed))
+    if huddle:
+        info["huddle"] = huddle
+    run_info = json.dumps(info)
     nodes.append(NodeSpec("recorder", {"bag": bag, "topics": list(recorded), "run_info": run_info,
                                        "samples": int(samples)}, (t.RECORDED,),
                           recorded))

@@ -8,12 +8,13 @@ from .sensor_node import SensorNode
 class HoqiSensor(SensorNode):
     node_name = "hoqi_sensor"
     topic = common.HOQI
+    kind = "hoqi"
     needs_ground = True
 
-    def make_emulator(self, cfg, fs, seed, calibration):
+    def make_emulator(self, cfg, fs, seed, calibration, name):
         from offline_opt.models.emulation import hoqi_emulator
 
-        return hoqi_emulator(cfg, fs, seed, calibration=tuple(calibration[:2]))
+        return hoqi_emulator(cfg, fs, seed, calibration=tuple(calibration[:2]), name=name)
 
 
 def main(args=None) -> int:

@@ -5,6 +5,12 @@ inertial motion on /platform/motion.  Sample k is published once ground
 sample k and the command of sample k-1 are in (the controller's one-sample
 compute delay: the command computed from sample k-1 is held over [k, k+1)),
 so the output does not depend on message timing.
+
+``excitation`` (JSON of :class:`offline_opt.runtime.excitation.ExcitationSpec`, '' for none): a seeded
+signal added to force_x and/or torque_y, sample k held over [k, k+1) with the command of sample k-1, and
+published on /excitation with index k.  ``loop_closed`` false: the commands are waited for (the graph
+stays in step) but not applied, so the platform is driven by the excitation and the ground alone (the
+controller's output switched off, as a front end does to measure the open platform).
 """
 from __future__ import annotations
 
@@ -14,7 +20,7 @@ from . import common
 
 
 class PlantSim(Node):
-    DEFAULTS = {"config": "omnisens", "fs": 1024.0}
+    DEFAULTS = {"config": "omnisens", "fs": 1024.0, "seed": 0, "excitation": "", "loop_closed": True}
 
     def __init__(self, params: dict | None = None):
         super().__init__("plant_sim", parameter_overrides=common.overrides(params))
@@ -22,6 +28,7 @@ class PlantSim(Node):
 
         from offline_opt.models.configuration import load_configuration
         from offline_opt.plant.discretise import sampled_platform
+        from offline_opt.runtime.excitation import Excitation, ExcitationSpec
 
         p = common.declare(self, self.DEFAULTS)
         self.Block = SampleBlock
@@ -30,6 +37,13 @@ class PlantSim(Node):
         self.ground: dict[int, tuple] = {}
         self.commands: dict[int, tuple] = {-1: (0.0, 0.0)}
         self.k = 0
+        self.loop_closed = bool(p["loop_closed"])
+        spec = ExcitationSpec.from_json(p["excitation"])
+        self.excitation = Excitation(spec, self.fs, int(p["seed"])) if spec is not None else None
+        #: where each excited channel adds: 0 force_x, 1 torque_y
+        self._excited = tuple(("force_x", "torque_y").index(c) for c in spec.channels) if spec else ()
+        self.excitation_pub = (common.BlockPublisher(self, SampleBlock, common.EXCITATION, self.fs, spec.channels,
+                                                     spec.units(), "plant_sim") if spec is not None else None)
         self.pub = common.BlockPublisher(self, SampleBlock, common.PLATFORM, self.fs, ("x", "theta"), ("m", "rad"),
                                          "plant_sim")
         common.subscribe(self, SampleBlock, common.GROUND, self.on_ground)
@@ -50,8 +64,14 @@ class PlantSim(Node):
             k = self.k
             self.pub.publish(k, self.platform.output())
             g = self.ground.pop(k)
-            force, torque = self.commands.pop(k - 1)
-            self.platform.advance(g[0], g[1], force, torque)
+            command = self.commands.pop(k - 1)
+            drive = list(command) if self.loop_closed else [0.0, 0.0]
+            if self.excitation is not None:
+                e = self.excitation.next()
+                for where, value in zip(self._excited, e):
+                    drive[where] += value
+                self.excitation_pub.publish(k, e)
+            self.platform.advance(g[0], g[1], drive[0], drive[1])
             self.k += 1
 
 

@@ -1,7 +1,9 @@
 """The shared body of the sensor-emulation nodes: platform (and ground) motion in, instrument output out.
 
 Each sensor publishes sample k on its topic once it has platform sample k
-(and, for the HoQI, ground sample k), with its seeded self-noise.
+(and, for the HoQI, ground sample k), with its seeded self-noise.  ``huddle_index`` 0-2 (composed runs
+only: the node's name comes from it): one of a huddle test's three sensors of this kind, named
+``<node>_huddle<i>``, publishing on /huddle/<kind>_<i>, with noise streams of its own.
 """
 from __future__ import annotations
 
@@ -11,13 +13,16 @@ from . import common
 
 
 class SensorNode(Node):
-    DEFAULTS = {"config": "omnisens", "fs": 1024.0, "seed": 0, "calibration": [1.0, 1.0]}
+    DEFAULTS = {"config": "omnisens", "fs": 1024.0, "seed": 0, "calibration": [1.0, 1.0], "huddle_index": -1}
     node_name = ""
     topic = ""
+    kind = ""  #: the instrument's name: its noise streams' and its huddle topic's
     needs_ground = False
 
     def __init__(self, params: dict | None = None):
-        super().__init__(self.node_name, parameter_overrides=common.overrides(params))
+        huddle = int((params or {}).get("huddle_index", -1))
+        name = self.node_name if huddle < 0 else f"{self.node_name}_huddle{huddle}"
+        super().__init__(name, parameter_overrides=common.overrides(params))
         from msgs_schema.msg import SampleBlock
 
         from offline_opt.models.configuration import load_configuration
@@ -25,8 +30,11 @@ class SensorNode(Node):
         p = common.declare(self, self.DEFAULTS)
         self.Block = SampleBlock
         self.fs = float(p["fs"])
+        if huddle >= 0:
+            self.topic = common.huddle_topic(self.kind, huddle)
         self.emulator = self.make_emulator(load_configuration(p["config"]), self.fs, int(p["seed"]),
-                                           [float(c) for c in p["calibration"]])
+                                           [float(c) for c in p["calibration"]],
+                                           self.kind if huddle < 0 else f"{self.kind}.huddle{huddle}")
         self.platform: dict[int, tuple] = {}
         self.ground: dict[int, tuple] = {}
         self.k = 0
@@ -36,7 +44,8 @@ class SensorNode(Node):
         if self.needs_ground:
             common.subscribe(self, SampleBlock, common.GROUND, self.on_ground)
 
-    def make_emulator(self, cfg, fs, seed, calibration):
+    def make_emulator(self, cfg, fs, seed, calibration, name):
+        """The instrument; ``name`` names its noise streams (the same name and seed, the same noise)."""
         raise NotImplementedError
 
     def on_platform(self, msg) -> None:

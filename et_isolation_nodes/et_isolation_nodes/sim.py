@@ -39,11 +39,28 @@ def preflight(config: str, filters: str, bag: str, fs: float, duration: float, f
     Path(bag).parent.mkdir(parents=True, exist_ok=True)
 
 
+def _check_huddle(config: str, huddle: str, processes: bool) -> None:
+    """A huddle of a sensor kind the configuration has, in a composed run (its nodes share one registry name)."""
+    from offline_opt.models.configuration import load_configuration
+
+    from .common_topics import HUDDLE_NODES
+
+    carried = {"omnisens": ("hoqi", "omnisens"), "brs_t360": ("hoqi", "t360", "brs")}[load_configuration(config).sensors.kind]
+    if huddle not in HUDDLE_NODES:
+        raise ConfigError(f"--huddle: expected one of {', '.join(HUDDLE_NODES)}, got {huddle!r}")
+    if huddle not in carried:
+        raise ConfigError(f"--huddle {huddle}: the configuration {config} has no {huddle} (its sensors: "
+                          f"{', '.join(carried)})")
+    if processes:
+        raise ConfigError("--huddle: runs composed only (drop --processes)")
+
+
 def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, bag: str, mode: str = "lockstep",
             processes: bool = False, window: int = 64, domain_id: int | None = None, allow_network: bool = False,
             log=None, ground: str = "model", ground_path: str = "", progress=None, force: bool = False,
             ground_response: str = "", max_lag_s: float = 0.5, intra_process: bool = True,
-            await_subscribers=(), rt_priority: int | None = None, cpus: set[int] | None = None) -> dict:
+            await_subscribers=(), rt_priority: int | None = None, cpus: set[int] | None = None,
+            excitation=None, loop_closed: bool = True, huddle: str = "") -> dict:
     """Run the graph for ``duration`` s of sim time and record the bag; the runner's report.
 
     ``progress(commands_in, n_samples)`` is called about 20 times a second.
@@ -51,9 +68,16 @@ def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, ba
     message through DDS.  ``await_subscribers``: topics on which a subscriber outside the graph must be
     matched before the run starts (it then sees every message).  ``rt_priority``, ``cpus``: SCHED_FIFO
     and CPU affinity for every process of the graph (:mod:`.realtime`; refused: said once, run on).
+    ``excitation``: an :class:`~offline_opt.runtime.excitation.ExcitationSpec` added to the actuators (checked
+    before anything starts); ``loop_closed`` False: the controller runs, its commands are not applied.
+    ``huddle``: three more sensors of this kind side by side on the platform (composed runs only).
     """
     if not max_lag_s > 0:
         raise ConfigError(f"--max-lag: must be > 0 s, got {max_lag_s:g}")
+    if excitation is not None:
+        excitation.validate(fs)
+    if huddle:
+        _check_huddle(config, huddle, processes)
     preflight(config, filters, bag, fs, duration, force)
     if ground != "model" and not Path(ground_path).exists():
         raise ConfigError(f"--ground-path: {ground_path!r} does not exist (ground source {ground})")
@@ -74,7 +98,9 @@ def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, ba
     nodes = build_graph(config, str(Path(filters).resolve()), str(Path(bag).resolve()), fs, seed, mode=mode,
                         ground_source=ground, ground_path=str(Path(ground_path).resolve()) if ground_path else "",
                         ground_response=str(Path(ground_response).resolve()) if ground_response else "",
-                        samples=int(round(duration * fs)))
+                        samples=int(round(duration * fs)),
+                        excitation=excitation.to_json() if excitation is not None else "", loop_closed=loop_closed,
+                        huddle=huddle)
     n = int(round(duration * fs))
     if domain_id is None:  # the caller's ROS_DOMAIN_ID if set (to meet real sensors), else one of our own
         env_id = os.environ.get("ROS_DOMAIN_ID", "")

@@ -8,12 +8,13 @@ from .sensor_node import SensorNode
 class T360Sensor(SensorNode):
     node_name = "t360_sensor"
     topic = common.T360
+    kind = "t360"
     needs_ground = False
 
-    def make_emulator(self, cfg, fs, seed, calibration):
+    def make_emulator(self, cfg, fs, seed, calibration, name):
         from offline_opt.models.emulation import inertial_x_emulator
 
-        return inertial_x_emulator(cfg, fs, seed, "t360", calibration=calibration[0])
+        return inertial_x_emulator(cfg, fs, seed, name, calibration=calibration[0])
 
 
 def main(args=None) -> int:

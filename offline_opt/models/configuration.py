@@ -29,6 +29,21 @@ NAMED = ("omnisens", "brs_t360")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
+class NoiseFiles:
+    """Measured self-noise ASDs (the ``noise_<source>.json`` of etiso huddle), each in place of its model.
+
+    A path is taken from the configuration file's folder when relative.  Within the file's frequencies its
+    values are used (log-log interpolated); beyond them the model's shape is held to the file's end value
+    (offline_opt.models.noise_models.NoiseModels.measured).
+    """
+
+    hoqi_x: str | None = None  #: the HoQI's readout; its tilt pair's is this over the lever arm, as in the model
+    inertial_x: str | None = None
+    inertial_theta: str | None = None
+    sources: Sources = Sources()
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class SensorsParams:
     """Which inertial sensors the platform carries, and the ISI displacement sensors' geometry."""
 
@@ -37,6 +52,7 @@ class SensorsParams:
     reference_mass: ReferenceMassParams | None = None
     brs: BrsParams | None = None
     t360: T360Params | None = None
+    noise_files: NoiseFiles | None = None  #: measured self-noise in place of the models (etiso huddle)
     sources: Sources = Sources()
 
     def validate(self, where: str, prefix: str) -> None:
@@ -195,4 +211,20 @@ def load_configuration(name_or_path: str) -> Configuration:
         raise ConfigError(f"{path}: path: unknown key")
     cfg = load_mapping(Configuration, data, where=str(path))
     ground_model(cfg.ground, path.parent)  # the ground's files (a site's, an asd_file) read and checked now
+    if cfg.sensors.noise_files is not None:  # and the measured noises'
+        from .noise_files import read_noise_file
+
+        for name, file in noise_file_paths(cfg.sensors.noise_files, path.parent).items():
+            read_noise_file(file, where=f"{path}: sensors.noise_files.{name}")
     return dataclasses.replace(cfg, path=str(path))
+
+
+def noise_file_paths(files: NoiseFiles, config_dir) -> dict[str, Path]:
+    """source name -> the measured noise file's path (relative ones from ``config_dir``), for those given."""
+    out = {}
+    for name in ("hoqi_x", "inertial_x", "inertial_theta"):
+        value = getattr(files, name)
+        if value:
+            p = Path(value)
+            out[name] = p if p.is_absolute() else Path(config_dir) / p
+    return out

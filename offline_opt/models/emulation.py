@@ -30,9 +30,10 @@ def _stream(cfg: Configuration, name: str, fs: float, seed: int, stream: str, ta
     return ColoredNoise(lambda f: src.asd(models, f), fs, stream_seed(seed, stream), taps)
 
 
-def hoqi_emulator(cfg: Configuration, fs: float, seed: int, taps: int = 2**18, calibration=(1.0, 1.0)) -> HoqiEmulator:
-    return HoqiEmulator(_stream(cfg, "hoqi_x", fs, seed, "hoqi.x", taps),
-                        _stream(cfg, "hoqi_theta", fs, seed, "hoqi.theta", taps), calibration)
+def hoqi_emulator(cfg: Configuration, fs: float, seed: int, taps: int = 2**18, calibration=(1.0, 1.0),
+                  name: str = "hoqi") -> HoqiEmulator:
+    return HoqiEmulator(_stream(cfg, "hoqi_x", fs, seed, f"{name}.x", taps),
+                        _stream(cfg, "hoqi_theta", fs, seed, f"{name}.theta", taps), calibration)
 
 
 def inertial_x_emulator(cfg: Configuration, fs: float, seed: int, name: str, taps: int = 2**18,
@@ -48,10 +49,10 @@ def inertial_theta_emulator(cfg: Configuration, fs: float, seed: int, name: str,
 
 
 def omnisens_emulator(cfg: Configuration, fs: float, seed: int, taps: int = 2**18,
-                      calibration=(1.0, 1.0)) -> OmnisensEmulator:
+                      calibration=(1.0, 1.0), name: str = "omnisens") -> OmnisensEmulator:
     """OmniSens: x (with tilt coupling) and theta from one reference mass, independent noise per channel."""
-    return OmnisensEmulator(inertial_x_emulator(cfg, fs, seed, "omnisens", taps, calibration[0]),
-                            inertial_theta_emulator(cfg, fs, seed, "omnisens", taps, calibration[1]))
+    return OmnisensEmulator(inertial_x_emulator(cfg, fs, seed, name, taps, calibration[0]),
+                            inertial_theta_emulator(cfg, fs, seed, name, taps, calibration[1]))
 
 
 def ground_generators(cfg: Configuration, fs: float, seed: int, taps: int = 2**18):

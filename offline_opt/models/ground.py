@@ -37,13 +37,12 @@ from __future__ import annotations
 
 import dataclasses
 import typing
-import json
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
-from offline_opt.config import ConfigError, Sources, load_mapping, read_yaml, require_asd_table, require_positive
+from offline_opt.config import ConfigError, Sources, load_mapping, read_json_table, read_yaml, require_asd_table, require_positive
 
 from .tables import loglog_interp
 
@@ -195,18 +194,7 @@ def load_site(name: str, smoothing_decades: float = 0.0) -> GroundModel:
 def read_asd_file(path, where: str = "") -> tuple[np.ndarray, np.ndarray]:
     """(freq_hz, displacement_asd) of an ``etiso ground-asd`` JSON file, checked; errors name the file and key."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except OSError as exc:
-        raise ConfigError(f"{where or path}: ground.asd_file: cannot read {path} ({exc.strerror or exc})") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"{path}: not valid JSON ({exc})") from None
-    if not isinstance(doc, dict) or "freq_hz" not in doc or "displacement_asd" not in doc:
-        raise ConfigError(f"{path}: expected the JSON of etiso ground-asd (keys freq_hz, displacement_asd)")
-    try:
-        f, a = np.asarray(doc["freq_hz"], float), np.asarray(doc["displacement_asd"], float)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{path}: freq_hz, displacement_asd: not lists of numbers") from None
+    f, a = read_json_table(path, "displacement_asd", "etiso ground-asd", where=where, key="ground.asd_file")
     keep = np.isfinite(f) & np.isfinite(a) & (f > 0) & (a > 0)  # a percentile is NaN where no segment reached
     f, a = f[keep], a[keep]
     order = np.argsort(f)

@@ -54,6 +54,31 @@ class NoiseModels:
         self.ground_model = ground_model(cfg.ground, Path(cfg.path).parent if cfg.path else ".")
         self._g2p = self.isi.ground_to_platform()
         self.reference_mass = ReferenceMass(cfg.sensors.reference_mass) if cfg.sensors.kind == "omnisens" else None
+        self._measured = {}
+        if cfg.sensors.noise_files is not None:
+            from .noise_files import read_noise_file
+
+            from .configuration import noise_file_paths
+
+            base = Path(cfg.path).parent if cfg.path else Path(".")
+            self._measured = {name: read_noise_file(p) for name, p in noise_file_paths(cfg.sensors.noise_files,
+                                                                                     base).items()}
+
+    def measured(self, name: str, f_hz, model) -> np.ndarray:
+        """Source ``name``'s ASD at ``f_hz``: the measured file's where the configuration names one (log-log
+        interpolated over its frequencies; beyond them the model's shape, ``model(f)``, held to the file's end
+        values, so there is no step), else the model's."""
+        f = np.asarray(f_hz, float)
+        if name not in self._measured:
+            return np.asarray(model(f), float)
+        fm, am = self._measured[name]
+        inside = np.exp(np.interp(np.log(np.clip(f, fm[0], fm[-1])), np.log(fm), np.log(am)))
+        lo, hi = f < fm[0], f > fm[-1]
+        if not (np.any(lo) or np.any(hi)):
+            return inside
+        at_edges = np.asarray(model(np.array([fm[0], fm[-1]])), float)
+        held = np.asarray(model(f), float) * np.where(lo, am[0] / at_edges[0], am[-1] / at_edges[1])
+        return np.where(lo | hi, held, inside)
 
     def lambda_x(self, f_hz) -> np.ndarray:
         """lambda_x(j 2 pi f) = (s + w_z) / (s + w_p)."""

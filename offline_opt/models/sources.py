@@ -50,13 +50,13 @@ SOURCES = (
     NoiseSource("x_g", "x", "m", "ground x", (("x_disp", -1.0),), 0, lambda m, f: m.ground("x", f)),
     NoiseSource("theta_g", "theta", "rad", "ground tilt", (("theta_disp", -1.0),), 1,
                 lambda m, f: m.ground("theta", f)),
-    NoiseSource("hoqi_x", "x", "m", "HoQI x readout", (("x_disp", 1.0),), None, lambda m, f: m.hoqi(f)),
+    NoiseSource("hoqi_x", "x", "m", "HoQI x readout", (("x_disp", 1.0),), None, lambda m, f: m.measured("hoqi_x", f, m.hoqi)),
     NoiseSource("hoqi_theta", "theta", "rad", "HoQI tilt readout", (("theta_disp", 1.0),), None,
-                lambda m, f: m.hoqi(f) / m.cfg.sensors.displacement_lever_arm_m),
+                lambda m, f: m.measured("hoqi_x", f, m.hoqi) / m.cfg.sensors.displacement_lever_arm_m),
     NoiseSource("inertial_x", "x", "m", "inertial x sensor", (("x_inertial", 1.0),), None,
-                lambda m, f: m.inertial_noise("x", f)),
+                lambda m, f: m.measured("inertial_x", f, lambda g: m.inertial_noise("x", g))),
     NoiseSource("inertial_theta", "theta", "rad", "inertial tilt sensor", (("theta_inertial", 1.0),), None,
-                lambda m, f: m.inertial_noise("theta", f)),
+                lambda m, f: m.measured("inertial_theta", f, lambda g: m.inertial_noise("theta", g))),
 )
 
 

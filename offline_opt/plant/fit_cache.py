@@ -6,7 +6,7 @@ configuration, the ground's files, the code and the numerical libraries.  Each
 ``$ETISO_CACHE_DIR`` (default ``$XDG_CACHE_HOME/et-isolation/fits``, else
 ``~/.cache/et-isolation/fits``) and the others read them back.  The key is a
 SHA-256 of the configuration's values, the bytes of its ground file (an
-``asd_file``), every source and data file of the ``offline_opt`` package, and
+``asd_file``) and of its measured noises (``sensors.noise_files``), every source and data file of the ``offline_opt`` package, and
 the numpy and scipy versions: change any of them and the fits are made
 again.  ``ETISO_NO_CACHE=1`` turns the cache off.  Entries are ``.npz``
 files (read with ``allow_pickle=False``), written atomically; one that
@@ -75,6 +75,12 @@ def cache_key(cfg) -> str:
         if not path.is_absolute() and cfg.path:
             path = Path(cfg.path).parent / path
         h.update(path.read_bytes() if path.is_file() else b"missing")
+    if cfg.sensors.noise_files is not None:  # the measured noises' bytes, like the ground's file
+        from offline_opt.models.configuration import noise_file_paths
+
+        base = Path(cfg.path).parent if cfg.path else Path(".")
+        for name, path in sorted(noise_file_paths(cfg.sensors.noise_files, base).items()):
+            h.update(name.encode() + (path.read_bytes() if path.is_file() else b"missing"))
     h.update(_code_digest().encode())
     h.update(f"numpy {np.__version__} scipy {scipy.__version__} format {FORMAT}".encode())
     return h.hexdigest()

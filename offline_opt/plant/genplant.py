@@ -357,7 +357,7 @@ def _fit_all(cfg: Configuration) -> tuple:
                                     rolloff_poles=3, **kw)
     # The HoQI readout on its own: the coupled P's displacement-sensor noise (the tilt pair's over the lever arm);
     # inside eta_disp on the diagonal P.
-    fits["hoqi"] = fit_asd("hoqi", lambda f: NM * nm.hoqi(f), **noise_kw)
+    fits["hoqi"] = fit_asd("hoqi", lambda f: NM * graph_source("hoqi_x").asd(nm, f), **noise_kw)
     return tuple(fits.items())
 
 

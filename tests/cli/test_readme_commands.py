@@ -58,7 +58,12 @@ def _short(line: str, scratch, obspy_data, nominal, scheduler=lambda: None) -> l
         if prev == "--starts" and argv[0] != "siso-mimo":
             a = "1"  # (siso-mimo keeps the README's 4: one start finds no feasible SISO design for OmniSens)
         elif prev == "--duration":
-            a = "70" if "bags/omnisens_run" in argv else "2"  # the analysed bag: the analysis asks for 68 s
+            if "--excite" in argv or "--huddle" in argv:
+                a = "40"  # five sweeps of 8 s (below), or five Welch segments of 8 s
+            elif "bags/omnisens_run" in argv or "bags/verify" in argv:
+                a = "70"  # the analysed bags: the analysis asks for 68 s
+            else:
+                a = "2"
         elif a == "FILE.mseed":
             a = str(obspy_data / "IUANMO.seed")
         elif a == "FILE.xml":
@@ -74,6 +79,12 @@ def _short(line: str, scratch, obspy_data, nominal, scheduler=lambda: None) -> l
         out.append(a)
     if argv[0] == "sweep":
         out += ["--tol", "1.0"]  # one round past the start: the line runs, the study is not the test's
+    if "--excite" in argv:
+        out += ["--excite-period", "8"]
+    if argv[0] in ("identify", "redesign"):
+        out += ["--settle-s", "8"]  # the closed loop damps the platform's modes: one 8 s period is left out
+    if argv[0] in ("huddle", "redesign"):
+        out += ["--segment-s", "8"]
     if "realtime" in argv:
         out += ["--max-lag", "60"]  # a loaded machine may not keep up at 1024 Hz: not what this checks
     return out

@@ -182,6 +182,20 @@ def test_bad_input_is_refused_before_the_run(tmp_path, nominal_filters, etiso, r
         assert not bag.exists()
 
 
+@pytest.mark.parametrize("extra, named", [
+    (["--excite", "force_x", "--excite", "torque_y", "--excite-kind", "sweep"], "--excite-kind sweep: one channel a run"),
+    (["--excite", "force_x", "--excite-kind", "sweep", "--excite-period", "0.0001"], "--excite-period: must be a whole"),
+    (["--excite", "torque_y", "--excite-band", "1.0", "600.0"], "--excite-band: expected 0 < f_lo < f_hi <= fs/2"),
+    (["--huddle", "t360"], "--huddle t360: the configuration omnisens has no t360"),
+    (["--huddle", "omnisens", "--processes"], "--huddle: runs composed only"),
+])
+def test_a_bad_excitation_or_huddle_is_refused_before_the_run(tmp_path, nominal_filters, etiso, ros_env, extra, named):
+    bag = tmp_path / "bag"
+    res = run_sim(etiso, ros_env, "omnisens", nominal_filters["omnisens"], bag, *extra)
+    assert res.returncode == 2 and named in res.stderr, res.stderr
+    assert "Traceback" not in res.stderr and not bag.exists()
+
+
 def _wait_for_bag_size(bag, size: int, proc, deadline_s: float = 300.0) -> None:
     """Until the bag's MCAP has grown past ``size`` bytes (every topic being recorded), polling the file; the
     run must still be going.  The deadline only turns a hang into a failure."""

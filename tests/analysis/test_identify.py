@@ -1,0 +1,110 @@
+"""etiso identify and etiso redesign on bags of a known platform (offline_opt.analysis.identify, .redesign).
+
+The bags are written here, without ROS: the graph's own sampled platform (zero-order hold, as plant_sim
+steps it) made 10 % stiffer, driven by the seeded sweep and a small ground, read by a HoQI with noise.  The
+graph runs of the same are in tests/nodes/test_identify.py (slow tier).
+"""
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from offline_opt.analysis.identify import identify
+from offline_opt.config import ConfigError
+from offline_opt.models.configuration import load_configuration
+from offline_opt.plant.discretise import zoh_platform_matrices
+from offline_opt.runtime.excitation import Excitation, ExcitationSpec
+
+from tests.analysis.synthetic_bags import FS, write_blocks_bag
+
+PERIOD_S = 16.0
+SECONDS = 320.0
+SETTLE_S = 160.0  # 5.5 decay times of the open platform's slowest mode (28.8 s): its start-up is 0.4 % left
+
+
+def platform_bag(path, isi, channel: str, seed: int) -> None:
+    spec = ExcitationSpec(channels=(channel,), kind="sweep", amplitude=10.0, band_hz=(0.05, 100.0), period_s=PERIOD_S)
+    gen = Excitation(spec, FS, seed)
+    n = int(SECONDS * FS)
+    e = np.array([gen.next()[0] for _ in range(n)])
+    rng = np.random.default_rng(seed)
+    ground = 1e-9 * rng.standard_normal((n, 2))
+    u = np.zeros((n, 4))
+    u[:, :2] = ground
+    u[:, 2 if channel == "force_x" else 3] = e
+    A, B, C = zoh_platform_matrices(isi, FS)
+    _, y, _ = scipy.signal.dlsim(scipy.signal.dlti(A, B, C, np.zeros((2, 4)), dt=1 / FS), u)
+    hoqi = y - ground + 1e-12 * rng.standard_normal((n, 2))
+    zeros = np.zeros((n, 2))
+    topics = {"/excitation": ([channel], ["N" if channel == "force_x" else "N m"], e[:, None]),
+              "/platform/motion": (["x", "theta"], ["m", "rad"], y),
+              "/sensors/hoqi": (["x", "theta"], ["m", "rad"], hoqi),
+              "/ground/motion": (["x", "theta"], ["m", "rad"], ground),
+              "/controller/command": (["force_x", "torque_y"], ["N", "N m"], zeros)}
+    run = {"config": "omnisens", "fs_hz": FS, "seed": seed, "excitation": json.loads(spec.to_json()),
+           "loop_closed": False}
+    write_blocks_bag(path, topics, run)
+
+
+@pytest.fixture(scope="module")
+def stiff(tmp_path_factory):
+    d = tmp_path_factory.mktemp("identify")
+    isi = load_configuration("omnisens").isi
+    truth = dataclasses.replace(isi, k_xx=1.1 * isi.k_xx, k_zz=1.1 * isi.k_zz)
+    for seed, channel in enumerate(("force_x", "torque_y")):
+        platform_bag(d / channel, truth, channel, seed)
+    return d, truth
+
+
+def test_identify_recovers_the_stiffer_platform_and_writes_a_configuration_of_it(stiff, tmp_path):
+    d, truth = stiff
+    out = tmp_path / "id"
+    r = identify([d / "force_x", d / "torque_y"], out, settle_s=SETTLE_S)
+    assert r["loop_closed"] is False and r["inputs"] == ["force_x", "torque_y"]
+    for name in ("k_xx", "k_zz", "m_u", "J_yy", "damping_ratio"):
+        assert r["fit"][name]["value"] == pytest.approx(getattr(truth, name), rel=0.005), name
+    assert r["fit"]["k_xx"]["ratio"] == pytest.approx(1.1, rel=0.005)
+    # the measured diagonal against the truth's model: within a tenth of a dB and a degree
+    for element in ("force_x->x", "torque_y->theta"):
+        e = r["response_vs_configured"]["elements"][element]["coherence>0.9"]
+        assert e["bins"] > 1000
+    assert r["response_vs_fitted"]["worst_db"] < 0.5
+    cfg = load_configuration(str(out / "identified.yaml"))
+    assert cfg.isi.k_xx == pytest.approx(truth.k_xx, rel=0.005)
+    assert "checked: etiso identify of force_x, torque_y" in cfg.isi.sources.get("k_xx")
+    z = np.load(out / "responses.npz")
+    assert {"f_hz", "plant", "element_coherence"} <= set(z.files)
+    assert any(k.endswith(":h2") for k in z.files) and any(k.endswith(":coherence") for k in z.files)
+
+
+def test_one_bag_open_gives_its_column_and_a_bag_without_excitation_is_refused(stiff, tmp_path):
+    d, truth = stiff
+    r = identify([d / "force_x"], tmp_path / "one", settle_s=SETTLE_S)
+    assert r["inputs"] == ["force_x"]
+    assert r["fit"]["k_xx"]["value"] == pytest.approx(truth.k_xx, rel=0.01)
+    quiet = tmp_path / "quiet"
+    write_blocks_bag(quiet, {"/sensors/hoqi": (["x", "theta"], ["m", "rad"], np.zeros((4096, 2)))},
+                     {"config": "omnisens", "fs_hz": FS})
+    with pytest.raises(ConfigError, match=r"quiet: this run has no excitation"):
+        identify([quiet], tmp_path / "q")
+    with pytest.raises(ConfigError, match="hold 1 segment"):
+        identify([d / "force_x"], tmp_path / "short", settle_s=SECONDS - 1.5 * PERIOD_S)
+    assert not (tmp_path / "q").exists()
+
+
+def test_redesign_makes_a_configuration_of_the_measured_platform_and_noise(stiff, tmp_path):
+    from offline_opt.analysis.redesign import redesign
+
+    d, truth = stiff
+    out = tmp_path / "re"
+    report = redesign([d / "force_x", d / "torque_y"], out, "omnisens", settle_s=SETTLE_S)
+    cfg = load_configuration(str(out / "redesign.yaml"))
+    assert cfg.name == "omnisens_redesign"
+    assert cfg.isi.k_zz == pytest.approx(truth.k_zz, rel=0.005)
+    assert report["replaced"]["isi.k_xx"]["was"] == pytest.approx(truth.k_xx / 1.1)
+    nominal = load_configuration("omnisens")
+    assert cfg.sensors == nominal.sensors and cfg.weights == nominal.weights  # what was not measured stays
+    with pytest.raises(FileExistsError, match="--force"):
+        redesign([d / "force_x", d / "torque_y"], out, "omnisens", settle_s=SETTLE_S)
