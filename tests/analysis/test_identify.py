@@ -2,7 +2,7 @@
 
 The bags are written here, without ROS: the graph's own sampled platform (zero-order hold, as plant_sim
 steps it) made 10 % stiffer, driven by the seeded sweep and a small ground, read by a HoQI with noise.  The
-graph runs of the same are in tests/nodes/test_identify.py (slow tier).
+graph runs of the same are in tests/nodes/test_identify_graph.py (slow tier).
 """
 import dataclasses
 import json
