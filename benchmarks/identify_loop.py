@@ -125,7 +125,6 @@ def main() -> int:
             if item.name.startswith(("excite_", "huddle_")) and item.is_dir() and (item / "metadata.yaml").exists():
                 (out / item.name).symlink_to(item.resolve())
     truth = load_configuration(str(plant_yaml))
-    nominal = load_configuration(args.config)
     sim = [ETISO, "sim", str(plant_yaml), "--filters", str(args.filters), "--duration", str(args.duration)]
     bags = {ch: out / f"excite_{ch}" for ch in ("force_x", "torque_y")}
     huddle_bags = {k: out / f"huddle_{k}" for k in HUDDLES[args.config]}
@@ -204,7 +203,6 @@ def main() -> int:
           + ", ".join(f"{k} {v:.2f} dB" for k, v in worst_huddle.items()) + " |")
     print(f"| redesign's x 0.1-0.5 Hz / new xi_x, against the old design's | no worse, closer to 1 | "
           f"{ratios['redesign']:.3f} against {ratios['old design']:.3f} |")
-    _ = nominal
     return 0
 
 

@@ -76,6 +76,8 @@ def _read_bag(path: str, output_topic: str) -> BagRecord:
     excitation = np.column_stack([channels[f"{EXCITATION}:{c}"] for c in spec.channels])
     applied = np.zeros((n, 2))
     if run.get("loop_closed", True):
+        if f"{COMMAND}:force_x" not in channels:  # the applied command is half of the platform's input
+            raise ConfigError(f"{path}: no {COMMAND} in the bag, which a closed loop's identification needs")
         # the plant holds the command of sample k-1 over [k, k+1), with the excitation of sample k
         applied[1:, 0] = channels[f"{COMMAND}:force_x"][:-1]
         applied[1:, 1] = channels[f"{COMMAND}:torque_y"][:-1]
