@@ -108,3 +108,20 @@ def test_redesign_makes_a_configuration_of_the_measured_platform_and_noise(stiff
     assert cfg.sensors == nominal.sensors and cfg.weights == nominal.weights  # what was not measured stays
     with pytest.raises(FileExistsError, match="--force"):
         redesign([d / "force_x", d / "torque_y"], out, "omnisens", settle_s=SETTLE_S)
+
+
+def test_redesign_takes_the_ground_from_a_bags_platform_motion_minus_the_hoqis_reading(stiff, tmp_path):
+    from offline_opt.analysis.redesign import redesign
+    from offline_opt.models.ground import read_asd_file
+
+    d, _ = stiff
+    out = tmp_path / "re"
+    report = redesign([d / "force_x", d / "torque_y"], out, "omnisens", ground_bag=d / "force_x", settle_s=SETTLE_S)
+    cfg = load_configuration(str(out / "redesign.yaml"))
+    assert cfg.ground.site is None and cfg.ground.asd_file == report["replaced"]["ground.asd_file"]["file"]
+    assert cfg.ground.rayleigh_f_hz is not None  # the site's Rayleigh speeds came along
+    f, asd = read_asd_file(cfg.ground.asd_file)
+    # the bag's ground is white, 1e-9 m a sample at 256 Hz (the HoQI's 1e-12 readout is far below it)
+    expected = 1e-9 * np.sqrt(2 / FS)
+    band = (f > 0.1) & (f < 100)
+    assert np.median(asd[band]) == pytest.approx(expected, rel=0.05)
