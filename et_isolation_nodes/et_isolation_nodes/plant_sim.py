@@ -28,7 +28,7 @@ class PlantSim(Node):
 
         from offline_opt.models.configuration import load_configuration
         from offline_opt.plant.discretise import sampled_platform
-        from offline_opt.runtime.excitation import Excitation, ExcitationSpec
+        from offline_opt.runtime.excitation import ACTUATOR_CHANNELS, Excitation, ExcitationSpec
 
         p = common.declare(self, self.DEFAULTS)
         self.Block = SampleBlock
@@ -41,7 +41,7 @@ class PlantSim(Node):
         spec = ExcitationSpec.from_json(p["excitation"])
         self.excitation = Excitation(spec, self.fs, int(p["seed"])) if spec is not None else None
         #: where each excited channel adds: 0 force_x, 1 torque_y
-        self._excited = tuple(("force_x", "torque_y").index(c) for c in spec.channels) if spec else ()
+        self._excited = tuple(list(ACTUATOR_CHANNELS).index(c) for c in spec.channels) if spec else ()
         self.excitation_pub = (common.BlockPublisher(self, SampleBlock, common.EXCITATION, self.fs, spec.channels,
                                                      spec.units(), "plant_sim") if spec is not None else None)
         self.pub = common.BlockPublisher(self, SampleBlock, common.PLATFORM, self.fs, ("x", "theta"), ("m", "rad"),

@@ -46,7 +46,6 @@ import dataclasses
 import numpy as np
 
 
-
 @dataclasses.dataclass(frozen=True)
 class Estimator:
     """How the spectra are averaged: the window, the segment, the overlap, and the samples left out first."""
@@ -81,7 +80,11 @@ class Estimator:
         import scipy.signal
 
         return scipy.signal.csd(x[self.skip:], y[self.skip:], fs=fs, window=self.window, nperseg=self.nperseg,
-                                noverlap=self.noverlap, detrend=self.detrend, scaling="density")
+                                noverlap=self.noverlap, detrend=self.detrend, scaling="density", axis=0)
+
+    def matrix(self, a: np.ndarray, b: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
+        """(f_hz, S) for the columns of ``a`` (n, i) and ``b`` (n, j): S[:, i, j] = E[conj(A_i) B_j], in one call."""
+        return self.csd(a[:, :, None], b[:, None, :], fs)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,10 +96,6 @@ class SisoResponse:
     h2: np.ndarray
     coherence: np.ndarray
     averages: int
-
-    def magnitude_error(self) -> np.ndarray:
-        """The standard deviation of |H1| / |H| (and of its phase, rad): Bendat and Piersol eq. 9.90."""
-        return random_error(self.coherence, self.averages)
 
 
 def random_error(coherence: np.ndarray, averages: int) -> np.ndarray:
@@ -137,9 +136,9 @@ class CrossSpectra:
     s_ru: np.ndarray  #: (nf, m, k), [i, j] = E[conj(R_i) U_j]
     s_ry: np.ndarray  #: (nf, m, p)
     s_yy: np.ndarray  #: (nf, p), real
+    s_uu: np.ndarray  #: (nf, k, k): with s_uy, the equation error's power (joint_input_output's errors)
+    s_uy: np.ndarray  #: (nf, k, p), [i, j] = E[conj(U_i) Y_j]
     averages: int
-    s_uu: np.ndarray | None = None  #: (nf, k, k): for the equation error's power (joint_input_output's errors)
-    s_uy: np.ndarray | None = None  #: (nf, k, p), [i, j] = E[conj(U_i) Y_j]
 
     def coherence(self) -> np.ndarray:
         """(nf, p): each output's multiple coherence with all the excitations, v^H S_rr^-1 v / S_yy with
@@ -156,27 +155,11 @@ def cross_spectra(r: np.ndarray, u: np.ndarray, y: np.ndarray, fs: float, estima
     if not len(r) == len(u) == len(y):
         raise ValueError(f"r, u and y must be of one length (got {len(r)}, {len(u)}, {len(y)})")
     _check(estimator, len(r))
-    m, k, p = r.shape[1], u.shape[1], y.shape[1]
-    f = estimator.csd(r[:, 0], r[:, 0], fs)[0]
-    s_rr = np.empty((f.size, m, m), complex)
-    s_ru = np.empty((f.size, m, k), complex)
-    s_ry = np.empty((f.size, m, p), complex)
-    for i in range(m):
-        for j in range(m):
-            s_rr[:, i, j] = estimator.csd(r[:, i], r[:, j], fs)[1]
-        for j in range(k):
-            s_ru[:, i, j] = estimator.csd(r[:, i], u[:, j], fs)[1]
-        for j in range(p):
-            s_ry[:, i, j] = estimator.csd(r[:, i], y[:, j], fs)[1]
-    s_yy = np.stack([estimator.csd(y[:, j], y[:, j], fs)[1].real for j in range(p)], axis=1)
-    s_uu = np.empty((f.size, k, k), complex)
-    s_uy = np.empty((f.size, k, p), complex)
-    for i in range(k):
-        for j in range(k):
-            s_uu[:, i, j] = estimator.csd(u[:, i], u[:, j], fs)[1]
-        for j in range(p):
-            s_uy[:, i, j] = estimator.csd(u[:, i], y[:, j], fs)[1]
-    return CrossSpectra(f, s_rr, s_ru, s_ry, s_yy, estimator.averages(len(r)), s_uu, s_uy)
+    f, s_rr = estimator.matrix(r, r, fs)
+    s_ru, s_ry = estimator.matrix(r, u, fs)[1], estimator.matrix(r, y, fs)[1]
+    s_uu, s_uy = estimator.matrix(u, u, fs)[1], estimator.matrix(u, y, fs)[1]
+    s_yy = np.real(np.diagonal(estimator.matrix(y, y, fs)[1], axis1=1, axis2=2))
+    return CrossSpectra(f, s_rr, s_ru, s_ry, s_yy, s_uu, s_uy, estimator.averages(len(r)))
 
 
 def joint_input_output(records: list[CrossSpectra]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

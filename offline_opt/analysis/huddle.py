@@ -47,15 +47,16 @@ HANN_BINS = 1.5
 MIN_BINS = 3
 
 
-def band_means(f, psd, edges, resolved_share: float = RESOLVED_SHARE):
+def band_means(f, psd, edges, resolved_share: float = RESOLVED_SHARE, min_bins: int = MIN_BINS):
     """The mean of ``psd`` over the bins of each band [edges[i], edges[i+1]), NaN where it is not resolved:
-    fewer than ``MIN_BINS`` bins (a scatter cannot be judged from fewer), or a mean whose standard error (the bins' scatter over sqrt(bins / 1.5), Hann's neighbours being
-    correlated) is above ``resolved_share`` of it.  A three-channel estimate far below the common signal
-    scatters about its value by more than the value: such a band says nothing, and is not written."""
+    fewer than ``min_bins`` bins (a scatter cannot be judged from fewer), or a mean whose standard error (the
+    bins' scatter over sqrt(bins / 1.5), Hann's neighbours being correlated) is above ``resolved_share`` of
+    it.  A three-channel estimate far below the common signal scatters about its value by more than the
+    value: such a band says nothing, and is not written."""
     out = np.full(len(edges) - 1, np.nan)
     for i, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
         values = psd[(f >= lo) & (f < hi)]
-        if values.size < (MIN_BINS if np.isfinite(resolved_share) else 1):
+        if values.size < min_bins:
             continue
         m = float(np.mean(values))
         stderr = float(np.std(values)) / np.sqrt(max(1.0, values.size / HANN_BINS))
@@ -114,7 +115,7 @@ def huddle(bag, out, config: str | None = None, segment_s: float = 64.0, band_hz
         series = [data[f"{t}:{channel}"][:n] for t in topics]
         f, noise = self_noise_psd(series, fs, nperseg, prewhiten=PREWHITEN)
         model_psd = np.asarray(source(src).asd(models, np.maximum(f, 1e-6)), float) ** 2
-        model_bands = band_means(f, model_psd, edges, resolved_share=np.inf)
+        model_bands = band_means(f, model_psd, edges, resolved_share=np.inf, min_bins=1)  # a model needs no judging
         per = []
         for i, est in enumerate(noise):
             ratio_db = 10 * np.log10(band_means(f, est, edges) / model_bands)

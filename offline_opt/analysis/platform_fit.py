@@ -9,8 +9,8 @@ two responses they cannot be told apart from the stiffnesses) to minimise
     sum over bins and elements |ln(P_measured / P_model)|^2 / sigma^2,
 
 the log-ratio's real part the error in ln magnitude, its imaginary part the phase error (rad), sigma
-the estimate's random error from its coherence (Bendat and Piersol eq. 9.90,
-:meth:`~offline_opt.analysis.frequency_response.SisoResponse.magnitude_error`).  The parameters are
+each element's relative random error (:func:`~offline_opt.analysis.frequency_response.joint_input_output`;
+open, one input a bag, Bendat and Piersol's eq. 9.90).  The parameters are
 fitted in their logarithms (they are positive, and of six decades), by ``scipy.optimize.least_squares``;
 their standard errors are the square roots of the diagonal of (J^T J)^-1, scaled by the reduced
 chi-square when it is above 1.  Neighbouring Welch bins are correlated (the Hann window's main lobe
@@ -34,9 +34,10 @@ import dataclasses
 import numpy as np
 
 from offline_opt.models.isi import IsiParams
+from offline_opt.runtime.excitation import ACTUATOR_CHANNELS
 
 FITTED = ("k_xx", "k_zz", "m_u", "J_yy", "damping_ratio")
-ACTUATORS = ("force_x", "torque_y")
+ACTUATORS = tuple(ACTUATOR_CHANNELS)  #: the platform's inputs, in its B's order
 
 
 def sampled_actuator_response(params: IsiParams, fs: float, f_hz: np.ndarray, columns=(0, 1)) -> np.ndarray:

@@ -34,7 +34,7 @@ from offline_opt.errors import ConfigError
 
 from .colored_noise import ColoredNoise, stream_seed
 
-#: The channels an excitation can drive, with their SI unit: the platform's actuators.
+#: The channels an excitation can drive, with their SI unit: the platform's actuators, in its inputs' order.
 ACTUATOR_CHANNELS = {"force_x": "N", "torque_y": "N m"}
 KINDS = ("white", "sweep")
 
