@@ -20,9 +20,11 @@ demo: setup
 test: setup
 	$(VENV)/bin/pytest -q -m "not slow"
 
-# The edit-test loop: no ROS graph runs, nothing slow.
+# The edit-test loop: no ROS graph runs, nothing slow; two workers (pytest-xdist), and the fits kept in
+# .pytest_cache between runs (each entry keyed by exactly what its fit reads: offline_opt/plant/fit_cache.py).
 test-fast: setup
-	$(VENV)/bin/pytest -q -m "not ros and not slow"
+	ETISO_TEST_KEEP_CACHE=1 ETISO_CACHE_DIR=$(CURDIR)/.pytest_cache/etiso-fits \
+	  $(VENV)/bin/pytest -q -n 2 -m "not ros and not slow"
 
 # What `make test` leaves out: CI runs it too (.ci/run), so nothing that ran before is dropped.
 test-slow: setup

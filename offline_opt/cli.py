@@ -32,8 +32,9 @@ def _cmd_models(args) -> int:
             raise FileExistsError(f"{', '.join(existing)} already exist(s) (pass --force to overwrite)")
     # the fits take 15-25 s a configuration: say so, on stderr, so that --json's stdout stays one object
     from offline_opt.plant import fit_cache
+    from offline_opt.plant.genplant import fits_are_stored
 
-    if fit_cache.load(cfg) is None:
+    if not fits_are_stored(cfg):
         print(f"etiso models: {cfg.name}: fitting the noise colouring filters and building P (about 20 s; kept in "
               f"{fit_cache.cache_dir() or 'no cache: ETISO_NO_CACHE is set'})...", file=sys.stderr, flush=True)
     models = NoiseModels(cfg)
@@ -123,9 +124,17 @@ def _design_study(sub, name: str, help_text: str, starts: int, starts_help: str,
     return p
 
 
+def _check_scheduler(args) -> None:
+    if args.scheduler:
+        from offline_opt.synthesis.backends import check_scheduler
+
+        check_scheduler(args.scheduler)
+
+
 def _cmd_sweep(args) -> int:
     from offline_opt.synthesis.order_sweep import run_sweep
 
+    _check_scheduler(args)
     run_sweep(args.config, args.starts, args.jobs, args.seed, args.out, args.fs, args.force, tol=args.tol,
               scheduler=args.scheduler)
     print(f"wrote {args.out}")
@@ -135,6 +144,7 @@ def _cmd_sweep(args) -> int:
 def _cmd_siso_mimo(args) -> int:
     from offline_opt.synthesis.siso_mimo import run_siso_mimo
 
+    _check_scheduler(args)
     try:
         doc = run_siso_mimo(args.config, args.starts, args.jobs, args.seed, args.out, args.fs, args.force,
                             scheduler=args.scheduler)
@@ -149,6 +159,7 @@ def _cmd_siso_mimo(args) -> int:
 def _cmd_optimize(args) -> int:
     from .optimize import DesignRejected, run_optimize
 
+    _check_scheduler(args)
     try:
         s = run_optimize(args.config, args.starts, args.jobs, args.seed, args.out, args.fs, args.force,
                          gamma=args.gamma, quiet=args.quiet, scheduler=args.scheduler, start=args.start,

@@ -10,9 +10,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 # The fits' disk cache (offline_opt.plant.fit_cache) of this test session alone, inherited by every etiso
-# process the tests start: the first use of a configuration fits it for real, nothing comes from a
-# developer's own cache.
-if not os.environ.get("ETISO_TEST_KEEP_CACHE"):
+# process the tests start and by the workers of `pytest -n` (made once, by the controller): the first use of
+# a configuration fits it for real, nothing comes from a developer's own cache.  ETISO_TEST_KEEP_CACHE=1 keeps
+# the ETISO_CACHE_DIR given (make test-fast's own, in .pytest_cache: each entry is keyed by exactly what its
+# fit reads, so none can be stale).
+if not os.environ.get("ETISO_TEST_KEEP_CACHE") and not os.environ.get("PYTEST_XDIST_WORKER"):
     import tempfile
 
     os.environ["ETISO_CACHE_DIR"] = tempfile.mkdtemp(prefix="etiso-test-fits-")
@@ -20,14 +22,17 @@ if not os.environ.get("ETISO_TEST_KEEP_CACHE"):
 
 #: The fits besides the first configuration's that a whole run needs, in about the order it needs them: a
 #: process of their own makes them into the session's cache on the second core while the tests start on the
-#: first one (offline_opt.plant.fit_cache: a test that needs one being made waits for it, then reads it).
-WARM_FITS = [("brs_t360", None), ("omnisens", "paper"), ("brs_t360", "paper"), ("omnisens", "diagonal")]
+#: first one (offline_opt.plant.fit_cache: a fit that another process is making is read when it is done).
+WARM_FITS = [("brs_t360", None), ("omnisens", "paper"), ("brs_t360", "paper")]
 _warmer: list = []
 
 
 def pytest_collection_finish(session):
-    # only a run of many tests in a fresh cache gains from it (one module's run would wait on fits it never uses)
-    if os.environ.get("ETISO_TEST_KEEP_CACHE") or len(session.items) < 100 or _warmer:
+    # Only a run of many tests in a fresh cache, in one process, gains from it: one module's run would wait on
+    # fits it never uses, and the workers of `pytest -n 2` (make test-fast) already fill both cores, sharing
+    # the fits that they both need.
+    if (os.environ.get("ETISO_TEST_KEEP_CACHE") or os.environ.get("PYTEST_XDIST_WORKER") or len(session.items) < 100
+            or _warmer):
         return
     import subprocess
 

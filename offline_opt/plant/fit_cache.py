@@ -1,28 +1,41 @@
-"""A disk cache of the colouring-filter fits, keyed by everything they are computed from.
+"""A disk cache of the colouring-filter fits: one entry a fit, keyed by exactly what that fit reads.
 
-The fits of a configuration take 17-24 s and are a pure function of the
-configuration, the ground's files, the code and the numerical libraries.  Each
-``etiso`` process used to refit them; now the first one stores them in
-``$ETISO_CACHE_DIR`` (default ``$XDG_CACHE_HOME/et-isolation/fits``, else
-``~/.cache/et-isolation/fits``) and the others read them back.  The key is a
-SHA-256 of the configuration's values, the bytes of its ground file (an
-``asd_file``) and of its measured noises (``sensors.noise_files``), every source and data file of the ``offline_opt`` package, and
-the numpy and scipy versions: change any of them and the fits are made
-again.  ``ETISO_NO_CACHE=1`` turns the cache off.  Entries are ``.npz``
-files (read with ``allow_pickle=False``), written atomically; one that
-cannot be read is ignored and replaced.  Two processes that need the same
-missing entry fit it once: the first holds the entry's lock
-(:func:`fitting`, an advisory ``flock`` released when its process ends,
-however it ends), the other waits for it and then reads its entry.
+A fit (:func:`offline_opt.plant.fitting.fit_asd`) reads its ASD at the points of
+:func:`~offline_opt.plant.fitting.evaluation_grids` and nowhere else.  Its result is then fixed by its
+keyword arguments, the code it runs and the numerical libraries.  The key is a SHA-256 of:
+
+- the fit's name and keyword arguments;
+- the ASD's values at those points (the exact bytes);
+- the source of ``fitting.py`` and of every module of ours that it imports, directly or not, found from
+  the import statements (:func:`code_digest`), and of this module;
+- the numpy and scipy versions.
+
+The fit itself runs on a table of the hashed values (:class:`TabulatedAsd`), which refuses any other
+point, so the key cannot miss an input.  What follows from that:
+
+- two configurations share every fit whose values agree: the paper's structure and the coupled ISI share
+  their ground, sensor and readout fits;
+- an edit of the models changes the key of the fits whose values it changes, and of no other;
+- an edit of code that the fits do not run (the synthesis, the nodes) keeps every entry.
+
+Where the entries live: ``$ETISO_CACHE_DIR`` (default ``$XDG_CACHE_HOME/et-isolation/fits``, else
+``~/.cache/et-isolation/fits``).  ``ETISO_NO_CACHE=1`` turns the cache off.  Entries are ``.npz`` files,
+read with ``allow_pickle=False`` and written atomically; one that cannot be read is ignored and replaced.
+
+Processes that need the same fits share the work (:func:`fit_all`).  Each fit is made under its entry's
+lock (an advisory ``flock``, released when its process ends, however it ends).  A process skips a fit
+that another one is making, makes the next free one, and reads the skipped one when it is done.
 
 Examples
 --------
->>> from offline_opt.models.configuration import load_configuration
->>> len(cache_key(load_configuration("omnisens")))
+>>> import numpy as np
+>>> spec = FitSpec("demo", lambda f: 1.0 / np.abs(1 + 1j * f / 0.3), dict(band_hz=(1e-2, 1e2), max_order=2))
+>>> len(spec.key())
 64
 """
 from __future__ import annotations
 
+import ast
 import contextlib
 import dataclasses
 import functools
@@ -31,11 +44,13 @@ import io
 import json
 import os
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 PACKAGE = Path(__file__).resolve().parents[1]
-FORMAT = 1  #: bump when the entry's layout changes
+FORMAT = 2  #: bump when the entry's layout changes
+FIT_MODULES = ("offline_opt.plant.fitting", "offline_opt.plant.fit_cache")  #: the code that a fit runs
 
 
 def cache_dir(part: str = "fits") -> Path | None:
@@ -61,61 +76,166 @@ def _code_digest() -> str:
     return h.hexdigest()
 
 
-def cache_key(cfg) -> str:
-    """The entry's name: a hash of all the fits depend on."""
-    import scipy
+def _module_path(module: str) -> Path | None:
+    """The source file of one of our modules (``offline_opt.x.y``), or None for anything else."""
+    parts = module.split(".")
+    if parts[0] != PACKAGE.name:
+        return None
+    base = PACKAGE.parent.joinpath(*parts)
+    for path in (base.with_suffix(".py"), base / "__init__.py"):
+        if path.is_file():
+            return path
+    return None
 
+
+def _imported(module: str, path: Path) -> set[str]:
+    """Every module that ``module`` names in an import statement, anywhere in it (lazy imports included)."""
+    package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                head = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join(head + ([node.module] if node.module else []))
+            names.add(base)
+            names |= {f"{base}.{a.name}" for a in node.names}  # `from pkg import module`
+    # a module's parents run first (their __init__)
+    return {".".join(n.split(".")[:i]) for n in names for i in range(1, n.count(".") + 2)}
+
+
+def module_closure(*modules: str) -> list[str]:
+    """``modules`` and every module of ours that they import, directly or not, sorted.
+
+    >>> "offline_opt.statespace" in module_closure("offline_opt.plant.fitting")
+    True
+    >>> "offline_opt.synthesis.objective" in module_closure("offline_opt.plant.fitting")
+    False
+    """
+    seen: dict[str, Path] = {}
+    todo = list(modules)
+    while todo:
+        module = todo.pop()
+        path = _module_path(module)
+        if module in seen or path is None:
+            continue
+        seen[module] = path
+        todo += sorted(_imported(module, path))
+    return sorted(seen)
+
+
+@functools.lru_cache(maxsize=None)
+def code_digest(*modules: str) -> str:
+    """SHA-256 over the sources of :func:`module_closure` of ``modules`` (names and bytes)."""
     h = hashlib.sha256()
-    values = dataclasses.asdict(cfg)
-    values.pop("path", None)  # where the file is does not matter, what it says does
-    h.update(json.dumps(values, sort_keys=True, default=repr).encode())
-    asd_file = cfg.ground.asd_file
-    if asd_file:
-        path = Path(asd_file)
-        if not path.is_absolute() and cfg.path:
-            path = Path(cfg.path).parent / path
-        h.update(path.read_bytes() if path.is_file() else b"missing")
-    if cfg.sensors.noise_files is not None:  # the measured noises' bytes, like the ground's file
-        from offline_opt.models.configuration import noise_file_paths
-
-        base = Path(cfg.path).parent if cfg.path else Path(".")
-        for name, path in sorted(noise_file_paths(cfg.sensors.noise_files, base).items()):
-            h.update(name.encode() + (path.read_bytes() if path.is_file() else b"missing"))
-    h.update(_code_digest().encode())
-    h.update(f"numpy {np.__version__} scipy {scipy.__version__} format {FORMAT}".encode())
+    for module in module_closure(*modules):
+        h.update(module.encode() + b"\0" + _module_path(module).read_bytes())
     return h.hexdigest()
 
 
-def load(cfg) -> tuple | None:
-    """The cached fits of ``cfg`` (the tuple genplant._fits returns), or None."""
+class TabulatedAsd:
+    """An ASD known only at given frequency grids: called with one of them (the same array values), it
+    returns the stored values; with anything else it raises, so a fit run on it reads only what was hashed.
+
+    >>> import numpy as np
+    >>> g = np.array([1.0, 2.0])
+    >>> TabulatedAsd([g], [np.array([3.0, 4.0])])(g.copy())
+    array([3., 4.])
+    """
+
+    def __init__(self, grids, values):
+        self._table = [(np.asarray(g, float), np.asarray(v, float)) for g, v in zip(grids, values)]
+
+    def __call__(self, f):
+        f = np.asarray(f, float)
+        for grid, values in self._table:
+            if grid.shape == f.shape and np.array_equal(grid, f):
+                return values.copy()
+        raise RuntimeError("a fit asked for its ASD away from the grids of fitting.evaluation_grids: "
+                           "the fit cache's key would not cover that input")
+
+
+@dataclasses.dataclass(frozen=True)
+class FitSpec:
+    """One fit to make: its name, the ASD (a callable of f in Hz) and fit_asd's keyword arguments."""
+
+    name: str
+    asd: Callable
+    params: dict
+
+    @functools.cached_property
+    def grids(self) -> tuple[np.ndarray, ...]:
+        from .fitting import evaluation_grids
+
+        return evaluation_grids(self.params.get("band_hz", (1e-2, 1e2)), self.params.get("per_decade", 40))
+
+    @functools.cached_property
+    def values(self) -> tuple[np.ndarray, ...]:
+        return tuple(np.asarray(self.asd(g), float) for g in self.grids)
+
+    def key(self) -> str:
+        """The entry's name: a hash of everything the fit depends on (the module's docstring)."""
+        import scipy
+
+        h = hashlib.sha256()
+        h.update(json.dumps({"name": self.name, "params": self.params}, sort_keys=True, default=repr).encode())
+        for a in (*self.grids, *self.values):
+            h.update(f"{a.dtype.str}{a.shape}".encode() + np.ascontiguousarray(a).tobytes())
+        h.update(code_digest(*FIT_MODULES).encode())
+        h.update(f"numpy {np.__version__} scipy {scipy.__version__} format {FORMAT}".encode())
+        return h.hexdigest()
+
+    def make(self):
+        """Fit it, on the table of its hashed values."""
+        from .fitting import fit_asd
+
+        return fit_asd(self.name, TabulatedAsd(self.grids, self.values), **self.params)
+
+
+def load(key: str):
+    """The stored fit of ``key`` (an AsdFit), or None when there is none or it cannot be read."""
     from .fitting import AsdFit
 
     where = cache_dir()
     if where is None:
         return None
-    path = where / f"{cache_key(cfg)}.npz"
     try:
-        with np.load(path, allow_pickle=False) as z:
-            names = [str(n) for n in z["names"]]
-            out = []
-            for i, name in enumerate(names):
-                out.append((name, AsdFit(name, z[f"{i}_zeros"], z[f"{i}_poles"], float(z[f"{i}_gain"]),
-                                         tuple(float(v) for v in z[f"{i}_band_hz"]), z[f"{i}_f_hz"],
-                                         z[f"{i}_target"], float(z[f"{i}_worst_db"]))))
-            return tuple(out)
+        with np.load(where / f"{key}.npz", allow_pickle=False) as z:
+            return AsdFit(str(z["name"]), z["zeros"], z["poles"], float(z["gain"]),
+                          tuple(float(v) for v in z["band_hz"]), z["f_hz"], z["target"], float(z["worst_db"]))
     except (OSError, KeyError, ValueError):  # absent, or unreadable: fit again (and replace it)
         return None
 
 
+def store(key: str, fit) -> None:
+    """Write the entry (atomically); a cache that cannot be written is not an error."""
+    from offline_opt.atomic import write_bytes_atomic
+
+    where = cache_dir()
+    if where is None:
+        return
+    buf = io.BytesIO()
+    np.savez(buf, name=np.array(fit.name), zeros=fit.zeros, poles=fit.poles, gain=np.array(fit.gain),
+             band_hz=np.array(fit.band_hz), f_hz=fit.f_hz, target=fit.target, worst_db=np.array(fit.worst_db))
+    try:
+        where.mkdir(parents=True, exist_ok=True)
+        write_bytes_atomic(where / f"{key}.npz", buf.getvalue(), overwrite=True)
+    except OSError:
+        pass
+
+
 @contextlib.contextmanager
-def fitting(cfg):
-    """Hold ``cfg``'s entry's lock while its fits are made: another process that wants them waits, then loads.
+def entry_lock(key: str, wait: bool = True):
+    """Hold ``key``'s lock; yields False when ``wait`` is False and another process holds it.
 
-    A no-op where the cache is off or its folder cannot be written (each process then fits on its own).
+    Yields True without a lock where the cache is off or its folder cannot be written: each process then
+    fits on its own.
 
-    >>> from offline_opt.models.configuration import load_configuration
-    >>> with fitting(load_configuration("omnisens")):
-    ...     pass
+    >>> with entry_lock("0" * 64) as held:
+    ...     held
+    True
     """
     import fcntl
 
@@ -124,36 +244,54 @@ def fitting(cfg):
     if where is not None:
         try:
             where.mkdir(parents=True, exist_ok=True)
-            handle = open(where / f"{cache_key(cfg)}.lock", "a")
-            fcntl.flock(handle, fcntl.LOCK_EX)
+            handle = open(where / f"{key}.lock", "a")
         except OSError:
-            if handle is not None:
-                handle.close()
             handle = None
-    try:
-        yield
-    finally:
-        if handle is not None:
-            fcntl.flock(handle, fcntl.LOCK_UN)
-            handle.close()
-
-
-def store(cfg, fits: tuple) -> None:
-    """Write the entry (atomically); a cache that cannot be written is not an error."""
-    from offline_opt.atomic import write_bytes_atomic
-
-    where = cache_dir()
-    if where is None:
+    if handle is None:
+        yield True
         return
-    arrays = {"names": np.array([name for name, _fit in fits])}
-    for i, (_name, fit) in enumerate(fits):
-        arrays |= {f"{i}_zeros": fit.zeros, f"{i}_poles": fit.poles, f"{i}_gain": np.array(fit.gain),
-                   f"{i}_band_hz": np.array(fit.band_hz), f"{i}_f_hz": fit.f_hz, f"{i}_target": fit.target,
-                   f"{i}_worst_db": np.array(fit.worst_db)}
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
     try:
-        where.mkdir(parents=True, exist_ok=True)
-        write_bytes_atomic(where / f"{cache_key(cfg)}.npz", buf.getvalue(), overwrite=True)
-    except OSError:
-        pass
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except BlockingIOError:
+            yield False
+            return
+        try:
+            yield True
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+    finally:
+        handle.close()
+
+
+def missing(specs) -> list[str]:
+    """The names of the specs that have no stored entry (all of them when the cache is off)."""
+    return [s.name for s in specs if load(s.key()) is None]
+
+
+def fit_all(specs) -> dict:
+    """Every spec's fit, by name, in the specs' order: read where stored, else made and stored.
+
+    A fit that another process is making is skipped and read when it is done, so that processes that need
+    the same fits make them side by side, each once.
+    """
+    keys = {s.name: s.key() for s in specs}
+    pending = {s.name: s for s in specs}
+    done = {}
+    while pending:
+        for name, spec in list(pending.items()):
+            fit = load(keys[name])
+            if fit is None:
+                with entry_lock(keys[name], wait=False) as mine:
+                    if not mine:  # being made elsewhere: come back to it
+                        continue
+                    fit = load(keys[name])  # made while this process waited for its turn
+                    if fit is None:
+                        fit = spec.make()
+                        store(keys[name], fit)
+            done[name] = fit
+            del pending[name]
+        if pending:  # all that is left is being made elsewhere: wait for the first, then look again
+            with entry_lock(keys[next(iter(pending))]):
+                pass
+    return {s.name: done[s.name] for s in specs}

@@ -65,6 +65,28 @@ class AsdFit:
         return zpk_to_ss(self.zeros, self.poles, self.gain * scale)
 
 
+def _phase_grid(f: np.ndarray, decades_pad: float = 4.0, per_decade: int = 60) -> np.ndarray:
+    """The wide log grid on which :func:`minimum_phase` samples the magnitude for the phase at ``f``."""
+    lo, hi = np.log10(f.min()) - decades_pad, np.log10(f.max()) + decades_pad
+    return np.logspace(lo, hi, int(round((hi - lo) * per_decade)) + 1)
+
+
+def evaluation_grids(band_hz, per_decade: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The frequencies (Hz) at which :func:`fit_asd` evaluates its ASD, and nowhere else: the fit's grid,
+    the grid four times denser on which its error is judged, and the phase's wide grid.
+
+    A fit is a function of the ASD's values at these points (and of its keyword arguments), which is what
+    lets :mod:`offline_opt.plant.fit_cache` key it by those values.
+
+    >>> [g.size for g in evaluation_grids((1e-2, 1e2), 40)]
+    [161, 641, 721]
+    """
+    lo, hi = band_hz
+    f = np.logspace(np.log10(lo), np.log10(hi), int(round(np.log10(hi / lo) * per_decade)) + 1)
+    f_chk = np.logspace(np.log10(lo), np.log10(hi), 4 * (f.size - 1) + 1)
+    return f, f_chk, _phase_grid(f)
+
+
 def minimum_phase(f_hz, asd_func: Callable, decades_pad: float = 4.0, per_decade: int = 60) -> np.ndarray:
     """Phase (rad) of the minimum-phase function with magnitude ``asd_func`` at ``f_hz``.
 
@@ -74,9 +96,7 @@ def minimum_phase(f_hz, asd_func: Callable, decades_pad: float = 4.0, per_decade
     integrated analytically over the central cell.
     """
     f = np.asarray(f_hz, dtype=float)
-    lo, hi = np.log10(f.min()) - decades_pad, np.log10(f.max()) + decades_pad
-    n = int(round((hi - lo) * per_decade)) + 1
-    fg = np.logspace(lo, hi, n)
+    fg = _phase_grid(f, decades_pad, per_decade)
     u = np.log(fg)
     du = u[1] - u[0]
     L = np.log(np.asarray(asd_func(fg), dtype=float))
@@ -406,13 +426,12 @@ def fit_asd(name: str, asd_func: Callable, band_hz=(1e-2, 1e2), target_db: float
         return dataclasses.replace(base, poles=poles, gain=base.gain * float(np.prod(w_rs)),
                                    target=base.target / extra(base.f_hz))
     lo, hi = band_hz
-    f = np.logspace(np.log10(lo), np.log10(hi), int(round(np.log10(hi / lo) * per_decade)) + 1)
+    # The error is judged on a grid four times denser than the fit's, so that
+    # a narrow feature between fit points cannot hide.
+    f, f_chk, _ = evaluation_grids(band_hz, per_decade)
     target = np.asarray(asd_func(f), dtype=float)
     if not np.all(np.isfinite(target)) or np.any(target <= 0):
         raise ValueError(f"{name}: the ASD to fit has non-finite or non-positive values")
-    # The error is judged on a grid four times denser than the fit's, so that
-    # a narrow feature between fit points cannot hide.
-    f_chk = np.logspace(np.log10(lo), np.log10(hi), 4 * (f.size - 1) + 1)
     target_chk = np.asarray(asd_func(f_chk), dtype=float)
     if not np.all(np.isfinite(target_chk)) or np.any(target_chk <= 0):
         raise ValueError(f"{name}: the ASD to fit has non-finite or non-positive values")

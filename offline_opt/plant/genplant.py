@@ -70,7 +70,7 @@ from offline_opt.models.configuration import Configuration
 from offline_opt.models.noise_models import NoiseModels
 from offline_opt.models.sources import source as graph_source
 
-from .fitting import AsdFit, fit_asd
+from .fitting import AsdFit
 from .oustaloup import OustaloupWeight
 from offline_opt.statespace import StateSpace, zpk_to_ss
 from offline_opt.models.tilt import tilt_coupling_ss
@@ -319,19 +319,20 @@ def fit_colouring_filters(cfg: Configuration) -> dict[str, AsdFit]:
 def _fits(cfg: Configuration) -> tuple:
     from . import fit_cache
 
-    cached = fit_cache.load(cfg)
-    if cached is not None:
-        return cached
-    with fit_cache.fitting(cfg):  # another process fitting the same entry: wait for it, then read it
-        cached = fit_cache.load(cfg)
-        if cached is not None:
-            return cached
-        fits = _fit_all(cfg)
-        fit_cache.store(cfg, fits)
-    return fits
+    return tuple(fit_cache.fit_all(fit_specs(cfg)).items())
 
 
-def _fit_all(cfg: Configuration) -> tuple:
+def fits_are_stored(cfg: Configuration) -> bool:
+    """Whether every fit of ``cfg`` is in the disk cache already (building P then takes no fitting)."""
+    from . import fit_cache
+
+    return not fit_cache.missing(fit_specs(cfg))
+
+
+def fit_specs(cfg: Configuration) -> list:
+    """The fits that P of ``cfg`` is made of (offline_opt.plant.fit_cache.FitSpec), in nm / nrad."""
+    from .fit_cache import FitSpec
+
     nm = NoiseModels(cfg)
     fp = cfg.fit
     kw = dict(band_hz=fp.band_hz, target_db=fp.target_db, max_order=fp.max_order, per_decade=fp.per_decade)
@@ -339,26 +340,24 @@ def _fit_all(cfg: Configuration) -> tuple:
     # slope (the g_x fit to 100 Hz was 2.7x high at 200 Hz and 15x at 512 Hz), and the high-frequency rule,
     # closed against open loop up to fs/2, would then pass on the design plant and fail in the bag.
     noise_kw = dict(kw, band_hz=(fp.band_hz[0], fp.noise_top_hz))
-    fits = {
-        "g_x": fit_asd("g_x", lambda f: NM * nm.ground("x", f), **noise_kw),
-        "g_theta": fit_asd("g_theta", lambda f: NM * nm.ground("theta", f), **noise_kw),
-    }
+    specs = [FitSpec("g_x", lambda f: NM * nm.ground("x", f), noise_kw),
+             FitSpec("g_theta", lambda f: NM * nm.ground("theta", f), noise_kw)]
     for loop in ("theta", "x"):
         # the inertial sensor's own noise (its tilt term is P's T theta, not a source)
-        fits[f"eta_{loop}_sens"] = fit_asd(f"eta_{loop}_sens",
-                                           lambda f, l=loop: NM * graph_source(f"inertial_{l}").asd(nm, f), **noise_kw)
+        specs.append(FitSpec(f"eta_{loop}_sens", lambda f, l=loop: NM * graph_source(f"inertial_{l}").asd(nm, f),
+                             noise_kw))
         if not nm.coupled:  # the coupled P's displacement sensors see the platform's own ground and the readout
-            fits[f"eta_{loop}_disp"] = fit_asd(f"eta_{loop}_disp", lambda f, l=loop: NM * nm.asd(l, "disp", f), **noise_kw)
+            specs.append(FitSpec(f"eta_{loop}_disp", lambda f, l=loop: NM * nm.asd(l, "disp", f), noise_kw))
         # The weight is fitted in the acceleration basis, W_acc = 1 / (omega^2 xi): about
         # two decades of range where 1/xi spans nine (the paper's reason for this basis).
         # Three roll-off poles beyond the band keep W_p = s^2 W_acc strictly proper (no D + C x
         # cancellation where W_p is small).
-        fits[f"W_{loop}"] = fit_asd(f"W_{loop}", lambda f, l=loop: 1.0 / (NM * (2 * np.pi * f) ** 2 * nm.xi(l, f)),
-                                    rolloff_poles=3, **kw)
+        specs.append(FitSpec(f"W_{loop}", lambda f, l=loop: 1.0 / (NM * (2 * np.pi * f) ** 2 * nm.xi(l, f)),
+                             dict(kw, rolloff_poles=3)))
     # The HoQI readout on its own: the coupled P's displacement-sensor noise (the tilt pair's over the lever arm);
     # inside eta_disp on the diagonal P.
-    fits["hoqi"] = fit_asd("hoqi", lambda f: NM * graph_source("hoqi_x").asd(nm, f), **noise_kw)
-    return tuple(fits.items())
+    specs.append(FitSpec("hoqi", lambda f: NM * graph_source("hoqi_x").asd(nm, f), noise_kw))
+    return specs
 
 
 def _times_s_squared(fit: AsdFit, f_lo_hz: float, also: OustaloupWeight | None = None) -> StateSpace:

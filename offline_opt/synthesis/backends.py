@@ -82,6 +82,28 @@ def _init_one_blas_thread(init, init_args):
     init(*init_args)
 
 
+def check_scheduler(address: str, timeout_s: float = 5.0) -> None:
+    """Refuse at once, before any fitting, a ``tcp://host:port`` at which nothing listens (the Dask client
+    itself would try for 20 s, and only when the starts are sent); other addresses are left to the client.
+
+    >>> check_scheduler("tcp://127.0.0.1:9")
+    Traceback (most recent call last):
+    ...
+    offline_opt.errors.ConfigError: --scheduler tcp://127.0.0.1:9: no Dask scheduler reachable there (Connection refused)
+    """
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    if parts.scheme != "tcp" or not parts.hostname or parts.port is None:
+        return
+    try:
+        socket.create_connection((parts.hostname, parts.port), timeout=timeout_s).close()
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise ConfigError(f"--scheduler {address}: no Dask scheduler reachable there ({reason})") from None
+
+
 def dask_client(address: str):
     """A ``distributed.Client`` connected to the scheduler at ``address``; a clear error if it cannot be."""
     try:

@@ -1,12 +1,31 @@
-"""The fits' disk cache: the same fits back, a new key for any change, nothing trusted that cannot be read."""
+"""The fits' disk cache: the same fit back, a new key for any change of what a fit reads and for nothing else,
+nothing trusted that cannot be read, and processes that need the same fits making each of them once."""
 import dataclasses
+import os
+import subprocess
+import sys
+import textwrap
+import time
 
 import numpy as np
 import pytest
 
+from conftest import PAPER, config_for
 from offline_opt.models.configuration import load_configuration
 from offline_opt.plant import fit_cache
-from offline_opt.plant.genplant import _fit_all
+from offline_opt.plant.fit_cache import FitSpec, TabulatedAsd
+from offline_opt.plant.genplant import fit_specs
+
+#: two cheap fits (a first and a second order low-pass, each fitted in well under a second)
+SPECS = textwrap.dedent("""
+    import numpy as np
+    from offline_opt.plant.fit_cache import FitSpec
+    LOW = FitSpec("low", lambda f: 1.0 / np.abs(1 + 1j * f / 0.3), dict(band_hz=(1e-2, 1e2), max_order=2))
+    SECOND = FitSpec("second", lambda f: 1.0 / np.abs(1 + 1j * f / 3.0) ** 2, dict(band_hz=(1e-2, 1e2), max_order=3))
+""")
+namespace: dict = {}
+exec(SPECS, namespace)
+LOW, SECOND = namespace["LOW"], namespace["SECOND"]
 
 
 @pytest.fixture()
@@ -16,70 +35,130 @@ def cache(tmp_path, monkeypatch):
     return tmp_path / "fits"
 
 
-def _same(a, b):
-    assert [n for n, _ in a] == [n for n, _ in b]
-    for (_n, x), (_m, y) in zip(a, b):
-        for field in ("zeros", "poles", "f_hz", "target"):
-            assert np.array_equal(getattr(x, field), getattr(y, field)), (x.name, field)
-        assert (x.gain, x.band_hz, x.worst_db, x.name) == (y.gain, y.band_hz, y.worst_db, y.name)
+def _same(x, y):
+    for field in ("zeros", "poles", "f_hz", "target"):
+        assert np.array_equal(getattr(x, field), getattr(y, field)), (x.name, field)
+    assert (x.gain, x.band_hz, x.worst_db, x.name) == (y.gain, y.band_hz, y.worst_db, y.name)
 
 
-def test_what_is_stored_is_what_comes_back(cache):
-    cfg = load_configuration("brs_t360")
-    assert fit_cache.load(cfg) is None
-    fits = _fit_all(cfg)
-    fit_cache.store(cfg, fits)
-    assert len(list(cache.glob("*.npz"))) == 1
-    _same(fit_cache.load(cfg), fits)
+def _refuse_to_fit(monkeypatch):
+    def refuse(spec):
+        raise AssertionError(f"{spec.name} fitted again")
+
+    monkeypatch.setattr(FitSpec, "make", refuse)
 
 
-def test_any_change_of_the_inputs_is_another_key(cache, tmp_path):
+def test_what_is_stored_is_what_comes_back(cache, monkeypatch):
+    from offline_opt.plant.fitting import fit_asd
+
+    fits = fit_cache.fit_all([LOW, SECOND])
+    assert list(fits) == ["low", "second"] and len(list(cache.glob("*.npz"))) == 2
+    _same(fits["low"], fit_asd("low", LOW.asd, **LOW.params))  # the table gives the fit of the function itself
+    _refuse_to_fit(monkeypatch)
+    again = fit_cache.fit_all([SECOND, LOW])
+    assert list(again) == ["second", "low"]
+    for name in fits:
+        _same(again[name], fits[name])
+
+
+def test_a_key_changes_with_what_a_fit_reads_and_with_nothing_else():
     cfg = load_configuration("omnisens")
-    key = fit_cache.cache_key(cfg)
-    assert fit_cache.cache_key(load_configuration("omnisens")) == key  # stable
-    assert fit_cache.cache_key(dataclasses.replace(cfg, path="/elsewhere/omnisens.yaml")) == key  # where, not what
-    hoqi = dataclasses.replace(cfg, hoqi=dataclasses.replace(cfg.hoqi, asd_m=(cfg.hoqi.asd_m[0] * 1.001, *cfg.hoqi.asd_m[1:])))
-    assert fit_cache.cache_key(hoqi) != key
+    keys = {s.name: s.key() for s in fit_specs(cfg)}
+    assert {s.name: s.key() for s in fit_specs(load_configuration("omnisens"))} == keys  # stable
+    moved = dataclasses.replace(cfg, path="/elsewhere/omnisens.yaml")
+    assert {s.name: s.key() for s in fit_specs(moved)} == keys  # where the file is, not what it says
+    # the HoQI's noise: its own fit and those that read it (xi sees every source), never the ground's fits
+    hoqi = dataclasses.replace(cfg, hoqi=dataclasses.replace(cfg.hoqi, asd_m=(cfg.hoqi.asd_m[0] * 1.001,
+                                                                             *cfg.hoqi.asd_m[1:])))
+    changed = {s.name for s in fit_specs(hoqi) if s.key() != keys[s.name]}
+    assert {"hoqi", "W_x"} <= changed and not changed & {"g_x", "g_theta"}
     fit = dataclasses.replace(cfg, fit=dataclasses.replace(cfg.fit, target_db=cfg.fit.target_db + 0.1))
-    assert fit_cache.cache_key(fit) != key
-    assert fit_cache.cache_key(load_configuration("brs_t360")) != key
+    assert all(s.key() != keys[s.name] for s in fit_specs(fit))
+    # the paper's structure shares the fits whose values agree with the coupled ISI's, and has its own weights
+    paper = {s.name: s.key() for s in fit_specs(config_for("omnisens", **PAPER))}
+    assert {n for n in keys if paper[n] == keys[n]} == {"g_x", "g_theta", "eta_theta_sens", "eta_x_sens", "hoqi"}
+    assert LOW.key() != dataclasses.replace(LOW, name="other").key()
+    assert LOW.key() != dataclasses.replace(LOW, params=dict(LOW.params, max_order=3)).key()
 
 
-def test_a_damaged_entry_is_ignored_and_the_cache_can_be_turned_off(cache, monkeypatch):
-    cfg = load_configuration("brs_t360")
+def test_the_fit_reads_only_the_hashed_values():
+    grid = LOW.grids[0]
+    table = TabulatedAsd(LOW.grids, LOW.values)
+    assert np.array_equal(table(grid.copy()), LOW.values[0])
+    with pytest.raises(RuntimeError, match="evaluation_grids"):
+        table(grid[:-1])
+    with pytest.raises(RuntimeError, match="evaluation_grids"):
+        table(grid * (1 + 1e-15))
+
+
+def test_the_code_digest_covers_what_the_fit_imports_and_nothing_else(tmp_path, monkeypatch):
+    """On a package of four modules: the digest of `a` follows a (its own edit), b (imported inside a
+    function), c (imported by b through its package) and not d (imported by no one of them)."""
+    package = tmp_path / "offline_opt"
+    (package / "sub").mkdir(parents=True)
+    for name, text in {"__init__.py": "", "sub/__init__.py": "", "a.py": "def f():\n    from .sub import b\n",
+                       "sub/b.py": "from offline_opt.sub import c\n", "sub/c.py": "X = 1\n", "d.py": "Y = 1\n"}.items():
+        (package / name).write_text(text)
+    monkeypatch.setattr(fit_cache, "PACKAGE", package)
+
+    def digest():
+        fit_cache.code_digest.cache_clear()
+        return fit_cache.code_digest("offline_opt.a")
+
+    assert fit_cache.module_closure("offline_opt.a") == ["offline_opt", "offline_opt.a", "offline_opt.sub",
+                                                         "offline_opt.sub.b", "offline_opt.sub.c"]
+    before = digest()
+    (package / "d.py").write_text("Y = 2\n")
+    assert digest() == before
+    for edited in ("sub/c.py", "sub/b.py", "a.py"):
+        (package / edited).write_text((package / edited).read_text() + "# edited\n")
+        after = digest()
+        assert after != before, edited
+        before = after
+    fit_cache.code_digest.cache_clear()
+
+
+def test_the_real_fits_code_closure():
+    closure = fit_cache.module_closure(*fit_cache.FIT_MODULES)
+    assert {"offline_opt.plant.fitting", "offline_opt.plant.fit_cache", "offline_opt.statespace"} <= set(closure)
+    assert not [m for m in closure if m.startswith(("offline_opt.synthesis", "offline_opt.models"))]
+
+
+def test_a_damaged_entry_is_ignored_and_replaced_and_the_cache_can_be_turned_off(cache, monkeypatch):
     cache.mkdir(parents=True)
-    (cache / f"{fit_cache.cache_key(cfg)}.npz").write_bytes(b"not an npz file")
-    assert fit_cache.load(cfg) is None
+    entry = cache / f"{LOW.key()}.npz"
+    entry.write_bytes(b"not an npz file")
+    assert fit_cache.load(LOW.key()) is None
+    fit = fit_cache.fit_all([LOW])["low"]
+    _same(fit_cache.load(LOW.key()), fit)  # replaced
+    entry.write_bytes(b"not an npz file")
     monkeypatch.setenv("ETISO_NO_CACHE", "1")
-    assert fit_cache.cache_dir() is None and fit_cache.load(cfg) is None
-    fit_cache.store(cfg, ())  # nothing written, no error
-    assert (cache / f"{fit_cache.cache_key(cfg)}.npz").read_bytes() == b"not an npz file"
+    assert fit_cache.cache_dir() is None and fit_cache.load(LOW.key()) is None
+    assert fit_cache.missing([LOW]) == ["low"]
+    fit_cache.fit_all([LOW])  # fitted, nothing written, no error
+    assert entry.read_bytes() == b"not an npz file"
 
 
-def test_a_second_process_waits_for_the_fit_in_progress_and_reads_it(cache):
-    """Two processes that need the same missing entry fit it once (the first's lock; the second reads)."""
-    import os
-    import subprocess
-    import sys
-    import time
-
-    cfg = load_configuration("brs_t360")
-    code = ("import sys\n"
-            "import offline_opt.plant.genplant as g\n"
-            "from offline_opt.models.configuration import load_configuration\n"
-            "def refuse(cfg):\n"
-            "    sys.exit('fitted again')\n"
-            "g._fit_all = refuse\n"
-            "cfg = load_configuration('brs_t360')\n"
-            "print('waiting', flush=True)\n"
-            "print(len(g._fits(cfg)), flush=True)\n")
-    with fit_cache.fitting(cfg):  # this process is "fitting"
+def test_a_process_skips_the_fit_in_progress_makes_the_next_and_then_reads_the_first(cache):
+    """This process holds LOW's lock, as if fitting it: another one that needs LOW and SECOND makes SECOND,
+    waits for LOW, and reads the LOW that this process stores (it never fits LOW itself)."""
+    code = SPECS + textwrap.dedent("""
+        from offline_opt.plant import fit_cache
+        made = []
+        make = FitSpec.make
+        FitSpec.make = lambda spec: made.append(spec.name) or make(spec)
+        fits = fit_cache.fit_all([LOW, SECOND])
+        print("made", made, fits["low"].order, flush=True)
+    """)
+    with fit_cache.entry_lock(LOW.key()):
         proc = subprocess.Popen([sys.executable, "-c", code], env=dict(os.environ), stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
-        assert proc.stdout.readline().strip() == "waiting"
-        time.sleep(0.5)
-        assert proc.poll() is None  # blocked on the lock, not fitting
-        fit_cache.store(cfg, ())  # the fits made (an empty set stands in for them)
+        deadline = time.monotonic() + 120
+        while fit_cache.load(SECOND.key()) is None and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert fit_cache.load(SECOND.key()) is not None and proc.poll() is None  # waiting for LOW, not fitting it
+        stand_in = dataclasses.replace(fit_cache.load(SECOND.key()), name="low")  # an order-2 stand-in
+        fit_cache.store(LOW.key(), stand_in)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
-    assert out.strip() == "0"  # it read this process's entry
+    assert out.split() == ["made", "['second']", "2"]

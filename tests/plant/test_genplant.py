@@ -8,7 +8,7 @@ from offline_opt.statespace import zpk_to_ss
 from offline_opt.models.tilt import tilt_coupling_regularised
 
 
-@pytest.mark.parametrize("which", ["coupled", "diagonal"])
+@pytest.mark.parametrize("which", ["coupled", "paper"])  # the paper's structure: the diagonal ISI
 def test_contract_names_and_properties(which):
     plant = plant_for("omnisens", which)
     assert plant.inputs == INPUTS == ("w_theta_dist", "w_theta_sens", "w_theta_disp", "w_x_dist", "w_x_sens",

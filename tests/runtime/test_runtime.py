@@ -14,7 +14,7 @@ from offline_opt.runtime.sos import SosFilter
 from offline_opt.models.emulation import model_ground
 from offline_opt.models.noise_models import NoiseModels
 from offline_opt.plant.discretise import sampled_platform
-from offline_opt.analysis.welch_expected import expected_welch_psd
+from offline_opt.analysis.welch_expected import WelchKernel
 from tests.scipy_controller import reference_commands
 
 FS = 1024.0
@@ -25,23 +25,23 @@ def band_errors_db(x, fs, model, nperseg=2**15, min_averages=50, expected=False,
 
     Effective averages = Welch averages x independent bins in the band, counting
     half the bins: adjacent bins of a Hann-windowed periodogram are correlated,
-    so bins x averages alone overstates the averaging about twofold.
+    so bins x averages alone overstates the averaging about twofold.  With ``expected``, the model is the
+    expected Welch estimate (offline_opt.analysis.welch_expected.WelchKernel: the model evaluated once on
+    the kernel's grid, kept in ``cache`` for the other series of one model).
     """
     f, p = scipy.signal.welch(x, fs=fs, nperseg=nperseg, detrend="linear")
     n_avg = (x.size - nperseg // 2) // (nperseg // 2)
     edges = 10 ** np.arange(np.log10(f[1]), np.log10(fs / 2), 1 / 6)
+    if expected:
+        cache = {} if cache is None else cache
+        if "kernel" not in cache:
+            cache["kernel"] = kernel = WelchKernel(fs, nperseg, f_max_hz=fs / 2)
+            cache["psd"] = np.asarray(model(kernel.grid_hz), float) ** 2
     out = []
     for lo, hi in zip(edges[:-1], edges[1:]):
         sel = (f >= lo) & (f < hi)
         if 0.5 * sel.sum() * n_avg >= min_averages:
-            key = (lo, hi)
-            if cache is not None and key in cache:
-                ref = cache[key]
-            else:  # the expected Welch estimate takes seconds a band: one model, several series share it
-                ref = (expected_welch_psd(lambda g: model(g) ** 2, fs, nperseg, f[sel]) if expected
-                       else model(f[sel]) ** 2)
-                if cache is not None:
-                    cache[key] = ref
+            ref = cache["kernel"].expected(cache["psd"], f[sel])[0] if expected else model(f[sel]) ** 2
             out.append((np.sqrt(lo * hi), 10 * np.log10(np.mean(p[sel]) / np.mean(ref)), 0.5 * sel.sum() * n_avg))
     return np.array(out)
 
@@ -51,7 +51,7 @@ def _ground(seed, seconds=600):
     return np.array([src.next() for _ in range(int(seconds * FS))])
 
 
-#: The expected Welch estimates per loop and band, shared by the tests of one model (seconds a band).
+#: The expected Welch estimates' kernel and model per loop, shared by the tests of one model.
 _EXPECTED: dict = {"x": {}, "theta": {}}
 
 #: Bands further than this many standard errors from the expected estimate fail.  |Z| > 4.5 has probability
