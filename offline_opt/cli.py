@@ -35,7 +35,7 @@ def _cmd_models(args) -> int:
     from offline_opt.plant.genplant import fits_are_stored
 
     if not fits_are_stored(cfg):
-        print(f"etiso models: {cfg.name}: fitting the noise colouring filters and building P (about 20 s; kept in "
+        print(f"etiso models: {cfg.name}: fitting the noise colouring filters and building P (30-80 s; kept in "
               f"{fit_cache.cache_dir() or 'no cache: ETISO_NO_CACHE is set'})...", file=sys.stderr, flush=True)
     models = NoiseModels(cfg)
     gp = build_generalized_plant(cfg)

@@ -35,9 +35,9 @@ from offline_opt.plant.fit_cache import cache_dir
 
 
 def _code_digest() -> str:
-    """The package's code, as the fits' cache hashes it: a bound depends on riccati and sampled_bound, and
-    through the plant on statespace, genplant and the models (only these two files, once, missed a change
-    of statespace)."""
+    """The whole package's code: a bound depends on riccati and sampled_bound, and through the plant's own
+    methods on statespace, genplant and the models, which riccati's import statements do not show (only
+    these two files, once, missed a change of statespace)."""
     from offline_opt.plant.fit_cache import _code_digest as package_digest
 
     return package_digest()

@@ -123,7 +123,7 @@ def test_a_worker_with_two_threads_runs_two_starts_at_once_and_gives_blas_its_th
     from offline_opt.synthesis import backends
 
     with threadpool_limits(limits=2, user_api="blas"):
-        with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster, \
+        with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=":0") as cluster, \
                 Client(cluster) as client:
             _running[:] = [0, 0]
             import distributed

@@ -76,7 +76,8 @@ def test_no_cache_when_turned_off(counted, monkeypatch):
 
 def test_the_bounds_key_covers_the_whole_package():
     """A bound depends on riccati, sampled_bound, statespace, genplant and the models: its key hashes every file
-    of the package, as the fits' key does (it once hashed bound_cache.py and riccati.py alone)."""
+    of the package (it once hashed bound_cache.py and riccati.py alone).  Unlike a fit, which reads only a
+    table of values, a bound calls the plant's own methods, which no import statement of riccati shows."""
     from offline_opt.plant import fit_cache
     from offline_opt.synthesis import bound_cache
 
