@@ -429,13 +429,14 @@ def _same_size_blocks(topic, records, buf, starts, size, parser):
     # Everything but the stamp (bytes 4-12), first_index and the samples must be the first message's: frame
     # id; rate, channels, units, samples_per_channel, the data's length and padding.
     row0 = np.frombuffer(raw0, np.uint8)
-    same = (np.array_equal(_gather(buf, starts, 4), np.broadcast_to(row0[:4], (starts.size, 4)))
-            and np.all(_gather(buf, starts + 12, first_at - 12) == row0[12:first_at])
-            and np.all(_gather(buf, starts + first_at + 8, data_at - first_at - 8) == row0[first_at + 8:data_at]))
+    rows = _gather(buf, starts, size)  # every message whole, in one gather (a gather a field was 5x the calls)
+    same = (np.array_equal(rows[:, :4], np.broadcast_to(row0[:4], (starts.size, 4)))
+            and np.all(rows[:, 12:first_at] == row0[12:first_at])
+            and np.all(rows[:, first_at + 8:data_at] == row0[first_at + 8:data_at]))
     if not same:
         return _joined(topic, [_one_block(parser, records[s:s + size]) for s in starts])
-    firsts = _gather(buf, starts + first_at, 8).view("<u8")[:, 0].astype(np.int64)
-    data = _gather(buf, starts + data_at, 8 * n * width).view("<f8").reshape(-1, width)
+    firsts = np.ascontiguousarray(rows[:, first_at:first_at + 8]).view("<u8")[:, 0].astype(np.int64)
+    data = np.ascontiguousarray(rows[:, data_at:]).view("<f8").reshape(-1, width)
     return [(topic, firsts, np.full(starts.size, n, np.int64), data, rate, channels)]
 
 

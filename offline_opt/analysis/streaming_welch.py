@@ -31,6 +31,8 @@ class StreamingWelch:
     def __init__(self, fs: float, nperseg: int, prewhiten: int = 0):
         self.fs, self.nperseg, self.step = float(fs), int(nperseg), int(nperseg) // 2
         self.window = scipy.signal.get_window("hann", self.nperseg)
+        t = np.arange(self.nperseg) - (self.nperseg - 1) / 2.0
+        self._line = np.stack([self.window, t * self.window / float(t @ t)])  # the window times 1 and times t
         self.scale = 1.0 / (self.fs * np.sum(self.window**2))
         self.buffer = np.zeros(0)
         self.sum = np.zeros(self.nperseg // 2 + 1)
@@ -61,10 +63,9 @@ class StreamingWelch:
         buf = np.concatenate([self.buffer, x])
         n_seg = (buf.size - self.nperseg) // self.step + 1 if buf.size >= self.nperseg else 0
         if n_seg > 0:
-            idx = np.arange(self.nperseg)[None, :] + self.step * np.arange(n_seg)[:, None]
-            segs = _detrend_linear(buf[idx]) * self.window
-            spec = np.abs(np.fft.rfft(segs, axis=1)) ** 2
-            self.sum += spec.sum(axis=0)
+            segs = np.lib.stride_tricks.sliding_window_view(buf, self.nperseg)[::self.step][:n_seg]  # a view
+            spec = np.fft.rfft(_detrended_windowed(segs, self.window, self._line), axis=1)
+            self.sum += (spec.real**2 + spec.imag**2).sum(axis=0)
             self.averages += n_seg
             buf = buf[n_seg * self.step:]
         self.buffer = buf
@@ -85,17 +86,28 @@ class StreamingWelch:
         return f, p
 
 
-def _detrend_linear(segs: np.ndarray) -> np.ndarray:
-    """Each row less its least-squares line (scipy.signal.detrend(type="linear"), in closed form).
+def _detrended_windowed(segs: np.ndarray, window: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Each row less its least-squares line (scipy.signal.detrend(type="linear")), times the window.
 
-    On a centred time axis the line's two coefficients are independent, the mean and sum(t x) / sum(t^2):
-    two matrix-vector products instead of one least-squares solve per call (a third of the analysis' time).
+    On a centred time axis t the line's two coefficients are independent, the mean and sum(t x) / sum(t^2).
+    The window times the line is then the product of those coefficients with ``line`` (the window and
+    t window / sum(t^2)): one new array besides the result, where subtracting the line first made four (the
+    Welch step was half of a long record's analysis).
+
+    >>> import numpy as np, scipy.signal
+    >>> x = np.random.default_rng(0).standard_normal((3, 64))
+    >>> w = scipy.signal.get_window("hann", 64)
+    >>> t = np.arange(64) - 31.5
+    >>> ours = _detrended_windowed(x, w, np.stack([w, t * w / (t @ t)]))
+    >>> bool(np.allclose(ours, scipy.signal.detrend(x, axis=1) * w, rtol=0, atol=1e-14))
+    True
     """
     n = segs.shape[1]
     t = np.arange(n) - (n - 1) / 2.0
-    mean = segs.mean(axis=1, keepdims=True)
-    slope = (segs @ t)[:, None] / float(t @ t)
-    return segs - mean - slope * t
+    coef = np.stack([segs.mean(axis=1), segs @ t], axis=1)
+    out = segs * window
+    out -= coef @ line
+    return out
 
 
 def difference_gain(f, fs: float, order: int) -> np.ndarray:
