@@ -22,6 +22,8 @@ spread of a band is about 10/ln10/sqrt(50) = 0.6 dB.
 """
 from __future__ import annotations
 
+import collections
+import concurrent.futures
 import json
 from pathlib import Path
 
@@ -49,41 +51,54 @@ def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
     welch, expected, fs = {}, {}, None
     pending: dict[str, list] = {}  # samples gathered per topic, fed to Welch in batches (numpy per call)
     batch = 8192
+    # Welch runs in a thread of its own, beside the reading (numpy's FFT and array arithmetic release the
+    # GIL): one thread, so each channel's batches go in their order; a few batches in flight at most.
+    in_flight: collections.deque = collections.deque()
+
+    def welch_batch(per_channel, data):
+        for i, w in enumerate(per_channel.values()):
+            w.feed(data[:, i])
 
     def feed(topic, blocks):
-        data = np.concatenate(blocks)
-        for i, ch in enumerate(welch[topic]):
-            welch[topic][ch].feed(data[:, i])
+        in_flight.append(pool.submit(welch_batch, welch[topic], np.concatenate(blocks)))
+        while len(in_flight) > 8:
+            in_flight.popleft().result()  # a bug in Welch raises here, with its own traceback
 
-    try:
-        for topic, firsts, counts, data, rate, channels in stream_sample_blocks(bag, topics):
-            if fs is None:
-                fs = rate
-                seg = nperseg or default_nperseg(fs, total_samples(info, PLATFORM, fs))
-                discard = int(round(discard_s * fs))
-            nxt = expected.get(topic, 0)
-            starts = np.concatenate([[nxt], firsts[:-1] + counts[:-1]])
-            if np.any(firsts != starts):
-                k = int(np.argmax(firsts != starts))
-                raise ConfigError(f"{bag}: {topic}: sample {firsts[k]} where {starts[k]} was expected (a gap)")
-            expected[topic] = int(firsts[-1] + counts[-1])
-            if expected[topic] <= discard:
-                continue
-            if firsts[0] < discard:
-                data = data[discard - firsts[0]:]
-            if topic not in welch:
-                welch[topic] = {ch: StreamingWelch(fs, seg, PREWHITEN) for ch in channels}
-                pending[topic] = []
-            blocks = pending[topic]
-            blocks.append(data)  # stream_sample_blocks gives arrays of their own, never views of a chunk
-            if sum(b.shape[0] for b in blocks) >= batch:
-                feed(topic, blocks)
-                blocks.clear()
-        for topic, blocks in pending.items():
-            if blocks:
-                feed(topic, blocks)
-    except BagFormatError as exc:  # a cut or corrupt MCAP; any other error is a bug, and keeps its traceback
-        raise ConfigError(f"{bag}: the MCAP data cannot be read to its end ({exc}); a truncated bag?") from None
+    with concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="welch") as pool:
+        try:
+            for topic, firsts, counts, data, rate, channels in stream_sample_blocks(bag, topics):
+                if fs is None:
+                    fs = rate
+                    seg = nperseg or default_nperseg(fs, total_samples(info, PLATFORM, fs))
+                    discard = int(round(discard_s * fs))
+                nxt = expected.get(topic, 0)
+                starts = np.concatenate([[nxt], firsts[:-1] + counts[:-1]])
+                if np.any(firsts != starts):
+                    k = int(np.argmax(firsts != starts))
+                    raise ConfigError(f"{bag}: {topic}: sample {firsts[k]} where {starts[k]} was expected (a gap)")
+                expected[topic] = int(firsts[-1] + counts[-1])
+                if expected[topic] <= discard:
+                    continue
+                if firsts[0] < discard:
+                    data = data[discard - firsts[0]:]
+                if topic not in welch:
+                    welch[topic] = {ch: StreamingWelch(fs, seg, PREWHITEN) for ch in channels}
+                    pending[topic] = []
+                blocks = pending[topic]
+                blocks.append(data)  # stream_sample_blocks gives arrays of their own, never views of a chunk
+                if sum(b.shape[0] for b in blocks) >= batch:
+                    feed(topic, blocks)
+                    blocks.clear()
+            for topic, blocks in pending.items():
+                if blocks:
+                    feed(topic, blocks)
+            while in_flight:
+                in_flight.popleft().result()
+        except BagFormatError as exc:  # a cut or corrupt MCAP; any other error is a bug, and keeps its traceback
+            raise ConfigError(f"{bag}: the MCAP data cannot be read to its end ({exc}); a truncated bag?") from None
+        finally:
+            for job in in_flight:
+                job.cancel()
     return welch, fs, expected, info["custom_data"]
 
 
