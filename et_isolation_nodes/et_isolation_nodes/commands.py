@@ -55,13 +55,16 @@ def register(sub) -> None:
     r.add_argument("--progress", action="store_true", help="a progress bar on stderr, in sim-seconds")
     r.add_argument("--force", action="store_true", help="run filters designed for another configuration")
     r.add_argument("--progress-position", type=int, default=0, help=argparse.SUPPRESS)
-    r.add_argument("--excite", action="append", default=[], metavar="CHANNEL", choices=("force_x", "torque_y"),
-                   help="add a seeded excitation to this actuator channel (force_x, N; torque_y, N m; repeatable: "
-                        "each channel its own uncorrelated stream), recorded on /excitation, for etiso identify")
+    r.add_argument("--excite", action="append", default=[], metavar="CHANNEL",
+                   help="add a seeded excitation to this channel, recorded on /excitation, for etiso identify: an "
+                        "actuator (force_x, N; torque_y, N m) or a sensor's output, before the controller reads it "
+                        "(hoqi_x, hoqi_theta, omnisens_x, omnisens_theta, t360_x, brs_theta: m or rad; one the "
+                        "configuration has); repeatable, each channel its own uncorrelated stream")
     r.add_argument("--excite-kind", choices=("white", "sweep"), default="white",
                    help="white: Gaussian, flat over the band; sweep: a logarithmic chirp over the band, repeated")
-    r.add_argument("--excite-amplitude", type=float, default=10.0, metavar="RMS",
-                   help="RMS of each excited channel over its band, in its SI unit (N or N m)")
+    r.add_argument("--excite-amplitude", type=float, default=None, metavar="RMS",
+                   help="RMS of each excited channel over its band, in its SI unit (default 10 for the "
+                        "actuators, N or N m; a sensor channel needs it given, in m or rad, e.g. 1.0e-9)")
     r.add_argument("--excite-band", type=float, nargs=2, default=(0.05, 200.0), metavar=("F_LO", "F_HI"),
                    help="the excitation's band, Hz")
     r.add_argument("--excite-period", type=float, default=32.0, metavar="S",
@@ -154,9 +157,16 @@ def _excitation(args):
     """The run's ExcitationSpec from the --excite options (None without --excite)."""
     if not args.excite:
         return None
-    from offline_opt.runtime.excitation import ExcitationSpec
+    from offline_opt.runtime.excitation import SENSOR_CHANNELS, ExcitationSpec
 
-    return ExcitationSpec(channels=tuple(args.excite), kind=args.excite_kind, amplitude=args.excite_amplitude,
+    amplitude = args.excite_amplitude
+    if amplitude is None:  # an unknown channel is refused by name when the spec is checked
+        sensors = [c for c in args.excite if c in SENSOR_CHANNELS]
+        if sensors:  # 10 N is a sensible push; 10 m on a sensor's output is not
+            raise ConfigError(f"--excite {', '.join(sensors)}: give --excite-amplitude, the RMS in the sensor's "
+                              f"unit (m or rad; e.g. 1.0e-9)")
+        amplitude = 10.0
+    return ExcitationSpec(channels=tuple(args.excite), kind=args.excite_kind, amplitude=amplitude,
                           band_hz=tuple(args.excite_band), period_s=args.excite_period)
 
 

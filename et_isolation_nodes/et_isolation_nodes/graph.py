@@ -28,7 +28,8 @@ def build_graph(config: str, filters: str, bag: str, fs: float, seed: int, groun
                 ground_response: str = "", samples: int = 0, excitation: str = "",
                 loop_closed: bool = True, huddle: str = "") -> list[NodeSpec]:
     """The nodes of a run.  ``excitation``: an ExcitationSpec's JSON (offline_opt.runtime.excitation), added by
-    the plant to its actuators and recorded on /excitation; ``loop_closed`` False: the commands are not applied;
+    the plant to its actuators and by the sensors to their outputs, and recorded on /excitation;
+    ``loop_closed`` False: the commands are not applied;
     ``huddle``: a sensor kind (common_topics.HUDDLE_NODES) of which three more sit on the platform, recorded."""
     if kind is None:
         from offline_opt.models.configuration import load_configuration
@@ -38,15 +39,16 @@ def build_graph(config: str, filters: str, bag: str, fs: float, seed: int, groun
     inertial = [("omnisens_sensor", t.OMNISENS)] if kind == "omnisens" else [("t360_sensor", t.T360),
                                                                                ("brs_sensor", t.BRS)]
     base = {"config": config, "fs": float(fs)}
+    excited = {"excitation": excitation} if excitation else {}  # the sensors add their channels' values
     nodes = [
         NodeSpec("ground_playback", {**base, "seed": int(seed), "source": ground_source, "path": ground_path,
                                      "response": ground_response},
                  (t.GROUND,), (t.STEP,)),
         NodeSpec("plant_sim", {**base, "seed": int(seed), "excitation": excitation, "loop_closed": bool(loop_closed)},
                  (t.PLATFORM,) + ((t.EXCITATION,) if excitation else ()), (t.GROUND, t.COMMAND)),
-        NodeSpec("hoqi_sensor", {**base, "seed": int(seed)}, (t.HOQI,), (t.PLATFORM, t.GROUND)),
+        NodeSpec("hoqi_sensor", {**base, "seed": int(seed), **excited}, (t.HOQI,), (t.PLATFORM, t.GROUND)),
     ]
-    nodes += [NodeSpec(name, {**base, "seed": int(seed)}, (topic,), (t.PLATFORM,)) for name, topic in inertial]
+    nodes += [NodeSpec(name, {**base, "seed": int(seed), **excited}, (topic,), (t.PLATFORM,)) for name, topic in inertial]
     huddle_topics = ()
     if huddle:
         node = t.HUDDLE_NODES[huddle]

@@ -8,7 +8,7 @@ so the output does not depend on message timing.
 
 ``excitation`` (JSON of :class:`offline_opt.runtime.excitation.ExcitationSpec`, '' for none): a seeded
 signal added to force_x and/or torque_y, sample k held over [k, k+1) with the command of sample k-1, and
-published on /excitation with index k.  ``loop_closed`` false: the commands are waited for (the graph
+published on /excitation with index k (with the values of its sensor channels, which the sensor nodes add).  ``loop_closed`` false: the commands are waited for (the graph
 stays in step) but not applied, so the platform is driven by the excitation and the ground alone (the
 controller's output switched off, as a front end does to measure the open platform).
 """
@@ -40,8 +40,10 @@ class PlantSim(Node):
         self.loop_closed = bool(p["loop_closed"])
         spec = ExcitationSpec.from_json(p["excitation"])
         self.excitation = Excitation(spec, self.fs, int(p["seed"])) if spec is not None else None
-        #: where each excited channel adds: 0 force_x, 1 torque_y
-        self._excited = tuple(list(ACTUATOR_CHANNELS).index(c) for c in spec.channels) if spec else ()
+        #: (the value's place in /excitation, the actuator it adds to: 0 force_x, 1 torque_y); a sensor channel's
+        #: value is added by its sensor node, and only recorded here
+        self._excited = tuple((j, list(ACTUATOR_CHANNELS).index(c)) for j, c in enumerate(spec.channels)
+                              if c in ACTUATOR_CHANNELS) if spec else ()
         self.excitation_pub = (common.BlockPublisher(self, SampleBlock, common.EXCITATION, self.fs, spec.channels,
                                                      spec.units(), "plant_sim") if spec is not None else None)
         self.pub = common.BlockPublisher(self, SampleBlock, common.PLATFORM, self.fs, ("x", "theta"), ("m", "rad"),
@@ -68,8 +70,8 @@ class PlantSim(Node):
             drive = list(command) if self.loop_closed else [0.0, 0.0]
             if self.excitation is not None:
                 e = self.excitation.next()
-                for where, value in zip(self._excited, e):
-                    drive[where] += value
+                for j, where in self._excited:
+                    drive[where] += e[j]
                 self.excitation_pub.publish(k, e)
             self.platform.advance(g[0], g[1], drive[0], drive[1])
             self.k += 1

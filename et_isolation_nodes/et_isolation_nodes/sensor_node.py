@@ -3,7 +3,9 @@
 Each sensor publishes sample k on its topic once it has platform sample k
 (and, for the HoQI, ground sample k), with its seeded self-noise.  ``huddle_index`` 0-2 (composed runs
 only: the node's name comes from it): one of a huddle test's three sensors of this kind, named
-``<node>_huddle<i>``, publishing on /huddle/<kind>_<i>, with noise streams of its own.
+``<node>_huddle<i>``, publishing on /huddle/<kind>_<i>, with noise streams of its own.  ``excitation`` (an
+ExcitationSpec's JSON, as plant_sim's): the values of this instrument's channels (e.g. omnisens_x) are
+added to its output, sample k to sample k; the plant records them on /excitation.
 """
 from __future__ import annotations
 
@@ -13,7 +15,8 @@ from . import common
 
 
 class SensorNode(Node):
-    DEFAULTS = {"config": "omnisens", "fs": 1024.0, "seed": 0, "calibration": [1.0, 1.0], "huddle_index": -1}
+    DEFAULTS = {"config": "omnisens", "fs": 1024.0, "seed": 0, "calibration": [1.0, 1.0], "huddle_index": -1,
+                "excitation": ""}
     node_name = ""
     topic = ""
     kind = ""  #: the instrument's name: its noise streams' and its huddle topic's
@@ -26,6 +29,7 @@ class SensorNode(Node):
         from msgs_schema.msg import SampleBlock
 
         from offline_opt.models.configuration import load_configuration
+        from offline_opt.runtime.excitation import Excitation, ExcitationSpec, sensor_channel
 
         p = common.declare(self, self.DEFAULTS)
         self.Block = SampleBlock
@@ -39,6 +43,12 @@ class SensorNode(Node):
         self.ground: dict[int, tuple] = {}
         self.k = 0
         em = self.emulator
+        self.excitation, self._excited = None, ()
+        spec = ExcitationSpec.from_json(p["excitation"])
+        mine = tuple(c for c in (spec.sensor_channels() if spec else ()) if sensor_channel(c)[0] == self.kind)
+        if mine and huddle < 0:  # a huddle's sensors are not excited: they measure their own noise
+            self.excitation = Excitation(spec, self.fs, int(p["seed"]), channels=mine)
+            self._excited = tuple(em.channels.index(sensor_channel(c)[1]) for c in mine)
         self.pub = common.BlockPublisher(self, SampleBlock, self.topic, self.fs, em.channels, em.units, self.node_name)
         common.subscribe(self, SampleBlock, common.PLATFORM, self.on_platform)
         if self.needs_ground:
@@ -54,6 +64,8 @@ class SensorNode(Node):
             # rather than wait for sample 0 forever.
             self.k = int(msg.first_index)
             self.ground = {i: v for i, v in self.ground.items() if i >= self.k}
+            if self.excitation is not None:
+                self.excitation.skip_to(self.k)
         for i, v in common.block_samples(msg):
             self.platform[i] = v
         self.emit()
@@ -69,5 +81,9 @@ class SensorNode(Node):
         while self.k in self.platform and (not self.needs_ground or self.k in self.ground):
             k = self.k
             out = em.sample(self.platform.pop(k), self.ground.pop(k, None))
+            if self.excitation is not None:  # the excitation of sample k, added to what the instrument reads
+                out = list(out)
+                for where, value in zip(self._excited, self.excitation.next()):
+                    out[where] += value
             self.pub.publish(k, out)
             self.k += 1

@@ -39,13 +39,18 @@ def preflight(config: str, filters: str, bag: str, fs: float, duration: float, f
     Path(bag).parent.mkdir(parents=True, exist_ok=True)
 
 
-def _check_huddle(config: str, huddle: str, processes: bool) -> None:
-    """A huddle of a sensor kind the configuration has, in a composed run (its nodes share one registry name)."""
+def carried_sensors(config: str) -> tuple[str, ...]:
+    """The instruments of a configuration's graph: the HoQI and its inertial sensors."""
     from offline_opt.models.configuration import load_configuration
 
+    return {"omnisens": ("hoqi", "omnisens"), "brs_t360": ("hoqi", "t360", "brs")}[load_configuration(config).sensors.kind]
+
+
+def _check_huddle(config: str, huddle: str, processes: bool) -> None:
+    """A huddle of a sensor kind the configuration has, in a composed run (its nodes share one registry name)."""
     from .common_topics import HUDDLE_NODES
 
-    carried = {"omnisens": ("hoqi", "omnisens"), "brs_t360": ("hoqi", "t360", "brs")}[load_configuration(config).sensors.kind]
+    carried = carried_sensors(config)
     if huddle not in HUDDLE_NODES:
         raise ConfigError(f"--huddle: expected one of {', '.join(HUDDLE_NODES)}, got {huddle!r}")
     if huddle not in carried:
@@ -75,7 +80,7 @@ def run_sim(config: str, filters: str, duration: float, fs: float, seed: int, ba
     if not max_lag_s > 0:
         raise ConfigError(f"--max-lag: must be > 0 s, got {max_lag_s:g}")
     if excitation is not None:
-        excitation.validate(fs)
+        excitation.validate(fs, sensors=carried_sensors(config))
     if huddle:
         _check_huddle(config, huddle, processes)
     preflight(config, filters, bag, fs, duration, force)

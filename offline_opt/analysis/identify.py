@@ -8,8 +8,10 @@ joint input-output method: the platform's input is the applied command (the comm
 before, as the plant holds it) plus the excitation, so the same estimate holds with the controller on
 or off.  Each element is judged by its own random error (:func:`.frequency_response.joint_input_output`),
 stated as the coherence that would give it (``equivalent_coherence``): open, and one input a bag, that
-is the output's coherence with the excitation.  With the loop closed, every actuator must be excited (in one bag, or one bag each), since the
-controller's response to one excitation drives both.  Then the ISI's k_xx, k_zz, m_u, J_yy and damping
+is the output's coherence with the excitation.  With the loop closed, two channels must be excited (in
+one bag, or one bag each), since the controller's response to one excitation drives both actuators: both
+actuators, or an actuator and a sensor's output (the excitations are the estimate's instruments, and a
+sensor's reaches the actuators through the controller; it may not be the output's own sensor).  Then the ISI's k_xx, k_zz, m_u, J_yy and damping
 are fitted (:mod:`.platform_fit`) over ``band_hz`` where each output's coherence is above
 ``min_coherence``.
 
@@ -81,8 +83,17 @@ def _read_bag(path: str, output_topic: str) -> BagRecord:
         # the plant holds the command of sample k-1 over [k, k+1), with the excitation of sample k
         applied[1:, 0] = channels[f"{COMMAND}:force_x"][:-1]
         applied[1:, 1] = channels[f"{COMMAND}:torque_y"][:-1]
+    sensors = spec.sensor_channels()
+    if sensors and not run.get("loop_closed", True):
+        raise ConfigError(f"{path}: {', '.join(sensors)} excited with the loop open: a sensor's excitation reaches "
+                          f"the platform only through the controller, so this bag holds nothing of the platform")
+    own = [c for c in sensors if OUTPUT_TOPICS.get(c.rpartition("_")[0]) == output_topic]
+    if own:
+        raise ConfigError(f"{path}: {', '.join(own)} excited: the output read ({output_topic}) carries the "
+                          f"excitation itself; identify on --channel platform, or excite another sensor")
     for j, c in enumerate(spec.channels):
-        applied[:, ACTUATORS.index(c)] += excitation[:, j]
+        if c in ACTUATORS:  # a sensor's excitation is added by its node, after the platform
+            applied[:, ACTUATORS.index(c)] += excitation[:, j]
     return BagRecord(path, run, spec, fs, excitation, applied, channels)
 
 
@@ -158,11 +169,12 @@ def identify(bags, out, config: str | None = None, channel: str = "hoqi", band_h
     if any(r.fs != fs for r in records):
         raise ConfigError(f"the bags ran at different rates ({', '.join(str(r.fs) for r in records)} Hz)")
     closed = any(r.run.get("loop_closed", True) for r in records)
-    excited = sorted({c for r in records for c in r.spec.channels}, key=ACTUATORS.index)
+    excited = sorted({c for r in records for c in r.spec.channels})
     if closed and len(excited) < 2:
-        raise ConfigError(f"{records[0].path}: with the loop closed the controller drives both actuators, so both "
-                          f"must be excited (in this bag or another); only {', '.join(excited)} is")
-    inputs = [ACTUATORS.index(c) for c in (ACTUATORS if closed else excited)]
+        raise ConfigError(f"{records[0].path}: with the loop closed the controller drives both actuators, so two "
+                          f"channels must be excited (both actuators, or an actuator and a sensor, in this bag or "
+                          f"another); only {', '.join(excited)} is")
+    inputs = [k for k, c in enumerate(ACTUATORS) if closed or c in excited]
 
     estimators, per_bag, spectra, responses = [], [], [], {}
     for i, rec in enumerate(records):

@@ -1,8 +1,9 @@
-"""A seeded excitation added to the platform's actuators (or a sensor's output): band-limited white or a swept sine.
+"""A seeded excitation added to the platform's actuators or to a sensor's output: band-limited white or a swept sine.
 
 This is the rig's identification signal (a front end's excitation point): ``etiso sim --excite CHANNEL``
-adds it to force_x (N) or torque_y (N m) where the plant is driven, and records it on its own topic, so
-``etiso identify`` can compute the platform's response from it.
+adds it to force_x (N) or torque_y (N m) where the plant is driven, or to a sensor's output
+(:data:`SENSOR_CHANNELS`, e.g. omnisens_x in m) before the controller reads it, and records it on its own
+topic, so ``etiso identify`` can compute the responses from it.
 
 * ``white``: Gaussian noise with a flat one-sided ASD of ``amplitude / sqrt(f_hi - f_lo)`` over the band
   ``[f_lo, f_hi]`` and nothing outside it (:class:`~offline_opt.runtime.colored_noise.ColoredNoise`), so its
@@ -36,7 +37,22 @@ from .colored_noise import ColoredNoise, stream_seed
 
 #: The channels an excitation can drive, with their SI unit: the platform's actuators, in its inputs' order.
 ACTUATOR_CHANNELS = {"force_x": "N", "torque_y": "N m"}
+#: The sensor outputs an excitation can be added to (``<instrument>_<channel>``, the instrument's SI unit): the
+#: point where a front end injects to measure a loop's response; a configuration carries some of them.
+SENSOR_CHANNELS = {"hoqi_x": "m", "hoqi_theta": "rad", "omnisens_x": "m", "omnisens_theta": "rad", "t360_x": "m",
+                   "brs_theta": "rad"}
+CHANNEL_UNITS = {**ACTUATOR_CHANNELS, **SENSOR_CHANNELS}
 KINDS = ("white", "sweep")
+
+
+def sensor_channel(name: str) -> tuple[str, str]:
+    """("hoqi", "theta") of "hoqi_theta": the instrument and its output channel.
+
+    >>> sensor_channel("omnisens_x")
+    ('omnisens', 'x')
+    """
+    kind, _, channel = name.rpartition("_")
+    return kind, channel
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -49,14 +65,19 @@ class ExcitationSpec:
     band_hz: tuple[float, float] = (0.05, 200.0)
     period_s: float = 32.0  #: sweep: one chirp from f_lo to f_hi takes this long (32 s: 10 averages in 600 s)
 
-    def validate(self, fs: float, where: str = "--excite") -> None:
-        """Refuse what cannot be generated, naming the option and the reason."""
+    def validate(self, fs: float, where: str = "--excite", sensors: tuple[str, ...] | None = None) -> None:
+        """Refuse what cannot be generated, naming the option and the reason.  ``sensors``: the instruments
+        that the run carries (a sensor channel of another is refused); None: any."""
         if not self.channels:
             raise ConfigError(f"{where}: no channel given")
-        unknown = [c for c in self.channels if c not in ACTUATOR_CHANNELS]
+        unknown = [c for c in self.channels if c not in CHANNEL_UNITS]
         if unknown:
             raise ConfigError(f"{where}: {', '.join(unknown)}: not an excitable channel "
-                              f"(expected {', '.join(ACTUATOR_CHANNELS)})")
+                              f"(expected {', '.join(CHANNEL_UNITS)})")
+        absent = [c for c in self.sensor_channels() if sensors is not None and sensor_channel(c)[0] not in sensors]
+        if absent:
+            raise ConfigError(f"{where}: {', '.join(absent)}: this run has no such sensor (its sensors: "
+                              f"{', '.join(sensors)})")
         if len(set(self.channels)) != len(self.channels):
             raise ConfigError(f"{where}: a channel is given twice ({', '.join(self.channels)})")
         if self.kind not in KINDS:
@@ -76,7 +97,13 @@ class ExcitationSpec:
                                   f"{fs:g} Hz, got {self.period_s} s")
 
     def units(self) -> tuple[str, ...]:
-        return tuple(ACTUATOR_CHANNELS[c] for c in self.channels)
+        return tuple(CHANNEL_UNITS[c] for c in self.channels)
+
+    def actuator_channels(self) -> tuple[str, ...]:
+        return tuple(c for c in self.channels if c in ACTUATOR_CHANNELS)
+
+    def sensor_channels(self) -> tuple[str, ...]:
+        return tuple(c for c in self.channels if c in SENSOR_CHANNELS)
 
     def to_json(self) -> str:
         return json.dumps(dataclasses.asdict(self))
@@ -92,17 +119,25 @@ class ExcitationSpec:
 
 
 class Excitation:
-    """The excitation's samples, one tuple (a value per channel) per call of :meth:`next`."""
+    """The excitation's samples, one tuple (a value per channel) per call of :meth:`next`.
 
-    def __init__(self, spec: ExcitationSpec, fs: float, seed: int, taps: int = 2**18):
+    ``channels``: only these of the spec's (default all), each the same stream as in the whole: a sensor node
+    adds its own channels' values, the plant those of the actuators, and both are the values on /excitation.
+    """
+
+    def __init__(self, spec: ExcitationSpec, fs: float, seed: int, taps: int = 2**18,
+                 channels: tuple[str, ...] | None = None):
         spec.validate(fs)
         self.spec, self.fs = spec, float(fs)
+        self.channels = tuple(spec.channels if channels is None else channels)
+        if not set(self.channels) <= set(spec.channels):
+            raise ValueError(f"channels {self.channels} are not all of the spec's {spec.channels}")
         self.k = 0
         lo, hi = spec.band_hz
         if spec.kind == "white":
             level = spec.amplitude / math.sqrt(hi - lo)
             band = lambda f: np.where((f >= lo) & (f <= hi), level, 0.0)  # noqa: E731
-            self._streams = [ColoredNoise(band, fs, stream_seed(seed, f"excitation.{c}"), taps) for c in spec.channels]
+            self._streams = [ColoredNoise(band, fs, stream_seed(seed, f"excitation.{c}"), taps) for c in self.channels]
         else:
             self._streams = None
             # log chirp f(t) = lo (hi/lo)^(t/T): phase 2 pi lo T (r^(t/T) - 1) / ln r
@@ -123,4 +158,9 @@ class Excitation:
         self.k += 1
         if self._streams is not None:
             return tuple(s.next() for s in self._streams)
-        return (self._sweep(k),)
+        return (self._sweep(k),) if self.channels else ()
+
+    def skip_to(self, k: int) -> None:
+        """Go on from sample ``k`` (a node that starts late: its streams are sequential)."""
+        while self.k < k:
+            self.next()

@@ -94,6 +94,33 @@ def test_one_bag_open_gives_its_column_and_a_bag_without_excitation_is_refused(s
     assert not (tmp_path / "q").exists()
 
 
+def _sensor_excited_bag(path, channel: str, loop_closed: bool) -> None:
+    spec = ExcitationSpec(channels=(channel,), kind="white", amplitude=1.0e-9, band_hz=(0.1, 100.0))
+    gen = Excitation(spec, FS, 0, taps=2**12)
+    e = np.array([gen.next() for _ in range(4096)])
+    zeros = np.zeros((4096, 2))
+    write_blocks_bag(path, {"/excitation": ([channel], ["m"], e), "/sensors/hoqi": (["x", "theta"], ["m", "rad"], zeros),
+                            "/platform/motion": (["x", "theta"], ["m", "rad"], zeros),
+                            "/controller/command": (["force_x", "torque_y"], ["N", "N m"], zeros)},
+                     {"config": "omnisens", "fs_hz": FS, "excitation": json.loads(spec.to_json()),
+                      "loop_closed": loop_closed})
+
+
+def test_a_sensor_excitation_that_cannot_reach_the_platform_or_is_read_back_is_refused(stiff, tmp_path):
+    d, _truth = stiff
+    _sensor_excited_bag(tmp_path / "open", "omnisens_x", loop_closed=False)
+    with pytest.raises(ConfigError, match=r"open: omnisens_x excited with the loop open: .*through the controller"):
+        identify([tmp_path / "open"], tmp_path / "o1")
+    _sensor_excited_bag(tmp_path / "own", "hoqi_x", loop_closed=True)
+    with pytest.raises(ConfigError, match=r"own: hoqi_x excited: the output read \(/sensors/hoqi\) carries"):
+        identify([tmp_path / "own"], tmp_path / "o2")
+    # one sensor's excitation in a closed loop is one instrument, for two inputs
+    _sensor_excited_bag(tmp_path / "closed", "omnisens_x", loop_closed=True)
+    with pytest.raises(ConfigError, match=r"two channels must be excited .*only omnisens_x is"):
+        identify([tmp_path / "closed"], tmp_path / "o3")
+    assert not any((tmp_path / o).exists() for o in ("o1", "o2", "o3"))
+
+
 def test_redesign_makes_a_configuration_of_the_measured_platform_and_noise(stiff, tmp_path):
     from offline_opt.analysis.redesign import redesign
 

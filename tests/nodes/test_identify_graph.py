@@ -94,3 +94,32 @@ def test_one_excited_actuator_with_the_loop_closed_and_a_bag_without_excitation_
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 2 and "has no excitation" in res.stderr and str(plain) in res.stderr
     assert not (tmp_path / "b").exists()
+
+
+def test_a_sensor_excitation_is_added_to_that_sensors_output_alone(tmp_path, nominal_filters, etiso):
+    """Two open-loop OmniSens runs of one seed, one with --excite omnisens_x: their OmniSens x differ by the
+    recorded excitation, and nothing else differs (the commands are not applied, so the platform is the same)."""
+    import os
+
+    from et_isolation_nodes.domain import release_domain_id, reserve_domain_id
+
+    pytest.importorskip("rclpy", reason="the ros extra is not installed")
+    bags = {}
+    for name, extra in (("plain", []), ("excited", ["--excite", "omnisens_x", "--excite-amplitude", "1.0e-9"])):
+        domain = reserve_domain_id()
+        env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(domain))
+        res = subprocess.run(etiso + ["sim", "omnisens", "--filters", str(nominal_filters["omnisens"]), "--duration",
+                                      "2.0", "--bag", str(tmp_path / name), "--open-loop", *extra],
+                             env=env, capture_output=True, text=True, timeout=300)
+        release_domain_id(domain)
+        assert res.returncode == 0, res.stderr[-3000:]
+        bags[name] = {t: read_channels(tmp_path / name, t)
+                      for t in ("/sensors/omnisens", "/sensors/hoqi", "/platform/motion")}
+    e = read_channels(tmp_path / "excited", "/excitation")["omnisens_x"]
+    assert e.size == 2048 and 0.5e-9 < np.std(e) < 1.5e-9
+    plain, excited = bags["plain"], bags["excited"]
+    assert np.allclose(excited["/sensors/omnisens"]["x"] - plain["/sensors/omnisens"]["x"], e, rtol=0, atol=1e-21)
+    assert np.array_equal(excited["/sensors/omnisens"]["theta"], plain["/sensors/omnisens"]["theta"])
+    for topic in ("/sensors/hoqi", "/platform/motion"):
+        for ch in ("x", "theta"):
+            assert np.array_equal(excited[topic][ch], plain[topic][ch]), (topic, ch)

@@ -186,6 +186,9 @@ def test_bad_input_is_refused_before_the_run(tmp_path, nominal_filters, etiso, r
     (["--excite", "force_x", "--excite", "torque_y", "--excite-kind", "sweep"], "--excite-kind sweep: one channel a run"),
     (["--excite", "force_x", "--excite-kind", "sweep", "--excite-period", "0.0001"], "--excite-period: must be a whole"),
     (["--excite", "torque_y", "--excite-band", "1.0", "600.0"], "--excite-band: expected 0 < f_lo < f_hi <= fs/2"),
+    (["--excite", "force_z"], "--excite: force_z: not an excitable channel"),
+    (["--excite", "brs_theta", "--excite-amplitude", "1.0e-9"], "--excite: brs_theta: this run has no such sensor"),
+    (["--excite", "omnisens_x"], "--excite omnisens_x: give --excite-amplitude"),
     (["--huddle", "t360"], "--huddle t360: the configuration omnisens has no t360"),
     (["--huddle", "omnisens", "--processes"], "--huddle: runs composed only"),
 ])

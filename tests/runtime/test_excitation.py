@@ -57,3 +57,24 @@ def test_the_spec_travels_as_json():
     spec = ExcitationSpec(channels=("force_x",), kind="sweep", amplitude=5.0, band_hz=(0.1, 100.0), period_s=32.0)
     assert ExcitationSpec.from_json(spec.to_json()) == spec
     assert ExcitationSpec.from_json("") is None
+
+
+def test_a_subset_of_the_channels_is_the_same_streams_as_the_whole():
+    """The sensor node generates its own channel (omnisens_x) and the plant all of them: the values agree, so
+    what /excitation records is what the sensor added."""
+    spec = ExcitationSpec(channels=("torque_y", "omnisens_x"), kind="white", amplitude=1.0e-9, band_hz=(1.0, 50.0))
+    whole = samples(spec, 3000)
+    mine = Excitation(spec, FS, 0, taps=2**12, channels=("omnisens_x",))
+    assert np.array_equal(whole[:, 1], [mine.next()[0] for _ in range(3000)])
+    late = Excitation(spec, FS, 0, taps=2**12, channels=("omnisens_x",))
+    late.skip_to(2000)  # a node that starts at sample 2000 goes on with the same stream
+    assert np.array_equal(whole[2000:, 1], [late.next()[0] for _ in range(1000)])
+    assert spec.actuator_channels() == ("torque_y",) and spec.sensor_channels() == ("omnisens_x",)
+    assert spec.units() == ("N m", "m")
+
+
+def test_a_sensor_channel_of_an_instrument_the_run_does_not_carry_is_refused():
+    spec = ExcitationSpec(channels=("brs_theta",), amplitude=1.0e-9, band_hz=(1.0, 50.0))
+    with pytest.raises(ConfigError, match="brs_theta: this run has no such sensor .*hoqi, omnisens"):
+        spec.validate(FS, sensors=("hoqi", "omnisens"))
+    spec.validate(FS, sensors=("hoqi", "t360", "brs"))
