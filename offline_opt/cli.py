@@ -247,6 +247,8 @@ def _cmd_identify(args) -> int:
           f"against the fit: {fz['worst_db']:.3f} dB, {fz['worst_deg']:.2f} deg (chi2/dof {r['chi2_reduced']:.3g})")
     for name in ("identify.json", "responses.npz", "identified.yaml"):
         print(f"  wrote {Path(args.out) / name}")
+    for warning in r["warnings"]:
+        print(f"etiso identify: warning: {warning}", file=sys.stderr)
     return 0
 
 

@@ -62,9 +62,10 @@ def register(sub) -> None:
                         "configuration has); repeatable, each channel its own uncorrelated stream")
     r.add_argument("--excite-kind", choices=("white", "sweep"), default="white",
                    help="white: Gaussian, flat over the band; sweep: a logarithmic chirp over the band, repeated")
-    r.add_argument("--excite-amplitude", type=float, default=None, metavar="RMS",
-                   help="RMS of each excited channel over its band, in its SI unit (default 10 for the "
-                        "actuators, N or N m; a sensor channel needs it given, in m or rad, e.g. 1.0e-9)")
+    r.add_argument("--excite-amplitude", type=float, nargs="+", default=None, metavar="RMS",
+                   help="RMS of each excited channel over its band, in its SI unit: one for all, or one for each "
+                        "--excite in their order (default 10 for the actuators, N or N m; a sensor channel needs "
+                        "it given, in m or rad, e.g. 1.0e-9)")
     r.add_argument("--excite-band", type=float, nargs=2, default=(0.05, 200.0), metavar=("F_LO", "F_HI"),
                    help="the excitation's band, Hz")
     r.add_argument("--excite-period", type=float, default=32.0, metavar="S",
@@ -165,7 +166,8 @@ def _excitation(args):
         if sensors:  # 10 N is a sensible push; 10 m on a sensor's output is not
             raise ConfigError(f"--excite {', '.join(sensors)}: give --excite-amplitude, the RMS in the sensor's "
                               f"unit (m or rad; e.g. 1.0e-9)")
-        amplitude = 10.0
+        amplitude = [10.0]
+    amplitude = amplitude[0] if len(amplitude) == 1 else tuple(amplitude)
     return ExcitationSpec(channels=tuple(args.excite), kind=args.excite_kind, amplitude=amplitude,
                           band_hz=tuple(args.excite_band), period_s=args.excite_period)
 

@@ -150,10 +150,17 @@ class CrossSpectra:
 
 
 def cross_spectra(r: np.ndarray, u: np.ndarray, y: np.ndarray, fs: float, estimator: Estimator) -> CrossSpectra:
-    """``r`` (n, m), ``u`` (n, k), ``y`` (n, p): their spectra with the excitations (1-D arrays are one column)."""
+    """``r`` (n, m), ``u`` (n, k), ``y`` (n, p): their spectra with the excitations (1-D arrays are one column).
+
+    Each excitation is taken at unit RMS: an instrument's scale cancels from P = S_ry S_ru^-1 and from its
+    error, and excitations in N and in rad (ten decades apart) would otherwise make S_rr singular to
+    working precision.
+    """
     r, u, y = (np.asarray(a, float).reshape(len(a), -1) for a in (r, u, y))
     if not len(r) == len(u) == len(y):
         raise ValueError(f"r, u and y must be of one length (got {len(r)}, {len(u)}, {len(y)})")
+    rms = np.sqrt(np.mean(r**2, axis=0))
+    r = r / np.where(rms > 0, rms, 1.0)
     _check(estimator, len(r))
     f, s_rr = estimator.matrix(r, r, fs)
     s_ru, s_ry = estimator.matrix(r, u, fs)[1], estimator.matrix(r, y, fs)[1]

@@ -43,6 +43,8 @@ from .platform_fit import ACTUATORS, FITTED, fit_platform, response_error, sampl
 EXCITATION = "/excitation"
 COMMAND = "/controller/command"
 OUTPUT_TOPICS = {"hoqi": "/sensors/hoqi", "platform": "/platform/motion"}
+#: A fit whose chi2/dof is above this is flagged: its errors then do not describe it (a good fit reads 1.0-1.2)
+CHI2_TRUSTED = 3.0
 SETTLE_DECAY_TIMES = 8.0  #: the start-up left out of a periodic estimate: e^-8 = 3e-4 of the transient's amplitude
 
 
@@ -196,7 +198,7 @@ def identify(bags, out, config: str | None = None, channel: str = "hoqi", band_h
                 responses[f"{tag}:h1"], responses[f"{tag}:h2"] = resp.h1, resp.h2
                 responses[f"{tag}:coherence"] = resp.coherence
         per_bag.append({"bag": rec.path, "excited": list(rec.spec.channels), "kind": rec.spec.kind,
-                        "amplitude_rms": rec.spec.amplitude, "band_hz": list(rec.spec.band_hz),
+                        "amplitude_rms": list(rec.spec.amplitudes()), "band_hz": list(rec.spec.band_hz),
                         "loop_closed": bool(rec.run.get("loop_closed", True)), "estimator": est.describe(),
                         "averages": spectra[-1].averages, "duration_s": n / fs})
     if len({e.nperseg for e in estimators}) != 1:
@@ -240,6 +242,10 @@ def identify(bags, out, config: str | None = None, channel: str = "hoqi", band_h
                        "ratio": getattr(fit.params, name) / getattr(cfg.isi, name),
                        "relative_std": fit.relative_std[name]} for name in FITTED},
         "chi2_reduced": fit.chi2_reduced,
+        "warnings": ([f"chi2/dof {fit.chi2_reduced:.3g} > {CHI2_TRUSTED:g}: the fitted model does not explain the "
+                      f"responses within their stated errors (a biased estimate, or a plant the model does not "
+                      f"hold); the values and their errors are not to be trusted"]
+                     if fit.chi2_reduced > CHI2_TRUSTED else []),
         "response_vs_configured": {"worst_db": err_cfg[0], "worst_deg": err_cfg[1], "elements": elements},
         "response_vs_fitted": {"worst_db": err_fit[0], "worst_deg": err_fit[1]},
     }

@@ -6,7 +6,7 @@ adds it to force_x (N) or torque_y (N m) where the plant is driven, or to a sens
 topic, so ``etiso identify`` can compute the responses from it.
 
 * ``white``: Gaussian noise with a flat one-sided ASD of ``amplitude / sqrt(f_hi - f_lo)`` over the band
-  ``[f_lo, f_hi]`` and nothing outside it (:class:`~offline_opt.runtime.colored_noise.ColoredNoise`), so its
+  ``[f_lo, f_hi]`` (the channel's own ``amplitude`` where one is given a channel) and nothing outside it (:class:`~offline_opt.runtime.colored_noise.ColoredNoise`), so its
   RMS is ``amplitude``.  Each channel has its own stream, seeded by (seed, channel): two excited channels
   are uncorrelated, and the same seed gives the same excitation.
 * ``sweep``: a logarithmic chirp from f_lo to f_hi, repeated every ``period_s`` (a whole number of
@@ -61,7 +61,9 @@ class ExcitationSpec:
 
     channels: tuple[str, ...]
     kind: str = "white"
-    amplitude: float = 1.0  #: RMS of each channel's signal, in the channel's unit
+    #: RMS of each channel's signal, in the channel's unit: one for all, or one a channel (an actuator's N and a
+    #: sensor's m differ by ten decades)
+    amplitude: float | tuple[float, ...] = 1.0
     band_hz: tuple[float, float] = (0.05, 200.0)
     period_s: float = 32.0  #: sweep: one chirp from f_lo to f_hi takes this long (32 s: 10 averages in 600 s)
 
@@ -82,7 +84,10 @@ class ExcitationSpec:
             raise ConfigError(f"{where}: a channel is given twice ({', '.join(self.channels)})")
         if self.kind not in KINDS:
             raise ConfigError(f"{where}-kind: expected {' or '.join(KINDS)}, got {self.kind!r}")
-        if not (math.isfinite(self.amplitude) and self.amplitude > 0):
+        if isinstance(self.amplitude, tuple) and len(self.amplitude) != len(self.channels):
+            raise ConfigError(f"{where}-amplitude: one RMS for all channels or one a channel ({len(self.channels)}), "
+                              f"got {len(self.amplitude)}")
+        if not all(math.isfinite(a) and a > 0 for a in self.amplitudes()):
             raise ConfigError(f"{where}-amplitude: must be a finite RMS > 0, got {self.amplitude}")
         lo, hi = self.band_hz
         if not (0 < lo < hi <= fs / 2):
@@ -95,6 +100,12 @@ class ExcitationSpec:
             if not (self.period_s > 0 and abs(period - round(period)) < 1e-6 and round(period) >= 16):
                 raise ConfigError(f"{where}-period: must be a whole number of samples, at least 16, at fs = "
                                   f"{fs:g} Hz, got {self.period_s} s")
+
+    def amplitudes(self) -> tuple[float, ...]:
+        """Each channel's RMS."""
+        if isinstance(self.amplitude, tuple):
+            return tuple(float(a) for a in self.amplitude)
+        return (float(self.amplitude),) * len(self.channels)
 
     def units(self) -> tuple[str, ...]:
         return tuple(CHANNEL_UNITS[c] for c in self.channels)
@@ -114,7 +125,9 @@ class ExcitationSpec:
         if not text:
             return None
         d = json.loads(text)
-        return cls(channels=tuple(d["channels"]), kind=d["kind"], amplitude=float(d["amplitude"]),
+        a = d["amplitude"]
+        return cls(channels=tuple(d["channels"]), kind=d["kind"],
+                   amplitude=tuple(float(v) for v in a) if isinstance(a, list) else float(a),
                    band_hz=(float(d["band_hz"][0]), float(d["band_hz"][1])), period_s=float(d["period_s"]))
 
 
@@ -134,14 +147,18 @@ class Excitation:
             raise ValueError(f"channels {self.channels} are not all of the spec's {spec.channels}")
         self.k = 0
         lo, hi = spec.band_hz
+        rms = dict(zip(spec.channels, spec.amplitudes()))
         if spec.kind == "white":
-            level = spec.amplitude / math.sqrt(hi - lo)
-            band = lambda f: np.where((f >= lo) & (f <= hi), level, 0.0)  # noqa: E731
-            self._streams = [ColoredNoise(band, fs, stream_seed(seed, f"excitation.{c}"), taps) for c in self.channels]
+            def band(level):
+                return lambda f: np.where((f >= lo) & (f <= hi), level, 0.0)
+
+            self._streams = [ColoredNoise(band(rms[c] / math.sqrt(hi - lo)), fs, stream_seed(seed, f"excitation.{c}"),
+                                          taps) for c in self.channels]
         else:
             self._streams = None
             # log chirp f(t) = lo (hi/lo)^(t/T): phase 2 pi lo T (r^(t/T) - 1) / ln r
             self._rate = math.log(hi / lo)
+            self._sweep_rms = rms[spec.channels[0]]
 
     def period_samples(self) -> int:
         return int(round(self.spec.period_s * self.fs))
@@ -151,7 +168,7 @@ class Excitation:
         t = (k % self.period_samples()) / self.fs
         lo, hi = self.spec.band_hz
         phase = 2 * math.pi * lo * T * (math.exp(self._rate * t / T) - 1.0) / self._rate
-        return self.spec.amplitude * math.sqrt(2.0) * math.sin(phase)
+        return self._sweep_rms * math.sqrt(2.0) * math.sin(phase)
 
     def next(self) -> tuple[float, ...]:
         k = self.k

@@ -71,6 +71,7 @@ def test_identify_recovers_the_stiffer_platform_and_writes_a_configuration_of_it
         e = r["response_vs_configured"]["elements"][element]["coherence>0.9"]
         assert e["bins"] > 1000
     assert r["response_vs_fitted"]["worst_db"] < 0.5
+    assert r["chi2_reduced"] < 1.5 and r["warnings"] == []
     cfg = load_configuration(str(out / "identified.yaml"))
     assert cfg.isi.k_xx == pytest.approx(truth.k_xx, rel=0.005)
     assert "checked: etiso identify of force_x, torque_y" in cfg.isi.sources.get("k_xx")
@@ -92,6 +93,34 @@ def test_one_bag_open_gives_its_column_and_a_bag_without_excitation_is_refused(s
     with pytest.raises(ConfigError, match="hold 1 segment"):
         identify([d / "force_x"], tmp_path / "short", settle_s=SECONDS - 1.5 * PERIOD_S)
     assert not (tmp_path / "q").exists()
+
+
+def test_a_fit_that_does_not_explain_its_responses_says_so(stiff, tmp_path):
+    """The HoQI read 3 samples late (a delay that the model does not hold): the fit's chi2/dof is far from 1,
+    and identify says that its values are not to be trusted."""
+    from offline_opt.analysis.analyze import run_metadata
+    from offline_opt.analysis.bag_io import bag_info
+    from offline_opt.analysis.identify import read_sample_topics
+
+    d, _truth = stiff
+    late = []
+    for channel in ("force_x", "torque_y"):
+        src = d / channel
+        data = read_sample_topics(str(src), bag_info(src))
+        run = json.loads(run_metadata(src)["et_isolation.run"])
+        topics = {}
+        for topic in sorted({k.split(":")[0] for k in data}):
+            names = [k.split(":")[1] for k in data if k.startswith(topic + ":")]
+            block = np.column_stack([data[f"{topic}:{n}"] for n in names])
+            if topic == "/sensors/hoqi":
+                block = np.roll(block, 3, axis=0)
+            units = {"/excitation": ["N" if channel == "force_x" else "N m"],
+                     "/controller/command": ["N", "N m"]}.get(topic, ["m", "rad"])
+            topics[topic] = (names, units, block)
+        write_blocks_bag(tmp_path / channel, topics, run)
+        late.append(tmp_path / channel)
+    r = identify(late, tmp_path / "id", settle_s=SETTLE_S)
+    assert r["chi2_reduced"] > 3.0 and "not to be trusted" in r["warnings"][0]
 
 
 def _sensor_excited_bag(path, channel: str, loop_closed: bool) -> None:

@@ -78,3 +78,15 @@ def test_a_sensor_channel_of_an_instrument_the_run_does_not_carry_is_refused():
     with pytest.raises(ConfigError, match="brs_theta: this run has no such sensor .*hoqi, omnisens"):
         spec.validate(FS, sensors=("hoqi", "omnisens"))
     spec.validate(FS, sensors=("hoqi", "t360", "brs"))
+
+
+def test_each_channel_may_have_its_own_rms_and_the_count_must_match():
+    spec = ExcitationSpec(channels=("force_x", "omnisens_x"), kind="white", amplitude=(3.0, 2.0e-9),
+                          band_hz=(1.0, 50.0))
+    x = samples(spec, 2**15)
+    assert np.std(x, axis=0) == pytest.approx([3.0, 2.0e-9], rel=0.05)
+    assert ExcitationSpec.from_json(spec.to_json()) == spec
+    with pytest.raises(ConfigError, match="one RMS for all channels or one a channel"):
+        ExcitationSpec(channels=("force_x",), amplitude=(1.0, 2.0), band_hz=(1.0, 50.0)).validate(FS)
+    with pytest.raises(ConfigError, match="finite RMS > 0"):
+        ExcitationSpec(channels=("force_x", "torque_y"), amplitude=(1.0, -2.0), band_hz=(1.0, 50.0)).validate(FS)
