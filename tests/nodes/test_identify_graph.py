@@ -85,7 +85,7 @@ def test_one_excited_actuator_with_the_loop_closed_and_a_bag_without_excitation_
         stiff_bags, etiso, tmp_path, nominal_filters, ros_env):
     one = subprocess.run(etiso + ["identify", str(stiff_bags / "force_x"), "--out", str(tmp_path / "a")],
                          capture_output=True, text=True, timeout=300)
-    assert one.returncode == 2 and "both must be excited" in one.stderr and "Traceback" not in one.stderr
+    assert one.returncode == 2 and "two channels must be excited" in one.stderr and "Traceback" not in one.stderr
     plain = tmp_path / "plain"
     sim = subprocess.run(etiso + ["sim", "brs_t360", "--filters", str(nominal_filters["brs_t360"]), "--duration", "1",
                                   "--bag", str(plain)], env=ros_env, capture_output=True, text=True, timeout=300)
