@@ -8,9 +8,10 @@ so the output does not depend on message timing.
 
 ``excitation`` (JSON of :class:`offline_opt.runtime.excitation.ExcitationSpec`, '' for none): a seeded
 signal added to force_x and/or torque_y, sample k held over [k, k+1) with the command of sample k-1, and
-published on /excitation with index k (with the values of its sensor channels, which the sensor nodes add).  ``loop_closed`` false: the commands are waited for (the graph
-stays in step) but not applied, so the platform is driven by the excitation and the ground alone (the
-controller's output switched off, as a front end does to measure the open platform).
+published on /excitation with index k (with the values of its sensor channels, which the sensor nodes
+add).  ``loop_closed`` false: the commands are waited for (the graph stays in step) but not applied, so
+the platform is driven by the excitation and the ground alone (the controller's output switched off, as a
+front end does to measure the open platform).
 """
 from __future__ import annotations
 

@@ -11,9 +11,9 @@ stated as the coherence that would give it (``equivalent_coherence``): open, and
 is the output's coherence with the excitation.  With the loop closed, two channels must be excited (in
 one bag, or one bag each), since the controller's response to one excitation drives both actuators: both
 actuators, or an actuator and a sensor's output (the excitations are the estimate's instruments, and a
-sensor's reaches the actuators through the controller; it may not be the output's own sensor).  Then the ISI's k_xx, k_zz, m_u, J_yy and damping
-are fitted (:mod:`.platform_fit`) over ``band_hz`` where each output's coherence is above
-``min_coherence``.
+sensor's reaches the actuators through the controller; it may not be the output's own sensor).  Then the
+ISI's k_xx, k_zz, m_u, J_yy and damping are fitted (:mod:`.platform_fit`) over ``band_hz`` where each
+output's coherence is above ``min_coherence``.
 
 Written into ``out``: ``identify.json`` (the estimator, the fit, its errors, the response against the
 configured model and the fitted one), ``responses.npz`` (every estimate, per frequency), and
@@ -60,7 +60,7 @@ class BagRecord:
 
 
 def _read_bag(path: str, output_topic: str) -> BagRecord:
-    from offline_opt.runtime.excitation import ExcitationSpec
+    from offline_opt.runtime.excitation import ExcitationSpec, sensor_channel
 
     from .analyze import run_metadata
     from .bag_io import bag_info
@@ -74,6 +74,15 @@ def _read_bag(path: str, output_topic: str) -> BagRecord:
     fs = float(run["fs_hz"])
     if output_topic not in info["topics"]:
         raise ConfigError(f"{path}: no {output_topic} in the bag, which the fit reads")
+    # what the run's metadata can refuse, before the bag is read
+    sensors = spec.sensor_channels()
+    if sensors and not run.get("loop_closed", True):
+        raise ConfigError(f"{path}: {', '.join(sensors)} excited with the loop open: a sensor's excitation reaches "
+                          f"the platform only through the controller, so this bag holds nothing of the platform")
+    own = [c for c in sensors if OUTPUT_TOPICS.get(sensor_channel(c)[0]) == output_topic]
+    if own:
+        raise ConfigError(f"{path}: {', '.join(own)} excited: the output read ({output_topic}) carries the "
+                          f"excitation itself; identify on --channel platform, or excite another sensor")
     channels = read_sample_topics(path, info)
     n = min(len(v) for v in channels.values())
     channels = {k: v[:n] for k, v in channels.items()}
@@ -85,14 +94,6 @@ def _read_bag(path: str, output_topic: str) -> BagRecord:
         # the plant holds the command of sample k-1 over [k, k+1), with the excitation of sample k
         applied[1:, 0] = channels[f"{COMMAND}:force_x"][:-1]
         applied[1:, 1] = channels[f"{COMMAND}:torque_y"][:-1]
-    sensors = spec.sensor_channels()
-    if sensors and not run.get("loop_closed", True):
-        raise ConfigError(f"{path}: {', '.join(sensors)} excited with the loop open: a sensor's excitation reaches "
-                          f"the platform only through the controller, so this bag holds nothing of the platform")
-    own = [c for c in sensors if OUTPUT_TOPICS.get(c.rpartition("_")[0]) == output_topic]
-    if own:
-        raise ConfigError(f"{path}: {', '.join(own)} excited: the output read ({output_topic}) carries the "
-                          f"excitation itself; identify on --channel platform, or excite another sensor")
     for j, c in enumerate(spec.channels):
         if c in ACTUATORS:  # a sensor's excitation is added by its node, after the platform
             applied[:, ACTUATORS.index(c)] += excitation[:, j]

@@ -6,8 +6,8 @@ adds it to force_x (N) or torque_y (N m) where the plant is driven, or to a sens
 topic, so ``etiso identify`` can compute the responses from it.
 
 * ``white``: Gaussian noise with a flat one-sided ASD of ``amplitude / sqrt(f_hi - f_lo)`` over the band
-  ``[f_lo, f_hi]`` (the channel's own ``amplitude`` where one is given a channel) and nothing outside it (:class:`~offline_opt.runtime.colored_noise.ColoredNoise`), so its
-  RMS is ``amplitude``.  Each channel has its own stream, seeded by (seed, channel): two excited channels
+  ``[f_lo, f_hi]`` (the channel's own ``amplitude`` where one is given a channel) and nothing outside it
+  (:class:`~offline_opt.runtime.colored_noise.ColoredNoise`), so its RMS is ``amplitude``.  Each channel has its own stream, seeded by (seed, channel): two excited channels
   are uncorrelated, and the same seed gives the same excitation.
 * ``sweep``: a logarithmic chirp from f_lo to f_hi, repeated every ``period_s`` (a whole number of
   samples), of RMS ``amplitude`` (peak ``amplitude * sqrt(2)``).  Periodic, so ``etiso identify`` reads
