@@ -16,9 +16,20 @@ def test_zpk_realisation_matches_the_rational_function():
     expected = 7.0 * np.prod(s[:, None] - zeros, axis=1) / np.prod(s[:, None] - poles, axis=1)
     assert np.allclose(sys.freqresp(f)[0, 0], expected, rtol=1e-10)
     z, p, k = ss_to_zpk(sys)
-    assert np.allclose(np.sort_complex(p), np.sort_complex(np.array(poles, complex)), rtol=1e-8)
-    assert np.allclose(np.sort_complex(z), np.sort_complex(np.array(zeros, complex)), rtol=1e-6)
+    assert np.allclose(_matched(p, poles), poles, rtol=1e-8)
+    assert np.allclose(_matched(z, zeros), zeros, rtol=1e-6)
     assert k == pytest.approx(7.0, rel=1e-8)
+
+
+def _matched(found, expected) -> np.ndarray:
+    """``found`` reordered to pair each with the nearest of ``expected`` (a least-distance assignment): sorting
+    complex roots orders a conjugate pair by its real parts, which differ in the last bit between BLAS kernels."""
+    from scipy.optimize import linear_sum_assignment
+
+    found, expected = np.asarray(found, complex), np.asarray(expected, complex)
+    assert found.shape == expected.shape
+    rows, cols = linear_sum_assignment(np.abs(expected[:, None] - found[None, :]))
+    return found[cols[np.argsort(rows)]]
 
 
 def test_a_complex_zero_pair_finds_a_section_when_a_real_zero_took_the_pole_pairs_room():

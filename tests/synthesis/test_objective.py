@@ -307,7 +307,9 @@ def test_the_exact_h2_quadrature_from_p_cached_response_equals_the_closed_loop_s
         scores = prob.exact(th)
         assert scores.h2_method == on_refined[1] == ("quadrature-refined" if refined.any() else "quadrature")
         assert np.isclose(scores.h2_sq, on_refined[0], rtol=1e-12)
-        assert np.isclose(scores.h2_sq, by_response[0], rtol=1e-6)
+        # the refined grid's points around the lightly damped poles move this loop's integral a little: 1.06e-6
+        # with OpenBLAS's Sandybridge and Prescott kernels, which place those poles a few bits elsewhere
+        assert np.isclose(scores.h2_sq, by_response[0], rtol=1e-5)
     # the two outputs' integrals differ: the comparison is of the output asked for
     assert not np.isclose(h2_squared(sub, 0)[0], DesignProblem(gp, filters, 30.0, f_grid=design_grid(),
                                                                constraints=cons, objective_output=0).exact(th).h2_sq)

@@ -60,9 +60,11 @@ def test_the_merge_keeps_the_better_of_screen_and_polish_and_counts_both():
     assert multistart._merged(dataclasses.replace(screen, feasible=False), worse).h2_sq == 11.0
 
 
-@pytest.mark.xfail(strict=True, reason="a known defect, found 2026-12-17 on the plant with the noise fits to 512 Hz: "
+@pytest.mark.xfail(strict=False, reason="a known defect, found 2026-12-17 on the plant with the noise fits to 512 Hz: "
                    "from the feasible screens of seed 0 (1.38e9 and 3.76e7) SLSQP reaches its 31-iteration limit "
-                   "without moving at all, while the infeasible one goes to 1.32e7; strict, so a fix shows here")
+                   "without moving at all, while the infeasible one goes to 1.32e7, with OpenBLAS's default (Haswell) "
+                   "kernels; with its Sandybridge and Prescott kernels the polish moves and the test passes "
+                   "(2026-12-18), so it cannot be strict: which path stalls is the kernel's")
 def test_a_polish_lowers_the_cost_of_a_screen_stopped_far_from_its_optimum():
     """A screen of one iteration is far from any optimum, on any machine's arithmetic: of the two best of three
     such screens, polished with 30 iterations each, at least one ends below half its screen's cost.  (Which screens a polish
