@@ -1,7 +1,7 @@
 """Benchmark: a hardware-in-the-loop rig around the controller node alone, beside the machine's floors.
 
 Run:  .venv/bin/python benchmarks/hil.py [--config omnisens] [--duration 10] [--rates 1024] [--pairs 5]
-                                        [--rt-priority N]
+                                        [--rt-priority N] [--instrument-units]
 
 What a HIL bench has: the controller runs in its own process
 (``etiso node controller`` with ``external_inputs: true``: volatile
@@ -19,6 +19,9 @@ when the next sample is due, or never back) over the bare loop's late fraction, 
 the last sensor message of sample k to its command: p50, p99, max) over the echo's, then the medians over
 the rounds.  Goals (issue 25): late / floor <= 2x and round trip p50 < 1 ms in every round; moonshot 1.2x
 and 0.5 ms.  ``--rt-priority``: SCHED_FIFO for the controller and for the rig (said once where refused).
+``--instrument-units``: the rig speaks as a rig's drivers do, in volts (the configuration with
+``chain.response: instrument``; the nominal filters then carry the calibration filters, and the controller
+refuses SI blocks); the values are the SI noise times the readouts' volts per metre.
 """
 from __future__ import annotations
 
@@ -65,7 +68,7 @@ def start_echo(config: str, fs: float, env: dict, log: Path) -> subprocess.Popen
 
 
 def run_rate(config: str, fs: float, duration: float, filters: Path, env: dict, tmp: Path, rt_priority,
-             responder: str = "controller") -> dict:
+             responder: str = "controller", volts_per_unit: float | None = None) -> dict:
     import rclpy
     from msgs_schema.msg import SampleBlock
     from rclpy.experimental import EventsExecutor
@@ -90,7 +93,9 @@ def run_rate(config: str, fs: float, duration: float, filters: Path, env: dict, 
         if config == "brs_t360":  # the T360 gives x, the BRS theta
             channels = {HOQI: ("x", "theta"), "/sensors/t360": ("x",), "/sensors/brs": ("theta",)}
         pubs = {t: node.create_publisher(SampleBlock, t, common.EXTERNAL_QOS) for t in topics}
-        msgs = {t: common.make_block(SampleBlock, 0, fs, channels[t], ["m" if c == "x" else "rad" for c in channels[t]],
+        units = (lambda c: "V") if volts_per_unit else (lambda c: "m" if c == "x" else "rad")
+        scale = volts_per_unit or 1.0
+        msgs = {t: common.make_block(SampleBlock, 0, fs, channels[t], [units(c) for c in channels[t]],
                                      [0.0] * len(channels[t]), "hil_rig") for t in topics}
 
         def on_command(msg):
@@ -121,7 +126,7 @@ def run_rate(config: str, fs: float, duration: float, filters: Path, env: dict, 
                 wait_until(t0 + k * period)
                 x, th = noise[k]
                 for t in topics:
-                    values = [x if c == "x" else th for c in channels[t]]
+                    values = [scale * (x if c == "x" else th) for c in channels[t]]
                     pubs[t].publish(common.fill_block(msgs[t], k, fs, values, 1))
                 sent[k] = time.perf_counter()
             rig.t0 = t0
@@ -158,6 +163,8 @@ def main() -> int:
     ap.add_argument("--rates", type=float, nargs="+", default=[1024.0])
     ap.add_argument("--pairs", type=int, default=5, help="rounds of (bare loop, echo, controller) per rate")
     ap.add_argument("--rt-priority", type=int)
+    ap.add_argument("--instrument-units", action="store_true",
+                    help="volts from the rig and the calibration filters in the controller (chain.response: instrument)")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     from et_isolation_nodes.common import localhost_env
@@ -174,7 +181,7 @@ def main() -> int:
         env[PRIORITY_ENV] = str(args.rt_priority)
     sched = request_scheduling(args.rt_priority)
     tmp = Path(tempfile.mkdtemp(prefix="etiso-hil-"))
-    print(f"HIL rig benchmark, {args.config}, nominal filters, controller in its own process; {machine_line()}; "
+    print(f"HIL rig benchmark, {args.config}, {'volts in, calibration filters in the controller, ' if args.instrument_units else ''}nominal filters, controller in its own process; {machine_line()}; "
           f"rig {sched['policy']} (rt-priority {args.rt_priority or 'not asked'})", flush=True)
 
     def rtt_text(r):
@@ -184,12 +191,22 @@ def main() -> int:
 
     for fs in sorted(args.rates):
         filters = tmp / f"filters_{int(fs)}.json"
-        filters.write_text(json.dumps(nominal_filters_document(args.config, fs)))
+        design_cfg, volts = args.config, None
+        if args.instrument_units:
+            import dataclasses
+
+            from offline_opt.models.configuration import load_configuration
+            from offline_opt.models.instruments import ChainParams
+
+            design_cfg = load_configuration(args.config)
+            design_cfg = dataclasses.replace(design_cfg, chain=ChainParams(response="instrument"))
+            volts = design_cfg.chain.readout_v_per_m
+        filters.write_text(json.dumps(nominal_filters_document(design_cfg, fs)))
         late_ratios, p50s, rtt_ratios = [], [], []
         for round_ in range(1, args.pairs + 1):
             floor = bare_loop(fs, args.duration)
-            echo = run_rate(args.config, fs, args.duration, filters, env, tmp, args.rt_priority, "echo")
-            ctrl = run_rate(args.config, fs, args.duration, filters, env, tmp, args.rt_priority, "controller")
+            echo = run_rate(args.config, fs, args.duration, filters, env, tmp, args.rt_priority, "echo", volts)
+            ctrl = run_rate(args.config, fs, args.duration, filters, env, tmp, args.rt_priority, "controller", volts)
             late_ratios.append(ratio(ctrl["late_fraction"], floor["late_fraction"]))
             p50s.append(ctrl["rtt_ms"]["p50"])
             rtt_ratios.append(ratio(ctrl["rtt_ms"]["p50"], echo["rtt_ms"]["p50"]))

@@ -112,7 +112,7 @@ SEED_HELP = "start k is drawn from numpy.random.default_rng([seed, k]): same see
 def _design_study(sub, name: str, help_text: str, starts: int, starts_help: str, out_help: str, func):
     """A design study's parser: the arguments `etiso sweep` and `etiso siso-mimo` share."""
     p = sub.add_parser(name, help=help_text)
-    p.add_argument("config", help="omnisens, brs_t360 or a YAML path")
+    p.add_argument("config", help="omnisens, brs_t360, omnisens_chain, brs_t360_chain or a YAML path")
     p.add_argument("--starts", type=int, default=starts, help=starts_help)
     p.add_argument("--jobs", type=int, default=1, help=JOBS_HELP)
     p.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
@@ -312,14 +312,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     m = sub.add_parser("models", help="physics and noise models, fits and the generalized plant")
-    m.add_argument("config", help="omnisens, brs_t360 or a YAML path")
+    m.add_argument("config", help="omnisens, brs_t360, omnisens_chain, brs_t360_chain or a YAML path")
     m.add_argument("--json", action="store_true", help="print one JSON object")
     m.add_argument("--plot", metavar="DIR", help="write PNG figures into DIR")
     m.add_argument("--force", action="store_true", help="overwrite existing figures")
     m.set_defaults(func=_cmd_models)
 
     o = sub.add_parser("optimize", help="joint fixed-order synthesis of K_x, K_theta, H_x, H_theta; export")
-    o.add_argument("config", help="omnisens, brs_t360 or a YAML path")
+    o.add_argument("config", help="omnisens, brs_t360, omnisens_chain, brs_t360_chain or a YAML path")
     o.add_argument("--starts", type=int, default=30, help="seeded starts of the multi-start; the best feasible one is exported")
     o.add_argument("--jobs", type=int, default=1, help=JOBS_HELP)
     o.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)

@@ -63,9 +63,15 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
             raise ConfigError(f"{start}: orders {got} (H_theta, K_theta, H_x, K_x), the configuration's "
                               f"{orders.in_contract_order()}")
     else:
-        warm = warm_start.shipped_start(cfg.name, orders) if shipped_start and cfg.path == str(
-            warm_start.SHIPPED_DIR.parent / f"{cfg.name}.yaml") else None
-        warm_from = f"shipped: {warm_start.SHIPPED_DIR.name}/{cfg.name}.json" if warm is not None else None
+        warm = warm_from = None
+        if shipped_start and cfg.path == str(warm_start.SHIPPED_DIR.parent / f"{cfg.name}.yaml"):
+            # a shipped configuration's own start, else the one of the shipped configuration it extends (the
+            # chain's configurations design on their base's plant: the chain is checked, not designed for)
+            for name in (cfg.name, *cfg.extends):
+                warm = warm_start.shipped_start(name, orders)
+                if warm is not None:
+                    warm_from = f"shipped: {warm_start.SHIPPED_DIR.name}/{name}.json"
+                    break
 
     bar = None
     if not quiet:
@@ -153,6 +159,7 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
         "discrete": dcheck,
         **design_prediction(gp_design, filters_scaled),
         "fs_hz": fs,
+        **instrument_chain_report(cfg, doc, fs),
     }
     write_design(out_dir, gp, doc, summary, overwrite=force)
     from offline_opt.atomic import write_text_atomic
@@ -169,6 +176,40 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
                          title=f"{cfg.name}: blends and open-loop gains (h2_cost {best.cost:.4g})")
     summary["written"] = [str(t) for t in targets if t != figure] + [str(figure)]
     return summary
+
+
+def instrument_chain_report(cfg, doc: dict, fs: float) -> dict:
+    """summary.json's ``chain`` (with ``chain.response: instrument``): margins with and without the chain, the
+    calibration spread's corners (offline_opt.synthesis.chain_check), and its warnings: an instrument whose
+    configured error lies outside the spread, a spread corner that is unstable.  A design that the configured
+    chain makes unstable is not exported."""
+    import sys
+
+    from offline_opt.plant.sampled_graph import design_structure
+    from offline_opt.synthesis.chain_check import chain_check
+
+    if not cfg.chain.active:
+        return {}
+    sos = {name: np.array(r["sos"]) for name, r in doc["filters"].items()}
+    calibration = {name: np.array(r["sos"]) for name, r in doc["calibration"].items()}
+    report = chain_check(cfg, sos, fs, design_structure(cfg, fs), calibration)
+    cal = cfg.chain.calibration
+    warnings = []
+    for error, spread in (("gain_error", "spread_gain"), ("corner_error", "spread_corner")):
+        if abs(getattr(cal, error)) > getattr(cal, spread):
+            warnings.append(f"chain.calibration.{error} = {getattr(cal, error):g} lies outside the spread the design "
+                            f"is checked across (chain.calibration.{spread} = {getattr(cal, spread):g})")
+    for corner in report["spread"]:
+        if corner["unstable_poles"]:
+            warnings.append(f"the closed loop has {corner['unstable_poles']} unstable pole(s) with the instruments' "
+                            f"gain off by {corner['gain_error']:+g} and their corners by {corner['corner_error']:+g}")
+    if report["unstable_poles"]["chain"]:
+        raise DesignRejected(f"the design is unstable behind the configured instrument chain "
+                             f"({report['unstable_poles']['chain']} unstable pole(s) on the sampled graph); not exported")
+    for w in warnings:
+        print(f"etiso optimize: warning: {w}", file=sys.stderr)
+    report["warnings"] = warnings
+    return {"chain": report}
 
 
 def design_prediction(gp_design, filters_scaled) -> dict:

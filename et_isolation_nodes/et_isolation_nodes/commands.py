@@ -16,8 +16,20 @@ from offline_opt.errors import ConfigError
 
 def register(sub) -> None:
     """Add the graph's sub-commands to the ``etiso`` parser's sub-parsers."""
-    r = sub.add_parser("sim", help="run the ROS 2 node graph with the exported filters and record a bag")
-    r.add_argument("config", help="omnisens, brs_t360 or a YAML path")
+    r = sub.add_parser(
+        "sim", help="run the ROS 2 node graph with the exported filters and record a bag",
+        epilog="The instrument chain: a configuration with chain.response: instrument (the shipped omnisens_chain "
+               "and brs_t360_chain) runs each sensor through its instrument's response (the T360 a velocity "
+               "seismometer with its 360 s corner, the OmniSens mass and the BRS beam read against the platform, "
+               "the interferometric readouts' bandwidth) and an ADC (AA filter, range, 24-bit rounding), so the "
+               "sensor topics carry volts; the controller undoes the responses with the calibration filters of "
+               "filters.json; the commands leave through a DAC (range, 20-bit rounding, AI filter).  Every number "
+               "is in the configuration's chain: section (offline_opt/models/instruments.py); chain.adc.enabled "
+               "and chain.dac.enabled switch the converters off.  response: ideal (the default) is the graph "
+               "without any of it.  A design runs behind the chain it was exported for: etiso optimize "
+               "<config> writes the calibration filters when the configuration has the chain.")
+    r.add_argument("config", help="omnisens, brs_t360, omnisens_chain, brs_t360_chain (behind the instrument "
+                                  "chain) or a YAML path")
     r.add_argument("--filters", required=True, help="filters.json from etiso optimize")
     r.add_argument("--duration", type=float, required=True, help="sim time, s")
     r.add_argument("--fs", type=float, default=1024.0, help="node rate, Hz (the rate filters.json was exported for)")
@@ -148,6 +160,8 @@ def _cmd_sim(args) -> int:
         status = report["status"]
         print("  controller: " + (", ".join(f"{k} {v}" for k, v in status.items()) if isinstance(status, dict)
                                   else str(status)))
+        if report.get("converters"):
+            print("  clipped at the converters' range: " + ", ".join(f"{k} {v}" for k, v in report["converters"].items()))
         print(f"  bag: {args.bag}")
     if report.get("error"):
         print(f"etiso sim: error: {report['error']}", file=sys.stderr)

@@ -44,6 +44,9 @@ class Controller(LifecycleNode):
         self.p = common.declare(self, self.DEFAULTS)
         self.fs = float(self.p["fs"])
         self.core = None
+        self.input_units = None  #: the units the filter file's calibration reads (None: SI, no calibration)
+        self.unit_errors: list[str] = []
+        self.units_checked: set[str] = set()  #: topics whose first block's units agreed (checked once each)
         self.inputs: dict[int, dict] = {}
         self.k = 0
         self.last_index: dict[str, int] = {}
@@ -82,7 +85,8 @@ class Controller(LifecycleNode):
             self.core = ControllerCore(design.sos, self.fs, self.p["force_limit_n"], self.p["torque_limit_nm"],
                                        ramp_s, int(self.p["stale_limit"]),
                                        tuple(float(c) for c in self.p["calibration"]), design.structure,
-                                       anti_windup=bool(self.p["anti_windup"]))
+                                       anti_windup=bool(self.p["anti_windup"]), input_sos=design.calibration)
+            self.input_units = design.input_units
         except Exception as exc:
             self.configure_error = f"filters: {exc}"
             self.get_logger().error(self.configure_error)
@@ -103,6 +107,10 @@ class Controller(LifecycleNode):
     # -- data ------------------------------------------------------------------------------------
     def on_sensor(self, topic: str, msg) -> None:
         names = list(msg.channels)
+        if topic not in self.units_checked and self.core is not None:
+            if not self._units_agree(topic, names, list(msg.units)):
+                return
+            self.units_checked.add(topic)
         for i, values in common.block_samples(msg):
             last = self.last_index.get(topic, -1)
             if i == last or (i < self.k):
@@ -118,6 +126,26 @@ class Controller(LifecycleNode):
             for pos, ch in self.slots[topic]:
                 slot[pos] = values[names.index(ch)] if ch in names else float("nan")
         self.run()
+
+    def _units_agree(self, topic: str, names, units) -> bool:
+        """Whether a block's units are the ones the filters read: volts for a calibrated input, SI otherwise.
+        A block in other units is dropped (its samples go missing and the controller goes safe), and said once."""
+        from offline_opt.runtime.filter_file import CALIBRATED_INPUTS
+
+        for pos, ch in self.slots[topic]:
+            if ch not in names:
+                continue
+            got = units[names.index(ch)] if len(units) == len(names) else ""
+            want = self.input_units[CALIBRATED_INPUTS[pos]] if self.input_units else ("m" if ch == "x" else "rad")
+            if got != want:
+                if not self.unit_errors:
+                    self.get_logger().error(
+                        f"{topic}: channel {ch} is in {got!r}, the filters read {want!r} "
+                        f"({'their calibration filters' if self.input_units else 'SI, no calibration'}): "
+                        f"a chain configuration and a design of another one do not belong together")
+                self.unit_errors.append(topic)
+                return False
+        return True
 
     def on_step(self, msg) -> None:
         # Realtime: a sample still incomplete this many grants later is missing (0: never, as in lockstep).

@@ -11,7 +11,9 @@ signal added to force_x and/or torque_y, sample k held over [k, k+1) with the co
 published on /excitation with index k (with the values of its sensor channels, which the sensor nodes
 add).  ``loop_closed`` false: the commands are waited for (the graph stays in step) but not applied, so
 the platform is driven by the excitation and the ground alone (the controller's output switched off, as a
-front end does to measure the open platform).
+front end does to measure the open platform).  With the configuration's ``chain.response: instrument`` the
+commands pass through its DACs first (drive, range, quantisation, AI filter:
+:func:`offline_opt.models.emulation.command_dacs`); the excitation is added after them, at the actuators.
 """
 from __future__ import annotations
 
@@ -28,13 +30,16 @@ class PlantSim(Node):
         from msgs_schema.msg import SampleBlock
 
         from offline_opt.models.configuration import load_configuration
+        from offline_opt.models.emulation import command_dacs
         from offline_opt.plant.discretise import sampled_platform
         from offline_opt.runtime.excitation import ACTUATOR_CHANNELS, Excitation, ExcitationSpec
 
         p = common.declare(self, self.DEFAULTS)
         self.Block = SampleBlock
         self.fs = float(p["fs"])
-        self.platform = sampled_platform(load_configuration(p["config"]).isi, self.fs)
+        cfg = load_configuration(p["config"])
+        self.platform = sampled_platform(cfg.isi, self.fs)
+        self.dacs = command_dacs(cfg, self.fs, int(p["seed"]))
         self.ground: dict[int, tuple] = {}
         self.commands: dict[int, tuple] = {-1: (0.0, 0.0)}
         self.k = 0
@@ -68,6 +73,8 @@ class PlantSim(Node):
             self.pub.publish(k, self.platform.output())
             g = self.ground.pop(k)
             command = self.commands.pop(k - 1)
+            if self.dacs is not None:
+                command = (self.dacs[0].convert(command[0]), self.dacs[1].convert(command[1]))
             drive = list(command) if self.loop_closed else [0.0, 0.0]
             if self.excitation is not None:
                 e = self.excitation.next()

@@ -5,7 +5,10 @@ Each sensor publishes sample k on its topic once it has platform sample k
 only: the node's name comes from it): one of a huddle test's three sensors of this kind, named
 ``<node>_huddle<i>``, publishing on /huddle/<kind>_<i>, with noise streams of its own.  ``excitation`` (an
 ExcitationSpec's JSON, as plant_sim's): the values of this instrument's channels (e.g. omnisens_x) are
-added to its output, sample k to sample k; the plant records them on /excitation.
+added to its output, sample k to sample k; the plant records them on /excitation.  With the configuration's
+``chain.response: instrument`` the node emits what the instrument outputs (volts: its response and its ADC,
+:func:`offline_opt.models.emulation.sensor_chain`), the excitation added before the response, as a
+calibration drive would; a huddle's sensors stay in SI (the huddle analysis reads inertial-equivalent units).
 """
 from __future__ import annotations
 
@@ -29,6 +32,7 @@ class SensorNode(Node):
         from msgs_schema.msg import SampleBlock
 
         from offline_opt.models.configuration import load_configuration
+        from offline_opt.models.emulation import sensor_chain
         from offline_opt.runtime.excitation import Excitation, ExcitationSpec, sensor_channel
 
         p = common.declare(self, self.DEFAULTS)
@@ -36,9 +40,11 @@ class SensorNode(Node):
         self.fs = float(p["fs"])
         if huddle >= 0:
             self.topic = common.huddle_topic(self.kind, huddle)
-        self.emulator = self.make_emulator(load_configuration(p["config"]), self.fs, int(p["seed"]),
-                                           [float(c) for c in p["calibration"]],
+        cfg = load_configuration(p["config"])
+        self.emulator = self.make_emulator(cfg, self.fs, int(p["seed"]), [float(c) for c in p["calibration"]],
                                            self.kind if huddle < 0 else f"{self.kind}.huddle{huddle}")
+        self.chain = (sensor_chain(cfg, self.kind, self.emulator.channels, self.fs, int(p["seed"])) if huddle < 0
+                      else None)
         self.platform: dict[int, tuple] = {}
         self.ground: dict[int, tuple] = {}
         self.k = 0
@@ -49,7 +55,8 @@ class SensorNode(Node):
         if mine and huddle < 0:  # a huddle's sensors are not excited: they measure their own noise
             self.excitation = Excitation(spec, self.fs, int(p["seed"]), channels=mine)
             self._excited = tuple(em.channels.index(sensor_channel(c)[1]) for c in mine)
-        self.pub = common.BlockPublisher(self, SampleBlock, self.topic, self.fs, em.channels, em.units, self.node_name)
+        units = em.units if self.chain is None else self.chain.units
+        self.pub = common.BlockPublisher(self, SampleBlock, self.topic, self.fs, em.channels, units, self.node_name)
         common.subscribe(self, SampleBlock, common.PLATFORM, self.on_platform)
         if self.needs_ground:
             common.subscribe(self, SampleBlock, common.GROUND, self.on_ground)
@@ -85,5 +92,7 @@ class SensorNode(Node):
                 out = list(out)
                 for where, value in zip(self._excited, self.excitation.next()):
                     out[where] += value
+            if self.chain is not None:
+                out = self.chain.convert(out)
             self.pub.publish(k, out)
             self.k += 1

@@ -34,9 +34,21 @@ def preflight(config: str, filters: str, bag: str, fs: float, duration: float, f
     cfg = load_configuration(config)
     design = read_filter_file(filters, fs)
     require_match(str(filters), design.config, "this run", cfg.name, force)
+    require_same_chain(str(filters), design, config, cfg)
     if Path(bag).exists():
         raise FileExistsError(f"{bag}: the bag already exists (choose another name; nothing is overwritten)")
     Path(bag).parent.mkdir(parents=True, exist_ok=True)
+
+
+def require_same_chain(filters: str, design, config: str, cfg) -> None:
+    """The sensors speak the units the filters read: volts with calibration filters (chain.response:
+    instrument), SI without.  Not even --force runs them apart: the controller would drop every block."""
+    if cfg.chain.active and design.calibration is None:
+        raise ConfigError(f"{filters}: no calibration filters, and {config}'s sensors emit volts "
+                          f"(chain.response: instrument): export a design for it (etiso optimize {config})")
+    if not cfg.chain.active and design.calibration is not None:
+        raise ConfigError(f"{filters}: calibration filters for an instrument chain, and {config}'s sensors emit SI "
+                          f"(chain.response: ideal): run it with the configuration it was exported for")
 
 
 def carried_sensors(config: str) -> tuple[str, ...]:
@@ -169,6 +181,9 @@ def _run_composed(nodes, n, fs, mode, window, progress=None, max_lag_s: float = 
         report = runner.report()
         report["total_wall_s"] = time.perf_counter() - t0
         report["status"] = _controller_status(built)
+        converters = _converter_clips(built)
+        if converters is not None:
+            report["converters"] = converters
         report["processes"] = False
         report["intra_process"] = {"messages": bus.delivered} if bus is not None else None
         report["gc"] = quiet.report()
@@ -182,6 +197,20 @@ def _run_composed(nodes, n, fs, mode, window, progress=None, max_lag_s: float = 
         return report
     finally:
         common.close_and_shutdown(list(reversed(built)) + ([runner] if runner is not None else []), executor)
+
+
+def _converter_clips(built) -> dict | None:
+    """With an instrument chain: the readings each ADC clipped at its range and the commands each DAC clipped,
+    by node (None without a chain).  Counted in the nodes; a composed run reads them here."""
+    out = {}
+    for node in built:
+        chain = getattr(node, "chain", None)
+        if chain is not None:
+            out[f"{node.get_name()} adc"] = chain.clipped
+        dacs = getattr(node, "dacs", None)
+        if dacs is not None:
+            out["plant_sim dac"] = sum(d.clipped for d in dacs)
+    return out or None
 
 
 def _controller_status(built) -> dict:

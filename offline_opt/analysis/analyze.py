@@ -200,11 +200,13 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
                           f"no 1/6-decade band holds {MIN_AVERAGES} effective averages (record longer)")
     if design is None or fs != fs_run:  # the structure (tilt subtraction, actuation) the controller ran
         design = read_filter_file(filters, fs)
-    graph = SampledGraph(cfg, design.sos, fs, design.structure)
+    graph = SampledGraph(cfg, design.sos, fs, design.structure, design.calibration)
     models = NoiseModels(cfg)
     fpos = f[1:]
     shares = graph.source_psd(fpos)  # each source's share of the model on the Welch grid (plots, asd.json)
-    pred = shares.sum(axis=1)
+    # with an instrument chain, each converter's rounding is a source of its own (empty for an ideal chain)
+    quantisation = graph.quantisation_psd(fpos)
+    pred = shares.sum(axis=1) + sum(quantisation.values()) if quantisation else shares.sum(axis=1)
     open_loop = graph.open_loop_psd(fpos)
     result = {"bag": str(bag), "config": cfg.name, "filters": str(filters), "fs_hz": fs,
               "welch": {"window": "hann", "overlap": 0.5, "detrend": "linear", "nperseg": seg,
@@ -233,8 +235,10 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     # the noise budget: each independent source's share of x_predicted and theta_predicted (same units), whose
     # power sum is the predicted total
     result["sources"] = {loop: {src.name: np.sqrt(shares[i, j]).tolist() for j, src in enumerate(SOURCES)}
+                         | {name: np.sqrt(q[i]).tolist() for name, q in quantisation.items()}
                          for i, loop in enumerate(("x", "theta"))}
-    result["source_labels"] = {src.name: src.label for src in SOURCES}
+    result["source_labels"] = {src.name: src.label for src in SOURCES} | {name: f"{name} quantisation"
+                                                                          for name in quantisation}
     result["band_rms"] = platform_band_rms(result)
     result["channels"] = {topic: {ch: {"rms": float(np.sqrt(np.sum(w.result()[1][1:]) * fs / w.nperseg))}
                                   for ch, w in per.items()} for topic, per in welch.items()}

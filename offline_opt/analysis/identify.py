@@ -168,6 +168,10 @@ def identify(bags, out, config: str | None = None, channel: str = "hoqi", band_h
         raise ConfigError(f"the bags ran different configurations ({', '.join(map(str, names))}): pass --config")
     config = config or names.pop()
     cfg = load_configuration(config)
+    if cfg.chain.active and channel == "hoqi":
+        raise ConfigError(f"{config}: chain.response is 'instrument': its bags hold the HoQI in volts, through its "
+                          f"readout's response, and the fit reads metres (identify a run of the ideal chain, or "
+                          f"--channel platform)")
     fs = records[0].fs
     if any(r.fs != fs for r in records):
         raise ConfigError(f"the bags ran at different rates ({', '.join(str(r.fs) for r in records)} Hz)")

@@ -65,7 +65,31 @@ def filters_document(gp: GeneralizedPlant, si: dict[str, StateSpace], fs: float)
         "filters": records,
         "structure": structure_record(design_structure(gp.config, fs)),
         "engagement": engagement(gp.config, sos, fs),
+        **calibration_section(gp.config, fs),
     }
+
+
+def calibration_section(cfg, fs: float) -> dict:
+    """filters.json's ``calibration`` (with ``chain.response: instrument``; else nothing): per controller input,
+    the filter that undoes its instrument's nominal response (offline_opt.models.instruments.calibration),
+    its zpk (rad/s), its sections at fs and the unit it reads."""
+    from offline_opt.models.instruments import calibration, channel_response
+    from offline_opt.runtime.filter_file import CALIBRATED_INPUTS
+
+    if not cfg.chain.active:
+        return {}
+    out = {}
+    for name in CALIBRATED_INPUTS:
+        response = channel_response(cfg, name, actual=False)
+        c = calibration(response, cfg.chain.calibration)
+        out[name] = {"input": f"{name} as its instrument outputs it, {c.unit_in}",
+                     "output": f"{name} in {c.unit_out}, the response undone over the design band",
+                     "unit_in": c.unit_in, "unit_out": c.unit_out,
+                     "zpk": {"zeros_rad_s": _pairs(c.zeros), "poles_rad_s": _pairs(c.poles), "gain": float(c.gain)},
+                     "inverts": {"zeros_rad_s": _pairs(response.zeros), "poles_rad_s": _pairs(response.poles),
+                                 "gain": float(response.gain)},
+                     "sos": c.sos(fs).tolist()}
+    return {"calibration": out}
 
 
 def structure_record(structure) -> dict:

@@ -16,9 +16,12 @@ def foton_text(doc: dict, prefix: str = "ETISO") -> str:
     Data lines hold ``gain a1 a2 b1 b2`` per section, with
     H(z) = gain * prod (1 + b1 z^-1 + b2 z^-2) / (1 + a1 z^-1 + a2 z^-2).
     """
-    names = [f"{prefix}_{n.upper()}" for n in doc["filters"]]
+    records = dict(doc["filters"])
+    # the calibration filters (an instrument chain's), as modules of their own: CAL_X_DISP, ...
+    records.update({f"CAL_{n}": rec for n, rec in (doc.get("calibration") or {}).items()})
+    names = [f"{prefix}_{n.upper()}" for n in records]
     lines = [f"# MODULES {' '.join(names)}", f"# SAMPLING RATE {int(round(doc['fs_hz']))}", "#"]
-    for module, (name, rec) in zip(names, doc["filters"].items()):
+    for module, (name, rec) in zip(names, records.items()):
         z = [complex(*r) / (2 * np.pi) for r in rec["zpk"]["zeros_rad_s"]]
         p = [complex(*r) / (2 * np.pi) for r in rec["zpk"]["poles_rad_s"]]
         fmt = lambda rs: ";".join(f"{-r.real:.10g}" + (f"+i*{-r.imag:.10g}" if r.imag else "") for r in rs)

@@ -20,12 +20,14 @@ from .brs import BrsParams
 from offline_opt.config import ConfigError, Sources, load_mapping, read_yaml, require_positive
 from .ground import GroundParams, ground_model
 from .hoqi import HoqiParams
+from .instruments import ChainParams
 from .isi import IsiParams
 from .reference_mass import ReferenceMassParams
 from .t360 import T360Params
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
-NAMED = ("omnisens", "brs_t360")
+#: the shipped configurations, loaded by name: the paper's two, and each behind the instrument chain
+NAMED = ("omnisens", "brs_t360", "omnisens_chain", "brs_t360_chain")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -194,7 +196,12 @@ class Configuration:
     weights: WeightsParams
     fit: FitParams
     synthesis: SynthesisParams
+    #: what lies between the platform and the filters: ``response: ideal`` (none, the default) or the
+    #: instruments' responses, the converters and the calibration (offline_opt.models.instruments)
+    chain: ChainParams = ChainParams()
     path: str = ""
+    #: the configurations this one extends, nearest first (set by load_configuration, as ``path``)
+    extends: tuple = ()
 
 
 def resolve_config_path(name_or_path: str) -> Path:
@@ -203,12 +210,43 @@ def resolve_config_path(name_or_path: str) -> Path:
     return Path(name_or_path)
 
 
-def load_configuration(name_or_path: str) -> Configuration:
-    """Load and validate a configuration; raises ConfigError naming file and key."""
-    path = resolve_config_path(name_or_path)
+def _extended(path: Path, seen: tuple = ()) -> tuple[dict, tuple]:
+    """(the file's mapping, the names of the configurations it extends); with ``extends: <name or path>`` the
+    base configuration's mapping with this file's keys merged in (mappings key by key, anything else
+    replaced; a relative path from this file's folder)."""
     data = read_yaml(path)
-    if "path" in data:
-        raise ConfigError(f"{path}: path: unknown key")
+    base = data.pop("extends", None)
+    if base is None:
+        return data, ()
+    if not isinstance(base, str) or not base:
+        raise ConfigError(f"{path}: extends: expected a configuration's name or path, got {base!r}")
+    base_path = resolve_config_path(base) if base in NAMED else (Path(base) if Path(base).is_absolute()
+                                                                   else path.parent / base)
+    if base_path.resolve() in seen or base_path.resolve() == path.resolve():
+        raise ConfigError(f"{path}: extends: {base!r} comes back to itself")
+    if not base_path.is_file():
+        raise ConfigError(f"{path}: extends: no configuration {base!r} ({base_path})")
+    parent, lineage = _extended(base_path, seen + (path.resolve(),))
+    return _merged(parent, data), (str(parent.get("name", base)), *lineage)
+
+
+def _merged(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merged(base[key], value) if isinstance(value, dict) and isinstance(base.get(key), dict) else value
+    return out
+
+
+def load_configuration(name_or_path: str) -> Configuration:
+    """Load and validate a configuration; raises ConfigError naming file and key.
+
+    A file may start from another (``extends: omnisens``, or a path) and give only what differs.
+    """
+    path = resolve_config_path(name_or_path)
+    data, lineage = _extended(path)
+    for key in ("path", "extends"):
+        if key in data:
+            raise ConfigError(f"{path}: {key}: unknown key")
     cfg = load_mapping(Configuration, data, where=str(path))
     ground_model(cfg.ground, path.parent)  # the ground's files (a site's, an asd_file) read and checked now
     if cfg.sensors.noise_files is not None:  # and the measured noises'
@@ -216,7 +254,7 @@ def load_configuration(name_or_path: str) -> Configuration:
 
         for name, file in noise_file_paths(cfg.sensors.noise_files, path.parent).items():
             read_noise_file(file, where=f"{path}: sensors.noise_files.{name}")
-    return dataclasses.replace(cfg, path=str(path))
+    return dataclasses.replace(cfg, path=str(path), extends=lineage)
 
 
 def noise_file_paths(files: NoiseFiles, config_dir) -> dict[str, Path]:

@@ -63,3 +63,49 @@ def ground_generators(cfg: Configuration, fs: float, seed: int, taps: int = 2**1
 def model_ground(cfg: Configuration, fs: float, seed: int, taps: int = 2**18) -> ModelGround:
     """The model's ground, sample by sample: (x_g, theta_g)."""
     return ModelGround(*ground_generators(cfg, fs, seed, taps))
+
+
+#: Which controller input each instrument's channel is, by the kind the sensor nodes name it with.
+_CHANNEL_OF = {("hoqi", "x"): "x_disp", ("hoqi", "theta"): "theta_disp", ("omnisens", "x"): "x_inertial",
+               ("omnisens", "theta"): "theta_inertial", ("t360", "x"): "x_inertial", ("brs", "theta"): "theta_inertial"}
+
+
+def sensor_chain(cfg: Configuration, kind: str, channels, fs: float, seed: int = 0):
+    """The instrument ``kind``'s response and ADC on each of its ``channels`` (a SensorChain: SI in, volts
+    out), or None with ``chain.response: ideal``.  Each ADC's dither is seeded by (seed, kind, channel)."""
+    from offline_opt.runtime.converters import Adc, SensorChain
+
+    from .instruments import butterworth, channel_response, quantum
+
+    chain = cfg.chain
+    if not chain.active:
+        return None
+    adc = chain.adc
+    responses, adcs, units = [], [], []
+    for ch in channels:
+        r = channel_response(cfg, _CHANNEL_OF[(kind, ch)])
+        responses.append(r.sos(fs))
+        units.append(r.unit_out)
+        if adc.enabled:
+            aa = butterworth(adc.aa_order, adc.aa_hz).sos(fs) if adc.aa_order else None
+            adcs.append(Adc(aa, quantum(adc.bits, adc.range_v), adc.range_v, stream_seed(seed, f"adc.{kind}.{ch}")))
+        else:
+            adcs.append(None)
+    return SensorChain(responses, adcs, units)
+
+
+def command_dacs(cfg: Configuration, fs: float, seed: int = 0):
+    """The DACs of [force_x, torque_y] (each with the AI filter), or None (ideal chain, or the DAC off); their
+    dither seeded by (seed, "dac", command)."""
+    from offline_opt.runtime.converters import Dac
+
+    from .instruments import butterworth, quantum
+
+    chain = cfg.chain
+    if not (chain.active and chain.dac.enabled):
+        return None
+    dac = chain.dac
+    ai = butterworth(dac.ai_order, dac.ai_hz).sos(fs) if dac.ai_order else None
+    q = quantum(dac.bits, dac.range_v)
+    return (Dac(q, dac.range_v, dac.force_n_per_v, ai, stream_seed(seed, "dac.force_x")),
+            Dac(q, dac.range_v, dac.torque_nm_per_v, ai, stream_seed(seed, "dac.torque_y")))

@@ -27,9 +27,13 @@ True
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 import scipy.signal
 
+import dataclasses
+
 from offline_opt.models.configuration import Configuration
+from offline_opt.models.instruments import ChainParams
 from offline_opt.models.noise_models import NoiseModels
 from offline_opt.models.sources import SOURCES, source_asds
 from offline_opt.models.tilt import tilt_coupling_sos
@@ -55,13 +59,27 @@ class SampledGraph:
     :func:`design_structure` gives it; an analysis passes the filter file's own).
     """
 
-    def __init__(self, cfg: Configuration, sos: dict, fs: float, structure: Structure | None = None):
+    def __init__(self, cfg: Configuration, sos: dict, fs: float, structure: Structure | None = None,
+                 calibration: dict | None = None):
         self.cfg, self.fs = cfg, float(fs)
         self.Ap, self.Bp, self.Cp = zoh_platform_matrices(cfg.isi, fs)
         self.tilt_sos = tilt_coupling_sos(cfg.fit.g_tilt, cfg.fit.tilt_eps_hz, fs)
         self.sos = {name: np.asarray(s, float) for name, s in sos.items()}
         self.structure = design_structure(cfg, fs) if structure is None else structure
         self.models = NoiseModels(cfg)
+        #: with an instrument chain (cfg.chain.response: instrument), per controller input the sections of the
+        #: instrument's actual response, of the AA filter and of the calibration the controller runs
+        #: (``calibration``: the filter file's; default the design's own, from cfg); and the AI filter's
+        self.chain = chain_sections(cfg, fs, calibration) if cfg.chain.active else None
+
+    def _chain_factors(self, f):
+        """Per controller input, what the chain makes of its SI signal, C AA R at z (None: ideal); and the
+        commands' AI filter (ones without a DAC)."""
+        if self.chain is None:
+            return None, None
+        fz = lambda sos: self._freqz(sos, f) if sos is not None else np.ones(f.size, complex)
+        factors = {ch: fz(c["calibration"]) * fz(c["aa"]) * fz(c["response"]) for ch, c in self.chain["inputs"].items()}
+        return factors, fz(self.chain["ai"])
 
     def _freqz(self, sos, f):
         return scipy.signal.sosfreqz(sos, worN=f, fs=self.fs)[1]
@@ -75,6 +93,9 @@ class SampledGraph:
         R = np.linalg.solve(z[:, None, None] * np.eye(n) - self.Ap, np.broadcast_to(self.Bp, (f.size,) + self.Bp.shape))
         G = self.Cp @ R  # (nf, 2, 4)
         Gg, Gu = G[:, :, :2], G[:, :, 2:] / z[:, None, None]
+        factors, ai = self._chain_factors(f)
+        if ai is not None:
+            Gu = Gu * ai[:, None, None]  # the DAC's AI filter on both commands
         M = np.asarray(self.structure.actuation, float)
         if not np.array_equal(M, np.eye(2)):
             Gu = Gu @ M  # [F, tau] = -M [u4, u2]
@@ -88,8 +109,17 @@ class SampledGraph:
         controller = {"x_disp": (Kx * (1 - Hx), zero), "theta_disp": (zero, Kt * (1 - Ht)),
                       "x_inertial": (Kx * Hx, zero),
                       "theta_inertial": (zero if Ts is None else -Kx * Hx * Ts, Kt * Ht)}
-        tilt_seen = Tz if Ts is None else Tz - Ts  # what of the platform's tilt reaches the x blend
-        My = np.stack([np.stack([Kx, Kx * Hx * tilt_seen], -1), np.stack([zero, Kt], -1)], -2)
+        if factors is None:
+            tilt_seen = Tz if Ts is None else Tz - Ts  # what of the platform's tilt reaches the x blend
+            My = np.stack([np.stack([Kx, Kx * Hx * tilt_seen], -1), np.stack([zero, Kt], -1)], -2)
+        else:  # each input through its own chain: the disp and inertial paths no longer sum to the platform's
+            c = factors
+            controller = {ch: (row_x * c[ch], row_t * c[ch]) for ch, (row_x, row_t) in controller.items()}
+            x_seen = Kx * ((1 - Hx) * c["x_disp"] + Hx * c["x_inertial"])
+            tilt_seen = Kx * Hx * (c["x_inertial"] * Tz - (0 if Ts is None else Ts * c["theta_inertial"]))
+            theta_seen = Kt * ((1 - Ht) * c["theta_disp"] + Ht * c["theta_inertial"])
+            My = np.stack([np.stack([x_seen, tilt_seen], -1), np.stack([zero, theta_seen], -1)], -2)
+        self._last = (f, Gu, My, controller)  # for quantisation_psd, on the same grid
         Mn = np.zeros((f.size, 2, len(SOURCES)), complex)
         Sg = np.zeros((2, len(SOURCES)))
         for j, src in enumerate(SOURCES):
@@ -101,6 +131,63 @@ class SampledGraph:
         # y = Gg Sg n - Gu (My y + Mn n)  =>  (I + Gu My) y = (Gg Sg - Gu Mn) n
         H = np.linalg.solve(np.eye(2) + Gu @ My, Gg @ Sg - Gu @ Mn)  # (nf, 2, sources)
         return np.moveaxis(H, 0, -1)
+
+    def encirclements(self, per_decade: int = 2000) -> int:
+        """Closed-loop poles outside the unit circle, by the argument principle: every part of the open loop
+        is stable (the platform, the validated filters, the chain), so the closed loop has as many
+        unstable poles as det(I + Gu My) winds about 0 while z goes once around the unit circle
+        (Nyquist's criterion, multivariable form: MacFarlane and Postlethwaite 1977).
+
+        The eigenvalues of the stacked matrix cannot tell: with an instrument chain its slow poles (the
+        calibration's at 0.01 mHz, the tilt coupling's at 0.1 mHz, twice over) sit within 1e-6 of z = 1 and come
+        out about 3e-6 off, on either side of the circle.  The winding is counted on the upper half circle
+        (the lower one is its conjugate), from 1e-9 Hz up, ``per_decade`` points a decade (the ISI's Q = 100
+        modes are 10 mHz wide at 1 Hz; 2000 a decade is a step of 1.2 mHz there).
+        """
+        f = np.concatenate([[0.0], np.logspace(-9, np.log10(self.fs / 2), int(per_decade * (np.log10(self.fs / 2) + 9)))])
+        self.response(f)
+        _, Gu, My, _ = self._last
+        d = np.linalg.det(np.eye(2) + Gu @ My)
+        phase = np.unwrap(np.angle(d))
+        return int(round(-(phase[-1] - phase[0]) / np.pi))  # clockwise: unstable poles
+
+    def quantisation_psd(self, f_hz) -> dict:
+        """With an instrument chain: each converter's rounding, white at q^2/12 over 0..fs/2, as its share of the
+        platform's [x, theta] PSD (2, nf): "adc <input>" enters after its instrument's response and AA filter,
+        before the calibration; "dac force" and "dac torque" at the commands, before the AI filter.  Empty
+        for an ideal chain."""
+        from offline_opt.models.instruments import quantisation_asd
+
+        if self.chain is None:
+            return {}
+        f = np.atleast_1d(np.asarray(f_hz, float))
+        self.response(f)
+        _, Gu, My, controller = self._last
+        chain = self.cfg.chain
+        out = {}
+        # (I + Gu My) y = -Gu (controller path of the noise): the same closed loop as the sources'
+        closed = np.linalg.inv(np.eye(2) + Gu @ My)
+        if chain.adc.enabled:
+            n_adc = quantisation_asd(chain.adc.bits, chain.adc.range_v, self.fs)
+            for ch, sec in self.chain["inputs"].items():
+                cal = self._freqz(sec["calibration"], f) if sec["calibration"] is not None else np.ones(f.size)
+                # the controller's path of this input per SI unit already holds C AA R: per volt it is C
+                per_si = np.stack(controller[ch], -1)  # (nf, 2) rows of u
+                factor = self._chain_factors(f)[0][ch]
+                per_volt = per_si / factor[:, None] * cal[:, None]
+                H = -(closed @ Gu @ per_volt[:, :, None])[:, :, 0]
+                out[f"adc {ch}"] = np.abs(H.T) ** 2 * n_adc**2
+        if chain.dac.enabled:
+            n_dac = quantisation_asd(chain.dac.bits, chain.dac.range_v, self.fs)
+            for j, (name, per_v) in enumerate((("dac force", chain.dac.force_n_per_v),
+                                               ("dac torque", chain.dac.torque_nm_per_v))):
+                # a rounding error at the DAC is a command error: it goes through AI and the platform as u does,
+                # but not through M (it is already force or torque)
+                M = np.asarray(self.structure.actuation, float)
+                Gcmd = Gu @ np.linalg.inv(M) if not np.array_equal(M, np.eye(2)) else Gu
+                H = (closed @ Gcmd[:, :, j:j + 1])[:, :, 0] * per_v
+                out[name] = np.abs(H.T) ** 2 * n_dac**2
+        return out
 
     def source_asd(self, f_hz) -> np.ndarray:
         """ASD of each source (SI/sqrt(Hz)) as the graph's nodes generate it: (len(SOURCES), nf)."""
@@ -117,8 +204,12 @@ class SampledGraph:
         return np.abs(H) ** 2 * S[None, :, :]
 
     def platform_psd(self, f_hz) -> np.ndarray:
-        """Predicted one-sided PSD of the platform's [x, theta] (m^2/Hz, rad^2/Hz): (2, nf)."""
-        return self.source_psd(f_hz).sum(axis=1)
+        """Predicted one-sided PSD of the platform's [x, theta] (m^2/Hz, rad^2/Hz): (2, nf); with an
+        instrument chain the converters' rounding (:meth:`quantisation_psd`) is in it."""
+        total = self.source_psd(f_hz).sum(axis=1)
+        if self.chain is not None:
+            total = total + sum(self.quantisation_psd(f_hz).values())
+        return total
 
     def open_loop_psd(self, f_hz) -> np.ndarray:
         """The platform without control, same ground: (2, nf)."""
@@ -131,6 +222,27 @@ class SampledGraph:
         S = self.source_asd(f)[[j for _, j in ground]] ** 2
         return np.einsum("fos,sf->of", np.abs(Gg) ** 2, S)
 
+
+
+def chain_sections(cfg: Configuration, fs: float, calibration: dict | None = None) -> dict:
+    """The instrument chain's sections at fs: per controller input its actual response, its AA filter and its
+    calibration filter (``calibration``: the filter file's sections by input; default the design's own from
+    cfg); and the AI filter of the commands (None where a stage is off)."""
+    from offline_opt.models import instruments as ins
+    from offline_opt.runtime.filter_file import CALIBRATED_INPUTS
+
+    chain = cfg.chain
+    aa = ins.butterworth(chain.adc.aa_order, chain.adc.aa_hz).sos(fs) if chain.adc.enabled and chain.adc.aa_order else None
+    ai = ins.butterworth(chain.dac.ai_order, chain.dac.ai_hz).sos(fs) if chain.dac.enabled and chain.dac.ai_order else None
+    inputs = {}
+    for ch in CALIBRATED_INPUTS:
+        response = ins.channel_response(cfg, ch, actual=True)
+        if calibration is not None:
+            cal = calibration.get(ch)
+        else:
+            cal = ins.calibration(ins.channel_response(cfg, ch, actual=False), chain.calibration).sos(fs)
+        inputs[ch] = {"response": response.sos(fs), "aa": aa, "calibration": cal}
+    return {"inputs": inputs, "ai": ai}
 
 
 def sos_to_ss(sos):
@@ -159,9 +271,11 @@ def sampled_graph_poles(cfg: Configuration, sos: dict, fs: float, gain: float = 
     through T, and a loop closes that the design never saw: this is the check that it is held too.
     ``gain`` scales the commands as the controller's engagement ramp does (0 to 1 over ramp_s);
     ``structure`` as for :class:`SampledGraph` (with tilt subtraction the platform's tilt cancels in the x
-    blend: the sensor's T and the controller's are the same sections).
+    blend: the sensor's T and the controller's are the same sections).  These are the ideal chain's poles,
+    whatever cfg.chain says: with an instrument chain the stacked matrix's slow poles come out about 3e-6
+    off (:meth:`SampledGraph.encirclements` counts that loop's unstable poles instead).
     """
-    g = SampledGraph(cfg, sos, fs, structure)
+    g = SampledGraph(dataclasses.replace(cfg, chain=ChainParams()), sos, fs, structure)
     Ap, Bp, Cp = g.Ap, g.Bp, g.Cp
     F = {k: sos_to_ss(v) for k, v in g.sos.items()}
     At, Bt, Ct, Dt = sos_to_ss(g.tilt_sos)
@@ -201,3 +315,4 @@ def sampled_graph_poles(cfg: Configuration, sos: dict, fs: float, gain: float = 
     M = np.asarray(g.structure.actuation, float)
     A[D] = -gain * (M @ np.vstack([u4, u2]) if not np.array_equal(M, np.eye(2)) else np.vstack([u4, u2]))  # d+ = -gain M [u4, u2]
     return np.linalg.eigvals(A)
+

@@ -14,9 +14,15 @@ basis).  With the design's tilt subtraction the horizontal inertial sensor
 enters as x_inertial - T(theta_inertial), T the tilt coupling's sections.
 
 Sensor inputs are divided by their calibration (instrument output per SI
-unit) first.  A sample with a non-finite or missing input does not advance
-the filters and holds the last command (counted); after ``stale_limit``
-such samples in a row the controller enters its safe state: zero force and
+unit) first.  With ``input_sos`` (the design's calibration filters, one per
+input, from an instrument chain: offline_opt.models.instruments) each input
+then passes through its filter, which undoes its instrument's response.  These
+filters condition the signal, so they run on every finite sample, active or
+not, and no transition resets them: the inverse of a velocity seismometer holds
+poles at 0.01 mHz, and restarted from zero on a reading of 2 mV it would drift
+by about 4 cm over the next quarter of an hour (w0^2 V t^3 / (6 S)).  A sample
+with a non-finite or missing input does not advance the filters and holds the
+last command (counted); after ``stale_limit`` such samples in a row the controller enters its safe state: zero force and
 torque, filters reset.  When good samples return, the gain ramps from 0 to
 1 over ``ramp_s``.  Commands are clipped at the limits (counted).
 
@@ -81,7 +87,8 @@ class ControllerCore:
 
     def __init__(self, sos: dict, fs: float, force_limit_n: float = 1.0e3, torque_limit_nm: float = 1.0e3,
                  ramp_s: float = 1.0, stale_limit: int = 10, calibration=(1.0, 1.0, 1.0, 1.0),
-                 structure: Structure = Structure(), anti_windup: bool = True, windup_below_hz: float = 1.0):
+                 structure: Structure = Structure(), anti_windup: bool = True, windup_below_hz: float = 1.0,
+                 input_sos: dict | None = None):
         if not (force_limit_n > 0 and torque_limit_nm > 0):
             raise ValueError("limits must be > 0")
         if any(not (math.isfinite(c) and c != 0) for c in calibration):
@@ -107,6 +114,8 @@ class ControllerCore:
         self.ramp_samples = max(int(round(ramp_s * fs)), 0)
         self.stale_limit = int(stale_limit)
         self.inverse_calibration = tuple(1.0 / c for c in calibration)
+        #: the calibration filters of [x_disp, theta_disp, x_inertial, theta_inertial] (None: none)
+        self.input_filters = (tuple(SosFilter(input_sos[name]) for name in INPUTS) if input_sos else None)
         self.counters = Counters()
         self.active = False
         self.safe = False
@@ -154,6 +163,8 @@ class ControllerCore:
 
     def update(self, sample) -> tuple[float, float]:
         """One control period: sensor sample (or None if missing) -> (F_x in N, tau_y in N m)."""
+        if self.input_filters is not None and sample is not None:
+            sample = self._calibrated(sample)
         if not self.active:
             return (0.0, 0.0)
         if sample is None:
@@ -192,6 +203,15 @@ class ControllerCore:
                 self._hold(force_clipped or self._mixed, torque_clipped or self._mixed)
         self._last = (force, torque)
         return self._last
+
+    def _calibrated(self, sample):
+        """The inputs through their calibration filters; a sample with a non-finite value leaves them as they
+        were (and is counted as such by update, if active)."""
+        scaled = [v * c for v, c in zip(sample, self.inverse_calibration)]
+        if not all(math.isfinite(v) for v in scaled):
+            return sample
+        # back in the sample's units: update divides by the calibration again
+        return tuple(f.step(v) / c for f, v, c in zip(self.input_filters, scaled, self.inverse_calibration))
 
     def _hold(self, x: bool, theta: bool) -> None:
         """Conditional integration: the slow sections of the clipped command's K keep the state they had."""

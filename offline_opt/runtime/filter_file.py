@@ -54,6 +54,10 @@ class FilterFile:
     max_ramp_s: float | None
     structure: Structure
     config: str  #: the configuration the design was made for ("" if the file does not say)
+    #: the calibration filters of the inputs (x_disp, theta_disp, x_inertial, theta_inertial: their sections),
+    #: with the unit each expects (``input_units``); None: the inputs come in SI (an ideal chain)
+    calibration: dict | None = None
+    input_units: dict | None = None
 
 
 def _reject_constant(name: str):
@@ -92,7 +96,34 @@ def read_filter_file(path, fs: float) -> FilterFile:
         raise ConfigError(f"{path}: filters: missing or not an object")
     sos = {name: _sections(path, f"filters.{name}.sos", (filters.get(name) or {}).get("sos")
                            if isinstance(filters.get(name), dict) else None) for name in FILTER_ORDER}
-    return FilterFile(sos, _max_ramp_s(path, doc), _structure(path, doc), config)
+    calibration, units = _calibration(path, doc)
+    return FilterFile(sos, _max_ramp_s(path, doc), _structure(path, doc), config, calibration, units)
+
+
+CALIBRATED_INPUTS = ("x_disp", "theta_disp", "x_inertial", "theta_inertial")
+
+
+def _calibration(path: Path, doc: dict):
+    """The ``calibration`` section: per input, its filter's sections and the unit it reads (None: absent)."""
+    cal = doc.get("calibration")
+    if cal is None:
+        return None, None
+    if not isinstance(cal, dict):
+        raise ConfigError(f"{path}: calibration: expected an object of the four inputs")
+    sos, units = {}, {}
+    for name in CALIBRATED_INPUTS:
+        rec = cal.get(name)
+        if not isinstance(rec, dict):
+            raise ConfigError(f"{path}: calibration.{name}: missing (every input needs its calibration filter)")
+        sos[name] = _sections(path, f"calibration.{name}.sos", rec.get("sos"))
+        unit = rec.get("unit_in")
+        if not isinstance(unit, str) or not unit:
+            raise ConfigError(f"{path}: calibration.{name}.unit_in: expected the unit the filter reads, e.g. 'V'")
+        units[name] = unit
+    extra = sorted(set(cal) - set(CALIBRATED_INPUTS))
+    if extra:
+        raise ConfigError(f"{path}: calibration.{extra[0]}: unknown input (allowed: {', '.join(CALIBRATED_INPUTS)})")
+    return sos, units
 
 
 def _sections(path: Path, key: str, value) -> np.ndarray:

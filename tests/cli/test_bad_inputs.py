@@ -27,6 +27,13 @@ def _nominal_text() -> str:
     return json.dumps(nominal_filters_document("omnisens", 1024.0))
 
 
+def _chain_calibration() -> dict:
+    from offline_opt.export.design_files import calibration_section
+    from offline_opt.models.configuration import load_configuration
+
+    return calibration_section(load_configuration("omnisens_chain"), 1024.0)["calibration"]
+
+
 def _filters(tmp, mutate):
     doc = json.loads(_nominal_text())  # a fresh copy for each case to break
     text = mutate(doc)
@@ -80,6 +87,12 @@ CASES = [
      ["H_x", "cap"], "bag"),
     ("filters-other-config", lambda t: _sim(t, _filters(t, lambda d: _set(d, "config", "brs_t360"))),
      ["filters.json", "'brs_t360'", "'omnisens'", "--force"], "bag"),
+    # the chain's units: a design without calibration filters behind sensors that emit volts, and the reverse
+    ("filters-ideal-behind-a-chain", lambda t: ["sim", "omnisens_chain", "--filters", str(_filters(t, lambda d: None)),
+                                                "--duration", "1", "--force", "--bag", str(t / "bag")],
+     ["filters.json", "no calibration filters", "volts", "etiso optimize omnisens_chain"], "bag"),
+    ("filters-chain-on-an-ideal-run", lambda t: _sim(t, _filters(t, lambda d: _set(d, "calibration", _chain_calibration()))),
+     ["filters.json", "calibration filters", "SI"], "bag"),
     ("filters-nan-in-an-unused-field", lambda t: _sim(t, _filters(t, lambda d: json.dumps(d)[:-1] + ', "order": NaN}')),
      ["filters.json", "NaN", "RFC 8259"], "bag"),
     ("filters-bad-ramp", lambda t: _sim(t, _filters(t, lambda d: _set(d, "engagement", "max_ramp_s", -1.0))),
