@@ -473,8 +473,9 @@ def plot_budget(r: dict, out: Path, overwrite: bool, basis: str = "displacement"
     for loop, unit in (("x", "m"), ("theta", "rad")):
         fig, ax = plt.subplots(figsize=(9.5, 5.5))
         for k, (name, asd) in enumerate(r["sources"][loop].items()):
+            # a converter's rounding (an instrument chain's) dashed: the colours would repeat past ten sources
             ax.loglog(f, np.array(asd) * conv, lw=0.9, color=SOURCE_COLOURS[k % len(SOURCE_COLOURS)],
-                      label=r["source_labels"][name])
+                      ls="--" if name.startswith(("adc ", "dac ")) else "-", label=r["source_labels"][name])
         for key, style, label in ((f"{loop}_open", dict(color="0.6", lw=1.2), "open loop"),
                                   (f"{loop}_measured", dict(color="C0", lw=1.4), "measured (bag)"),
                                   (f"{loop}_predicted", dict(color="C1", ls="--", lw=1.4), "total predicted (sampled graph)"),

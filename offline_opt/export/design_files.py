@@ -73,7 +73,7 @@ def calibration_section(cfg, fs: float) -> dict:
     """filters.json's ``calibration`` (with ``chain.response: instrument``; else nothing): per controller input,
     the filter that undoes its instrument's nominal response (offline_opt.models.instruments.calibration),
     its zpk (rad/s), its sections at fs and the unit it reads."""
-    from offline_opt.models.instruments import calibration, channel_response
+    from offline_opt.models.instruments import channel_calibration, channel_response
     from offline_opt.runtime.filter_file import CALIBRATED_INPUTS
 
     if not cfg.chain.active:
@@ -81,7 +81,7 @@ def calibration_section(cfg, fs: float) -> dict:
     out = {}
     for name in CALIBRATED_INPUTS:
         response = channel_response(cfg, name, actual=False)
-        c = calibration(response, cfg.chain.calibration)
+        c = channel_calibration(cfg, name)
         out[name] = {"input": f"{name} as its instrument outputs it, {c.unit_in}",
                      "output": f"{name} in {c.unit_out}, the response undone over the design band",
                      "unit_in": c.unit_in, "unit_out": c.unit_out,

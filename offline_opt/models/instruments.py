@@ -22,7 +22,8 @@ of a configuration file) and its transfer functions, continuous and in zeros, po
 
   Every interferometric readout is ``readout_v_per_m`` volts per metre; the bandwidth w_h applies to each.
 * :func:`calibration` -- the inverse of a response, made proper and stable: its zeros at s = 0 become
-  poles at ``calibration.low_hz``, and poles at ``calibration.high_hz`` make it proper.  Times the
+  poles at ``calibration.low_hz`` (the T360's at its own ``calibration_low_hz``: :func:`channel_calibration`),
+  and poles at ``calibration.high_hz`` make it proper.  Times the
   response it is 1 within 0.1 dB over the design band (tested).
 * :func:`butterworth` -- the AA and AI filters.
 
@@ -37,11 +38,11 @@ Examples
 >>> import numpy as np
 >>> chain = ChainParams(response="instrument")
 >>> r = t360_response(chain.t360)
->>> f"{abs(r.at([1.0])[0]) / (2 * np.pi * 1.0):.0f}"     # V per m/s at 1 Hz, in the flat band
+>>> f"{abs(r.at([0.1])[0]) / (2 * np.pi * 0.1):.0f}"     # V per m/s at 0.1 Hz, in the flat band
 '2000'
->>> c = calibration(r, chain.calibration)
->>> f"{20 * np.log10(abs(c.at([0.1])[0] * r.at([0.1])[0])):.3f}"
-'0.000'
+>>> c = calibration(r, chain.calibration, low_hz=chain.t360.calibration_low_hz)
+>>> bool(abs(20 * np.log10(abs(c.at([0.1])[0] * r.at([0.1])[0]))) < 0.1)     # undone within 0.1 dB
+True
 """
 from __future__ import annotations
 
@@ -108,6 +109,9 @@ class T360Response:
     #: the high-frequency zeros and poles (rad/s) as [re, im] (im > 0: a conjugate pair), normalised to 1 at DC
     hf_zeros_rad_s: tuple[tuple[float, float], ...] = ((-91.66, 0.0), (-160.1, 0.0), (-3207.0, 0.0))
     hf_poles_rad_s: tuple[tuple[float, float], ...] = ((-126.7, 0.0), (-192.0, 259.1), (-557.7, 1143.0))
+    #: where the T360's calibration stops inverting (its three zeros at s = 0 become poles here), in place of
+    #: calibration.low_hz: a velocity sensor's inverse integrates whatever noise it is given three times
+    calibration_low_hz: float = 7.0e-4
     sources: Sources = Sources()
     DEFAULT_SOURCES: typing.ClassVar[dict] = {
         "sensitivity_v_s_m": "checked: 2000 V s/m, the Trillium 360's sensitivity in a public Antelope response "
@@ -119,10 +123,15 @@ class T360Response:
                           "zeros -91.66, -160.1, -3207 rad/s; TDD R package GetPZ, from PASSCAL), the T360 "
                           "stand-in the noise model also uses",
         "hf_poles_rad_s": "assumed: the Trillium 240's (generation 2) poles -126.7, -192 +- 259.1j, "
-                          "-557.7 +- 1143j rad/s (TDD R package GetPZ, from PASSCAL), as for the zeros"}
+                          "-557.7 +- 1143j rad/s (TDD R package GetPZ, from PASSCAL), as for the zeros",
+        "calibration_low_hz": "assumed: 0.7 mHz, 0.06 dB at 10 mHz: inverted down to 0.01 mHz (the other "
+                              "instruments' default), the ADC's rounding integrated three times walked the BRS-T360 "
+                              "platform 170 um away in 600 s and the HoQI's ADC clipped from 220 s; the BRS-T360 "
+                              "design holds behind a T360 calibration that stops anywhere below 1 mHz"}
 
     def validate(self, where: str, prefix: str) -> None:
-        require_positive(where, prefix, self, "sensitivity_v_s_m", "corner_period_s", "corner_damping")
+        require_positive(where, prefix, self, "sensitivity_v_s_m", "corner_period_s", "corner_damping",
+                         "calibration_low_hz")
         for key in ("hf_zeros_rad_s", "hf_poles_rad_s"):
             for i, (re, im) in enumerate(getattr(self, key)):
                 if not (re < 0 and im >= 0):
@@ -329,14 +338,25 @@ def response_of(cfg, channel: str, gain: float, corner: float) -> Response:
                                unit_in="rad", unit_out="V")
 
 
-def calibration(response: Response, cal: CalibrationParams) -> Response:
+def channel_calibration(cfg, channel: str) -> Response:
+    """The calibration filter of controller input ``channel``: the inverse of its instrument's nominal response
+    (:func:`calibration`), stopped at the T360's own ``calibration_low_hz`` for the T360, else at
+    calibration.low_hz."""
+    chain = cfg.chain
+    instrument, _ = INSTRUMENTS[cfg.sensors.kind][channel]
+    low = chain.t360.calibration_low_hz if instrument == "t360" else None
+    return calibration(channel_response(cfg, channel, actual=False), chain.calibration, low_hz=low)
+
+
+def calibration(response: Response, cal: CalibrationParams, low_hz: float | None = None) -> Response:
     """The inverse of ``response``, made proper and stable (SI per V): zeros at s = 0 become poles at
-    ``low_hz``, and poles at ``high_hz`` make it proper.  Every other root must be in the left half-plane."""
+    ``low_hz`` (default ``cal.low_hz``), and poles at ``cal.high_hz`` make it proper.  Every other root must be
+    in the left half-plane."""
     zeros = [z for z in response.zeros if z != 0]
     at_origin = len(response.zeros) - len(zeros)
     if any(np.real(z) >= 0 for z in zeros) or any(np.real(p) >= 0 for p in response.poles):
         raise ValueError("a response with a root in the right half-plane has no stable inverse")
-    w_lo, w_hi = 2 * np.pi * cal.low_hz, 2 * np.pi * cal.high_hz
+    w_lo, w_hi = 2 * np.pi * (cal.low_hz if low_hz is None else low_hz), 2 * np.pi * cal.high_hz
     poles = zeros + [complex(-w_lo)] * at_origin
     new_zeros = list(response.poles)
     extra = len(new_zeros) - len(poles)

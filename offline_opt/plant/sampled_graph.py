@@ -240,7 +240,7 @@ def chain_sections(cfg: Configuration, fs: float, calibration: dict | None = Non
         if calibration is not None:
             cal = calibration.get(ch)
         else:
-            cal = ins.calibration(ins.channel_response(cfg, ch, actual=False), chain.calibration).sos(fs)
+            cal = ins.channel_calibration(cfg, ch).sos(fs)
         inputs[ch] = {"response": response.sos(fs), "aa": aa, "calibration": cal}
     return {"inputs": inputs, "ai": ai}
 

@@ -81,7 +81,7 @@ def test_calibration_times_response_is_one_within_a_tenth_of_a_db_over_the_band(
     f = np.logspace(np.log10(cfg.fit.band_hz[0]), np.log10(cfg.fit.band_hz[1]), 2000)
     for ch in CALIBRATED_INPUTS:
         r = ins.channel_response(cfg, ch)
-        c = ins.calibration(r, cfg.chain.calibration)
+        c = ins.channel_calibration(cfg, ch)
         assert np.max(np.abs(20 * np.log10(np.abs(r.at(f) * c.at(f))))) < 0.1, ch
         rd = scipy.signal.sosfreqz(r.sos(FS), worN=f, fs=FS)[1]
         cd = scipy.signal.sosfreqz(c.sos(FS), worN=f, fs=FS)[1]
@@ -95,7 +95,7 @@ def test_an_instrument_off_its_calibration_shows_the_error():
     cfg = _chained("brs_t360", gain_error=0.05)
     for ch in CALIBRATED_INPUTS:
         actual = ins.channel_response(cfg, ch, actual=True)
-        c = ins.calibration(ins.channel_response(cfg, ch, actual=False), cfg.chain.calibration)
+        c = ins.channel_calibration(cfg, ch)
         assert abs(actual.at([1.0])[0] * c.at([1.0])[0]) == pytest.approx(1.05, rel=2e-3), ch
     corner = _chained("brs_t360", corner_error=0.1)
     r = ins.channel_response(corner, "x_inertial")

@@ -72,7 +72,7 @@ def test_the_controller_runs_each_input_through_its_calibration_before_the_blend
     """With unity filters and H = 1 the force is -x_inertial and the torque -theta_inertial (the sign in P):
     each the calibration filter of its input applied to the volts, as scipy computes it."""
     cfg = _chained()
-    cal = {ch: ins.calibration(ins.channel_response(cfg, ch, actual=False), cfg.chain.calibration).sos(FS)
+    cal = {ch: ins.channel_calibration(cfg, ch).sos(FS)
            for ch in ("x_disp", "theta_disp", "x_inertial", "theta_inertial")}
     core = _unity(input_sos=cal)
     core.activate()
