@@ -220,6 +220,12 @@ def _cmd_replay(args) -> int:
     if run.get("config"):
         require_match(str(args.filters), design.config, f"the bag {args.bag}'s run", configuration_name(run["config"]),
                       args.force)
+        from offline_opt.models.configuration import load_configuration
+
+        from .sim import require_same_chain
+
+        # the bag's sensors speak their run's chain (volts behind instruments, SI without): the filters must read it
+        require_same_chain(str(args.filters), design, run["config"], load_configuration(run["config"]))
     require_match("--sensors", sensors, f"the bag {args.bag}'s run", run.get("sensors", ""), args.force)
     present = set(bag_info(args.bag)["topics"])
     missing = sorted({HOQI, COMMAND, *sensor_topics(sensors).values()} - present)

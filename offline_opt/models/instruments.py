@@ -124,10 +124,11 @@ class T360Response:
                           "stand-in the noise model also uses",
         "hf_poles_rad_s": "assumed: the Trillium 240's (generation 2) poles -126.7, -192 +- 259.1j, "
                           "-557.7 +- 1143j rad/s (TDD R package GetPZ, from PASSCAL), as for the zeros",
-        "calibration_low_hz": "assumed: 0.7 mHz, 0.06 dB at 10 mHz: inverted down to 0.01 mHz (the other "
-                              "instruments' default), the ADC's rounding integrated three times walked the BRS-T360 "
-                              "platform 170 um away in 600 s and the HoQI's ADC clipped from 220 s; the BRS-T360 "
-                              "design holds behind a T360 calibration that stops anywhere below 1 mHz"}
+        "calibration_low_hz": "assumed: 0.7 mHz, 0.06 dB at 10 mHz: a velocity sensor's inverse need not reach "
+                              "below the design band, and stopped there its DC gain is 2 m/V, not the 6e5 m/V of "
+                              "the other instruments' 0.01 mHz (the three integrators of the ADC's rounding stay "
+                              "bounded); the BRS-T360 design holds behind a T360 calibration that stops anywhere "
+                              "below 1 mHz"}
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "sensitivity_v_s_m", "corner_period_s", "corner_damping",
