@@ -19,7 +19,9 @@ sample is declared missing (realtime only; 0 in lockstep, where grants run ahead
 ``status_every`` samples.  With ``autostart`` it configures and activates
 itself.  ``external_inputs``: subscribe to the sensors with volatile
 durability, which matches any reliable publisher (a real sensor's driver);
-inside the graph the topics are transient-local.  ``anti_windup``: K's slow
+inside the graph the topics are transient-local.  Each topic's first block must
+be in the units the filters read (volts where filters.json has calibration filters, SI where it has
+none); a block in others is dropped and the mismatch logged once.  ``anti_windup``: K's slow
 sections hold their state while a command is clipped (conditional integration,
 :mod:`offline_opt.runtime.controller_core`); false is the behaviour before it.
 """
@@ -45,7 +47,7 @@ class Controller(LifecycleNode):
         self.fs = float(self.p["fs"])
         self.core = None
         self.input_units = None  #: the units the filter file's calibration reads (None: SI, no calibration)
-        self.unit_errors: list[str] = []
+        self.unit_errors = 0  #: blocks dropped for their units (said once, in the log)
         self.units_checked: set[str] = set()  #: topics whose first block's units agreed (checked once each)
         self.inputs: dict[int, dict] = {}
         self.k = 0
@@ -138,12 +140,12 @@ class Controller(LifecycleNode):
             got = units[names.index(ch)] if len(units) == len(names) else ""
             want = self.input_units[CALIBRATED_INPUTS[pos]] if self.input_units else ("m" if ch == "x" else "rad")
             if got != want:
-                if not self.unit_errors:
+                if self.unit_errors == 0:
                     self.get_logger().error(
                         f"{topic}: channel {ch} is in {got!r}, the filters read {want!r} "
                         f"({'their calibration filters' if self.input_units else 'SI, no calibration'}): "
                         f"a chain configuration and a design of another one do not belong together")
-                self.unit_errors.append(topic)
+                self.unit_errors += 1
                 return False
         return True
 

@@ -11,7 +11,7 @@ import pytest
 
 from tests.nodes.test_ros_graph import FS, report_of, run_sim
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+pytestmark = pytest.mark.ros
 
 
 @pytest.fixture(scope="module")
@@ -36,6 +36,41 @@ def _units(bag, topic):
     raise AssertionError(f"no {topic} in {bag}")
 
 
+def test_the_controller_reads_the_units_its_filters_read(chain_filters, nominal_filters, ros_env):
+    """A controller with calibration filters drops SI blocks and computes from volts; one without drops volts.
+    The node itself, fed blocks by hand, in a process of its own."""
+
+    code = """
+import sys, rclpy
+from msgs_schema.msg import SampleBlock
+from et_isolation_nodes import common
+from et_isolation_nodes.controller import Controller
+rclpy.init()
+for filters, good, bad in ((sys.argv[1], "V", "m"), (sys.argv[2], "m", "V")):
+    node = Controller({"filters": filters, "sensors": "omnisens", "fs": 1024.0})
+    def feed(unit, k):
+        for topic in ("/sensors/hoqi", "/sensors/omnisens"):
+            units = (unit, unit if unit == "V" else "rad")
+            node.on_sensor(topic, common.make_block(SampleBlock, k, 1024.0, ("x", "theta"), units, (1.0e-3, 1.0e-3), "t"))
+    feed(bad, 0)
+    dropped = (node.k, node.unit_errors)
+    feed(good, 0)
+    feed(good, 1)
+    print(dropped, (node.k, node.unit_errors))
+    node.destroy_node()
+rclpy.shutdown()
+"""
+    import subprocess
+    import sys
+
+    res = subprocess.run([sys.executable, "-c", code, str(chain_filters), str(nominal_filters["omnisens"])],
+                         env=ros_env, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr[-3000:]
+    lines = res.stdout.strip().splitlines()
+    assert lines == ["(0, 2) (2, 2)", "(0, 2) (2, 2)"], (lines, res.stderr[-2000:])
+
+
+@pytest.mark.slow
 def test_the_graph_behind_the_chain_speaks_volts_and_follows_its_model(tmp_path, chain_filters, etiso, ros_env):
     import subprocess
 
