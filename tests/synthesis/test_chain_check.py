@@ -9,9 +9,6 @@ from offline_opt.models.configuration import load_configuration
 
 FS = 1024.0
 
-#: each report counts the winding of six graphs on 23 000 frequencies: about 20 s a test on 2 cores
-pytestmark = pytest.mark.slow
-
 
 def _with(cfg, **calibration):
     cal = dataclasses.replace(cfg.chain.calibration, **calibration)
