@@ -244,9 +244,8 @@ def load_configuration(name_or_path: str) -> Configuration:
     """
     path = resolve_config_path(name_or_path)
     data, lineage = _extended(path)
-    for key in ("path", "extends"):
-        if key in data:
-            raise ConfigError(f"{path}: {key}: unknown key")
+    if "path" in data:  # set here, not by the file (``extends`` is taken out by _extended)
+        raise ConfigError(f"{path}: path: unknown key")
     cfg = load_mapping(Configuration, data, where=str(path))
     ground_model(cfg.ground, path.parent)  # the ground's files (a site's, an asd_file) read and checked now
     if cfg.sensors.noise_files is not None:  # and the measured noises'

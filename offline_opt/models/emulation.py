@@ -81,16 +81,14 @@ def sensor_chain(cfg: Configuration, kind: str, channels, fs: float, seed: int =
     if not chain.active:
         return None
     adc = chain.adc
+    aa = butterworth(adc.aa_order, adc.aa_hz).sos(fs) if adc.enabled and adc.aa_order else None
     responses, adcs, units = [], [], []
     for ch in channels:
         r = channel_response(cfg, _CHANNEL_OF[(kind, ch)])
         responses.append(r.sos(fs))
         units.append(r.unit_out)
-        if adc.enabled:
-            aa = butterworth(adc.aa_order, adc.aa_hz).sos(fs) if adc.aa_order else None
-            adcs.append(Adc(aa, quantum(adc.bits, adc.range_v), adc.range_v, stream_seed(seed, f"adc.{kind}.{ch}")))
-        else:
-            adcs.append(None)
+        adcs.append(Adc(aa, quantum(adc.bits, adc.range_v), adc.range_v, stream_seed(seed, f"adc.{kind}.{ch}"))
+                    if adc.enabled else None)
     return SensorChain(responses, adcs, units)
 
 

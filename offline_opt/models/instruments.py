@@ -142,6 +142,14 @@ class T360Response:
             raise ConfigError(f"{where}: {prefix}.hf_zeros_rad_s: more high-frequency zeros than poles")
 
 
+def _check_converter(where: str, prefix: str, bits: int, order_key: str, order: int) -> None:
+    """A converter's bits (8 to 32) and its filter's order (0, none, to 8)."""
+    if not 8 <= bits <= 32:
+        raise ConfigError(f"{where}: {prefix}.bits: must be 8 to 32, got {bits}")
+    if not 0 <= order <= 8:
+        raise ConfigError(f"{where}: {prefix}.{order_key}: must be 0 (none) to 8, got {order}")
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class AdcParams:
     """The ADC on every sensor channel: AA filter, range, quantisation (``enabled: false``: none)."""
@@ -163,10 +171,7 @@ class AdcParams:
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "range_v", "aa_hz")
-        if not 8 <= self.bits <= 32:
-            raise ConfigError(f"{where}: {prefix}.bits: must be 8 to 32, got {self.bits}")
-        if not 0 <= self.aa_order <= 8:
-            raise ConfigError(f"{where}: {prefix}.aa_order: must be 0 (none) to 8, got {self.aa_order}")
+        _check_converter(where, prefix, self.bits, "aa_order", self.aa_order)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -193,10 +198,7 @@ class DacParams:
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "range_v", "force_n_per_v", "torque_nm_per_v", "ai_hz")
-        if not 8 <= self.bits <= 32:
-            raise ConfigError(f"{where}: {prefix}.bits: must be 8 to 32, got {self.bits}")
-        if not 0 <= self.ai_order <= 8:
-            raise ConfigError(f"{where}: {prefix}.ai_order: must be 0 (none) to 8, got {self.ai_order}")
+        _check_converter(where, prefix, self.bits, "ai_order", self.ai_order)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -266,12 +268,21 @@ def butterworth(order: int, f_hz: float) -> Response:
     """A Butterworth low-pass of unit DC gain (the AA and AI filters); order 0 is 1."""
     if order == 0:
         return Response((), (), 1.0)
-    # w_c exp(j pi (2k + n - 1) / (2n)), k = 1..n (Butterworth 1930)
-    k = np.arange(1, order + 1)
-    w_c = 2 * np.pi * f_hz
-    raw = w_c * np.exp(1j * np.pi * (2 * k + order - 1) / (2 * order))
-    poles = tuple(complex(p.real, 0.0) if abs(p.imag) < 1e-12 * w_c else complex(p) for p in raw)
+    poles = tuple(complex(p) for p in butterworth_poles(order, 2 * np.pi * f_hz))
     return Response((), poles, float(np.real(np.prod(-np.asarray(poles)))))
+
+
+def butterworth_poles(order: int, w_c: float) -> np.ndarray:
+    """The left-half-plane poles of an ``order``-th order Butterworth low-pass with corner ``w_c`` (rad/s):
+    w_c exp(j pi (2k + n - 1) / (2n)), k = 1..n (Butterworth 1930; any filter-design text).
+
+    >>> p = butterworth_poles(2, 1.0)
+    >>> np.allclose(sorted(p.imag), [-np.sqrt(0.5), np.sqrt(0.5)]), np.allclose(p.real, -np.sqrt(0.5))
+    (True, True)
+    """
+    k = np.arange(1, order + 1)
+    p = w_c * np.exp(1j * np.pi * (2 * k + order - 1) / (2 * order))
+    return np.where(np.abs(p.imag) < 1e-12 * w_c, p.real + 0j, p)
 
 
 def _readout(chain: ChainParams, volts_per_unit: float, corner: float) -> Response:

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from offline_opt.models.instruments import butterworth_poles
 from offline_opt.statespace import StateSpace, zpk_to_ss
 
 
@@ -97,16 +98,3 @@ class OustaloupWeight:
 
     def ss(self) -> StateSpace:
         return zpk_to_ss(self.zeros, self.all_poles, self.total_gain)
-
-
-def butterworth_poles(order: int, w_c: float) -> np.ndarray:
-    """The left-half-plane poles of an ``order``-th order Butterworth low-pass with corner ``w_c`` (rad/s):
-    w_c exp(j pi (2k + n - 1) / (2n)), k = 1..n (Butterworth 1930; any filter-design text).
-
-    >>> p = butterworth_poles(2, 1.0)
-    >>> np.allclose(sorted(p.imag), [-np.sqrt(0.5), np.sqrt(0.5)]), np.allclose(p.real, -np.sqrt(0.5))
-    (True, True)
-    """
-    k = np.arange(1, order + 1)
-    p = w_c * np.exp(1j * np.pi * (2 * k + order - 1) / (2 * order))
-    return np.where(np.abs(p.imag) < 1e-12 * w_c, p.real + 0j, p)

@@ -45,6 +45,31 @@ from .genplant import actuation_matrix
 
 
 
+@dataclasses.dataclass(frozen=True)
+class LoopParts:
+    """The sampled loop's pieces on a frequency grid (each array's first axis).
+
+    ``Gg`` ground to platform (nf, 2, 2); ``Gu`` the controller's [u4, u2] to platform, with the hold, the
+    command delay, the AI filter and the actuation matrix (nf, 2, 2); ``commands`` the same from a force and
+    a torque (no actuation matrix); ``My`` the platform's [x, theta] to [u4, u2]; ``controller`` per
+    controller input its rows of [u4, u2] per SI unit at the input, before any chain; with a chain,
+    ``factors`` per input C AA R (what the chain makes of its SI signal) and ``calibrations`` C alone.
+    """
+
+    Gg: np.ndarray
+    Gu: np.ndarray
+    commands: np.ndarray
+    My: np.ndarray
+    controller: dict
+    factors: dict | None = None
+    calibrations: dict | None = None
+
+    def input_rows(self, channel: str) -> tuple:
+        """[u4, u2] per SI unit of what ``channel``'s instrument senses, through its chain if there is one."""
+        rows = self.controller[channel]
+        return rows if self.factors is None else (rows[0] * self.factors[channel], rows[1] * self.factors[channel])
+
+
 def design_structure(cfg: Configuration, fs: float) -> Structure:
     """The controller's structure a configuration designs for: the actuation matrix and, with
     synthesis.tilt_subtraction, the tilt coupling's sections at fs (what filters.json carries)."""
@@ -72,20 +97,12 @@ class SampledGraph:
         #: (``calibration``: the filter file's; default the design's own, from cfg); and the AI filter's
         self.chain = chain_sections(cfg, fs, calibration) if cfg.chain.active else None
 
-    def _chain_factors(self, f):
-        """Per controller input, what the chain makes of its SI signal, C AA R at z (None: ideal); and the
-        commands' AI filter (ones without a DAC)."""
-        if self.chain is None:
-            return None, None
-        fz = lambda sos: self._freqz(sos, f) if sos is not None else np.ones(f.size, complex)
-        factors = {ch: fz(c["calibration"]) * fz(c["aa"]) * fz(c["response"]) for ch, c in self.chain["inputs"].items()}
-        return factors, fz(self.chain["ai"])
-
     def _freqz(self, sos, f):
         return scipy.signal.sosfreqz(sos, worN=f, fs=self.fs)[1]
 
-    def response(self, f_hz) -> np.ndarray:
-        """H[output, source, frequency]: platform [x, theta] per unit of each source, at z = e^{j 2 pi f / fs}."""
+    def loop(self, f_hz) -> "LoopParts":
+        """The loop's pieces at z = e^{j 2 pi f / fs} (:class:`LoopParts`), from which :meth:`response`, the
+        converters' shares and the stability count are made."""
         f = np.atleast_1d(np.asarray(f_hz, float))
         z = np.exp(2j * np.pi * f / self.fs)
         n = self.Ap.shape[0]
@@ -93,9 +110,13 @@ class SampledGraph:
         R = np.linalg.solve(z[:, None, None] * np.eye(n) - self.Ap, np.broadcast_to(self.Bp, (f.size,) + self.Bp.shape))
         G = self.Cp @ R  # (nf, 2, 4)
         Gg, Gu = G[:, :, :2], G[:, :, 2:] / z[:, None, None]
-        factors, ai = self._chain_factors(f)
-        if ai is not None:
-            Gu = Gu * ai[:, None, None]  # the DAC's AI filter on both commands
+        factors = calibrations = None
+        if self.chain is not None:
+            fz = lambda sos: self._freqz(sos, f) if sos is not None else np.ones(f.size, complex)
+            calibrations = {ch: fz(c["calibration"]) for ch, c in self.chain["inputs"].items()}
+            factors = {ch: calibrations[ch] * fz(c["aa"]) * fz(c["response"]) for ch, c in self.chain["inputs"].items()}
+            Gu = Gu * fz(self.chain["ai"])[:, None, None]  # the DAC's AI filter on both commands
+        commands = Gu  # a force and a torque, before the actuation matrix: where the DAC's rounding enters
         M = np.asarray(self.structure.actuation, float)
         if not np.array_equal(M, np.eye(2)):
             Gu = Gu @ M  # [F, tau] = -M [u4, u2]
@@ -114,22 +135,28 @@ class SampledGraph:
             My = np.stack([np.stack([Kx, Kx * Hx * tilt_seen], -1), np.stack([zero, Kt], -1)], -2)
         else:  # each input through its own chain: the disp and inertial paths no longer sum to the platform's
             c = factors
-            controller = {ch: (row_x * c[ch], row_t * c[ch]) for ch, (row_x, row_t) in controller.items()}
             x_seen = Kx * ((1 - Hx) * c["x_disp"] + Hx * c["x_inertial"])
             tilt_seen = Kx * Hx * (c["x_inertial"] * Tz - (0 if Ts is None else Ts * c["theta_inertial"]))
             theta_seen = Kt * ((1 - Ht) * c["theta_disp"] + Ht * c["theta_inertial"])
             My = np.stack([np.stack([x_seen, tilt_seen], -1), np.stack([zero, theta_seen], -1)], -2)
-        self._last = (f, Gu, My, controller)  # for quantisation_psd, on the same grid
-        Mn = np.zeros((f.size, 2, len(SOURCES)), complex)
+        return LoopParts(Gg, Gu, commands, My, controller, factors, calibrations)
+
+    def response(self, f_hz, parts: "LoopParts | None" = None) -> np.ndarray:
+        """H[output, source, frequency]: platform [x, theta] per unit of each source, at z = e^{j 2 pi f / fs}
+        (``parts``: :meth:`loop` on these frequencies, if it is at hand)."""
+        p = self.loop(f_hz) if parts is None else parts
+        nf = p.Gg.shape[0]
+        Mn = np.zeros((nf, 2, len(SOURCES)), complex)
         Sg = np.zeros((2, len(SOURCES)))
         for j, src in enumerate(SOURCES):
             for channel, sign in src.sensors:
+                rows = p.input_rows(channel)
                 for row in range(2):
-                    Mn[:, row, j] += controller[channel][row] if sign > 0 else -controller[channel][row]
+                    Mn[:, row, j] += rows[row] if sign > 0 else -rows[row]
             if src.platform_input is not None:
                 Sg[src.platform_input, j] = 1.0
         # y = Gg Sg n - Gu (My y + Mn n)  =>  (I + Gu My) y = (Gg Sg - Gu Mn) n
-        H = np.linalg.solve(np.eye(2) + Gu @ My, Gg @ Sg - Gu @ Mn)  # (nf, 2, sources)
+        H = np.linalg.solve(np.eye(2) + p.Gu @ p.My, p.Gg @ Sg - p.Gu @ Mn)  # (nf, 2, sources)
         return np.moveaxis(H, 0, -1)
 
     def encirclements(self, per_decade: int = 2000) -> int:
@@ -145,47 +172,39 @@ class SampledGraph:
         modes are 10 mHz wide at 1 Hz; 2000 a decade is a step of 1.2 mHz there).
         """
         f = np.concatenate([[0.0], np.logspace(-9, np.log10(self.fs / 2), int(per_decade * (np.log10(self.fs / 2) + 9)))])
-        self.response(f)
-        _, Gu, My, _ = self._last
-        d = np.linalg.det(np.eye(2) + Gu @ My)
+        p = self.loop(f)
+        d = np.linalg.det(np.eye(2) + p.Gu @ p.My)
         phase = np.unwrap(np.angle(d))
         return int(round(-(phase[-1] - phase[0]) / np.pi))  # clockwise: unstable poles
 
-    def quantisation_psd(self, f_hz) -> dict:
-        """With an instrument chain: each converter's rounding, white at q^2/12 over 0..fs/2, as its share of the
-        platform's [x, theta] PSD (2, nf): "adc <input>" enters after its instrument's response and AA filter,
-        before the calibration; "dac force" and "dac torque" at the commands, before the AI filter.  Empty
-        for an ideal chain."""
+    def quantisation_psd(self, f_hz, parts: "LoopParts | None" = None) -> dict:
+        """With an instrument chain: each converter's rounding, white over 0..fs/2 (under the converters'
+        dither: offline_opt.models.instruments.quantisation_asd), as its share of the platform's [x, theta]
+        PSD (2, nf): "adc <input>" enters after its instrument's response and AA filter, before the
+        calibration; "dac force" and "dac torque" at the commands, before the AI filter.  Empty for an ideal
+        chain."""
         from offline_opt.models.instruments import quantisation_asd
 
         if self.chain is None:
             return {}
-        f = np.atleast_1d(np.asarray(f_hz, float))
-        self.response(f)
-        _, Gu, My, controller = self._last
+        p = self.loop(f_hz) if parts is None else parts
         chain = self.cfg.chain
         out = {}
         # (I + Gu My) y = -Gu (controller path of the noise): the same closed loop as the sources'
-        closed = np.linalg.inv(np.eye(2) + Gu @ My)
+        closed = np.linalg.inv(np.eye(2) + p.Gu @ p.My)
         if chain.adc.enabled:
             n_adc = quantisation_asd(chain.adc.bits, chain.adc.range_v, self.fs)
-            for ch, sec in self.chain["inputs"].items():
-                cal = self._freqz(sec["calibration"], f) if sec["calibration"] is not None else np.ones(f.size)
-                # the controller's path of this input per SI unit already holds C AA R: per volt it is C
-                per_si = np.stack(controller[ch], -1)  # (nf, 2) rows of u
-                factor = self._chain_factors(f)[0][ch]
-                per_volt = per_si / factor[:, None] * cal[:, None]
-                H = -(closed @ Gu @ per_volt[:, :, None])[:, :, 0]
+            for ch in self.chain["inputs"]:
+                # a volt at the ADC reaches the controller's rows through the calibration alone
+                per_volt = np.stack(p.controller[ch], -1) * p.calibrations[ch][:, None]  # (nf, 2)
+                H = -(closed @ p.Gu @ per_volt[:, :, None])[:, :, 0]
                 out[f"adc {ch}"] = np.abs(H.T) ** 2 * n_adc**2
         if chain.dac.enabled:
             n_dac = quantisation_asd(chain.dac.bits, chain.dac.range_v, self.fs)
+            # a rounding error at the DAC is a force or torque error: through AI and the platform, not through M
             for j, (name, per_v) in enumerate((("dac force", chain.dac.force_n_per_v),
                                                ("dac torque", chain.dac.torque_nm_per_v))):
-                # a rounding error at the DAC is a command error: it goes through AI and the platform as u does,
-                # but not through M (it is already force or torque)
-                M = np.asarray(self.structure.actuation, float)
-                Gcmd = Gu @ np.linalg.inv(M) if not np.array_equal(M, np.eye(2)) else Gu
-                H = (closed @ Gcmd[:, :, j:j + 1])[:, :, 0] * per_v
+                H = (closed @ p.commands[:, :, j:j + 1])[:, :, 0] * per_v
                 out[name] = np.abs(H.T) ** 2 * n_dac**2
         return out
 
@@ -199,16 +218,19 @@ class SampledGraph:
         The sources are independent, so their shares add in power to :meth:`platform_psd` (a noise
         budget, as pygwinc draws one).
         """
-        H = self.response(f_hz)
+        return self._source_psd(f_hz, self.loop(f_hz))
+
+    def _source_psd(self, f_hz, parts) -> np.ndarray:
         S = self.source_asd(f_hz) ** 2
-        return np.abs(H) ** 2 * S[None, :, :]
+        return np.abs(self.response(f_hz, parts)) ** 2 * S[None, :, :]
 
     def platform_psd(self, f_hz) -> np.ndarray:
         """Predicted one-sided PSD of the platform's [x, theta] (m^2/Hz, rad^2/Hz): (2, nf); with an
         instrument chain the converters' rounding (:meth:`quantisation_psd`) is in it."""
-        total = self.source_psd(f_hz).sum(axis=1)
+        parts = self.loop(f_hz)
+        total = self._source_psd(f_hz, parts).sum(axis=1)
         if self.chain is not None:
-            total = total + sum(self.quantisation_psd(f_hz).values())
+            total = total + sum(self.quantisation_psd(f_hz, parts).values())
         return total
 
     def open_loop_psd(self, f_hz) -> np.ndarray:

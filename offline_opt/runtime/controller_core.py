@@ -163,15 +163,21 @@ class ControllerCore:
 
     def update(self, sample) -> tuple[float, float]:
         """One control period: sensor sample (or None if missing) -> (F_x in N, tau_y in N m)."""
-        if self.input_filters is not None and sample is not None:
-            sample = self._calibrated(sample)
-        if not self.active:
-            return (0.0, 0.0)
         if sample is None:
+            if not self.active:
+                return (0.0, 0.0)
             self.counters.missing_inputs += 1
             return self._bad()
+        if not self.active and self.input_filters is None:
+            return (0.0, 0.0)
         xd, td, xi, ti = (v * c for v, c in zip(sample, self.inverse_calibration))
-        if not (math.isfinite(xd) and math.isfinite(td) and math.isfinite(xi) and math.isfinite(ti)):
+        finite = math.isfinite(xd) and math.isfinite(td) and math.isfinite(xi) and math.isfinite(ti)
+        if finite and self.input_filters is not None:  # the calibration runs, active or not
+            cxd, ctd, cxi, cti = self.input_filters
+            xd, td, xi, ti = cxd.step(xd), ctd.step(td), cxi.step(xi), cti.step(ti)
+        if not self.active:
+            return (0.0, 0.0)
+        if not finite:
             self.counters.nonfinite_inputs += 1
             return self._bad()
         self._bad_run = 0
@@ -203,15 +209,6 @@ class ControllerCore:
                 self._hold(force_clipped or self._mixed, torque_clipped or self._mixed)
         self._last = (force, torque)
         return self._last
-
-    def _calibrated(self, sample):
-        """The inputs through their calibration filters; a sample with a non-finite value leaves them as they
-        were (and is counted as such by update, if active)."""
-        scaled = [v * c for v, c in zip(sample, self.inverse_calibration)]
-        if not all(math.isfinite(v) for v in scaled):
-            return sample
-        # back in the sample's units: update divides by the calibration again
-        return tuple(f.step(v) / c for f, v, c in zip(self.input_filters, scaled, self.inverse_calibration))
 
     def _hold(self, x: bool, theta: bool) -> None:
         """Conditional integration: the slow sections of the clipped command's K keep the state they had."""

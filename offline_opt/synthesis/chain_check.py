@@ -30,9 +30,8 @@ import numpy as np
 
 
 def _loop_gains(g, f):
-    g.response(f)
-    _, Gu, My, _ = g._last
-    return {"x": Gu[:, 0, 0] * My[:, 0, 0], "theta": Gu[:, 1, 1] * My[:, 1, 1]}
+    p = g.loop(f)
+    return {"x": p.Gu[:, 0, 0] * p.My[:, 0, 0], "theta": p.Gu[:, 1, 1] * p.My[:, 1, 1]}
 
 
 def _margins(g, f) -> dict:
