@@ -97,6 +97,19 @@ def etiso():
 
 
 @pytest.fixture(scope="session")
+def forked_etiso():
+    """``run(argv)``: etiso in a child forked from a process that has imported it once (tests/forked_etiso.py),
+    for tests that start many short runs; the environment is the ``env`` fixture's."""
+    from forked_etiso import ForkedEtiso
+
+    e = dict(os.environ)
+    e["PYTHONPATH"] = str(ROOT) + os.pathsep + e.get("PYTHONPATH", "")
+    server = ForkedEtiso(e, ROOT)
+    yield server
+    server.close()
+
+
+@pytest.fixture(scope="session")
 def obspy_data():
     import obspy
 

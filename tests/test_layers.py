@@ -3,7 +3,7 @@
 Statically, from every import statement of every module (lazy imports inside functions included): which
 subpackage may import which, and that offline_opt never names rclpy, the messages or et_isolation_nodes.
 Dynamically, each module imported in a fresh interpreter (a child forked from a process that has imported
-nothing but the standard library): what it really loads.  The controller node must run on a
+nothing but the standard library, and for the ROS check numpy, scipy and yaml): what it really loads.  The controller node must run on a
 hardware-in-the-loop machine with rclpy, the messages and offline_opt.runtime alone.
 """
 import ast
@@ -90,8 +90,12 @@ def test_imports_run_one_way(module):
 _PROBE = r"""
 import json, os, sys
 out = {}
-base = set(sys.modules)  # what the interpreter loaded at start-up (site, .pth hooks): not the module's doing
-for module in sys.argv[1:]:
+preload = [m for m in sys.argv[1].split(",") if m]
+for name in preload:  # loaded once before the forks: then no child reports them
+    __import__(name)
+base = set(sys.modules)  # what the interpreter loaded at start-up (site, .pth hooks), and the preload
+out["<preloaded>"] = sorted(base)
+for module in sys.argv[2:]:
     r, w = os.pipe()
     pid = os.fork()
     if pid == 0:
@@ -113,18 +117,27 @@ print(json.dumps(out))
 """
 
 
-def _loaded(modules, env=None) -> dict[str, list[str]]:
-    """What importing each module adds to sys.modules in a fresh interpreter (forked from a bare one)."""
-    res = subprocess.run([sys.executable, "-c", _PROBE, *modules], capture_output=True, text=True, check=True,
-                         cwd=ROOT, env=env, timeout=600)
+#: Third-party libraries that hold none of NEVER_IN_OFFLINE_OPT: the ROS check may load them once before its
+#: forks, so that a hundred children do not each import scipy (25 s of the fast tier, where 3 s is left).
+NEUTRAL_PRELOAD = ("numpy", "scipy.linalg", "scipy.signal", "scipy.optimize", "scipy.integrate", "scipy.interpolate",
+                   "scipy.special", "scipy.sparse", "yaml")
+
+
+def _loaded(modules, env=None, preload=()) -> dict[str, list[str]]:
+    """What importing each module adds to sys.modules in a fresh interpreter (forked from one that has loaded
+    the standard library and ``preload`` only)."""
+    res = subprocess.run([sys.executable, "-c", _PROBE, ",".join(preload), *modules], capture_output=True,
+                         text=True, check=True, cwd=ROOT, env=env, timeout=600)
     out = json.loads(res.stdout)
+    preloaded = out.pop("<preloaded>")
+    assert not {m.split(".")[0] for m in preloaded} & NEVER_IN_OFFLINE_OPT, "the preload itself loads ROS"
     for module, loaded in out.items():
         assert not loaded[0].startswith("!"), f"{module} does not import: {loaded[0][1:]}"
     return out
 
 
 def test_no_offline_opt_module_loads_ros_or_the_nodes():
-    for module, loaded in _loaded(_modules()).items():
+    for module, loaded in _loaded(_modules(), preload=NEUTRAL_PRELOAD).items():
         bad = sorted({m.split(".")[0] for m in loaded} & NEVER_IN_OFFLINE_OPT)
         assert not bad, f"importing {module} loads {bad}"
 

@@ -1,11 +1,11 @@
 """Malformed inputs through the CLI, one table: configs, filters.json, MiniSEED, bags, arguments.
 
-Each case builds its bad input in a fresh folder, runs `etiso`, and expects exit code 2, a message
-naming the offending file, key or argument, no traceback, and no output left behind that looks whole.
+Each case builds its bad input in a fresh folder, runs `etiso` (in a process of its own, forked from one that
+has imported it once: tests/forked_etiso.py), and expects exit code 2, a message naming the offending file,
+key or argument, no traceback, and no output left behind that looks whole.
 """
 import functools
 import json
-import subprocess
 from pathlib import Path
 
 import pytest
@@ -139,11 +139,11 @@ def _bag_with(t, data):
 
 
 @pytest.mark.parametrize("case_id, build, words, must_not_exist", CASES, ids=[c[0] for c in CASES])
-def test_bad_input_exits_2_and_names_it(case_id, build, words, must_not_exist, etiso, env, tmp_path):
+def test_bad_input_exits_2_and_names_it(case_id, build, words, must_not_exist, forked_etiso, tmp_path):
     if case_id.startswith(("filters-", "arg-negative")):
         pytest.importorskip("rclpy", reason="etiso sim needs the ros extra")
     argv = build(tmp_path)
-    res = subprocess.run(etiso + argv, env=env, capture_output=True, text=True, timeout=300)
+    res = forked_etiso.run(argv, cwd=tmp_path)
     assert res.returncode == 2, (res.returncode, res.stderr[-2000:])
     assert "Traceback" not in res.stderr, res.stderr[-2000:]
     for w in words:
