@@ -20,11 +20,12 @@ demo: setup
 test: setup
 	$(VENV)/bin/pytest -q -m "not slow"
 
-# The edit-test loop: no ROS graph runs, nothing slow; two workers (pytest-xdist), and the fits kept in
+# The edit-test loop: no ROS graph runs, nothing slow, the paper's structure on one configuration (the other's
+# cases are marked full: make test runs them); two workers (pytest-xdist), and the fits kept in
 # .pytest_cache between runs (each entry keyed by exactly what its fit reads: offline_opt/plant/fit_cache.py).
 test-fast: setup
 	ETISO_TEST_KEEP_CACHE=1 ETISO_CACHE_DIR=$(CURDIR)/.pytest_cache/etiso-fits \
-	  $(VENV)/bin/pytest -q -n 2 -m "not ros and not slow"
+	  $(VENV)/bin/pytest -q -n 2 -m "not ros and not slow and not full"
 
 # What `make test` leaves out: CI runs it too (.ci/run), so nothing that ran before is dropped.
 test-slow: setup

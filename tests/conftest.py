@@ -63,6 +63,11 @@ def config_for(name: str, **synthesis):
 PAPER = {"design_plant": "diagonal", "tilt_subtraction": False, "actuator_decoupling": False}
 """The paper's structure (Appendix C): the ISI's diagonal, no tilt subtraction, no actuator decoupling."""
 
+PAPER_CONFIGS = ["omnisens", pytest.param("brs_t360", marks=pytest.mark.full)]
+"""The configurations of a test on the paper's structure: brs_t360's case is the same code on another plant,
+whose paper-structure fits (28 s of computing, W_theta's 25 s of it) nothing else in make test-fast needs, so
+it runs in make test only (marked ``full``)."""
+
 
 @functools.lru_cache(maxsize=None)
 def plant_for(name: str, design_plant: str | None = None, **synthesis):
@@ -83,7 +88,7 @@ def plant(request):
     return plant_for(request.param)
 
 
-@pytest.fixture(scope="session", params=["omnisens", "brs_t360"])
+@pytest.fixture(scope="session", params=PAPER_CONFIGS)
 def paper_plant(request):
     """The paper's P (Appendix C): the ISI's diagonal, the displacement sensors' error a source of its own."""
     return plant_for(request.param, "paper")

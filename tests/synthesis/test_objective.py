@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from conftest import plant_for
+from conftest import PAPER_CONFIGS, plant_for
 from offline_opt.synthesis.objective import Constraints, DesignProblem
 from offline_opt.synthesis.multistart import Orders, initial_filters
 
@@ -37,7 +37,7 @@ def _problem(name, wide=False, kind="paper"):
     raise AssertionError("no stable initial design in 50 seeded draws")
 
 
-@pytest.mark.parametrize("name", ["omnisens", "brs_t360"])
+@pytest.mark.parametrize("name", PAPER_CONFIGS)
 def test_grid_gradients_match_finite_differences(name):
     prob = _problem(name)
     th = prob.pack()
@@ -127,8 +127,9 @@ def test_exact_h2_gradient_by_adjoint_matches_the_grid_gradient():
     assert np.allclose(g, dJ, rtol=1e-3, atol=1e-4 * np.abs(dJ).max())
 
 
-def test_loop_abscissa_gradients_match_finite_differences():
-    prob = _problem("brs_t360")
+@pytest.mark.parametrize("name", PAPER_CONFIGS)
+def test_loop_abscissa_gradients_match_finite_differences(name):
+    prob = _problem(name)
     rng = np.random.default_rng(5)
     th = prob.pack() + 0.05 * rng.standard_normal(prob.n_params)
     values, jac = prob.loop_abscissae_and_jacobian(th)
@@ -140,7 +141,7 @@ def test_loop_abscissa_gradients_match_finite_differences():
         assert np.allclose(jac[:, j], fd, rtol=1e-4, atol=1e-7 * max(1.0, np.abs(jac).max()))
 
 
-@pytest.mark.parametrize("name", ["omnisens", "brs_t360"])
+@pytest.mark.parametrize("name", PAPER_CONFIGS)
 def test_loop_poles_are_poles_of_the_whole_closed_loop(name):
     """The cascade: every pole of K_theta p_theta and K_x p_x is a pole of the 100-state closed loop."""
     prob = _problem(name)
@@ -166,13 +167,14 @@ def test_on_the_coupled_plant_the_coupled_loops_poles_are_poles_of_the_whole_clo
     assert checked >= 8
 
 
-def test_coupled_loop_without_cross_terms_is_the_cascade():
+@pytest.mark.parametrize("name", PAPER_CONFIGS)
+def test_coupled_loop_without_cross_terms_is_the_cascade(name):
     """With p_coupled made diagonal the coupled loop falls apart: its poles are those of the two SISO
     loops, of T and of H_x (nothing else is in it)."""
     from offline_opt.plant.genplant import _diagonal
     from offline_opt.synthesis.objective import coupled_loop_matrix
 
-    prob = _problem("brs_t360")
+    prob = _problem(name)
     th = prob.pack()
     ks = [flt.ss(t).real() for flt, t in zip(prob.filters, prob.split(th))]
     blocks = dict(prob.gp.blocks)
@@ -186,7 +188,7 @@ def test_coupled_loop_without_cross_terms_is_the_cascade():
         assert np.min(np.abs(got - ev)) <= 1e-6 * abs(ev) + 1e-7
 
 
-@pytest.mark.parametrize("name", ["omnisens", "brs_t360"])
+@pytest.mark.parametrize("name", PAPER_CONFIGS)
 def test_coupled_loop_poles_match_the_sampled_graph(name):
     """The continuous coupled loop against the node graph's sampled loop (sim_model, an independent
     build from the ZOH of the full ISI and the filters' sections), at a rate where one sample of delay
@@ -240,10 +242,11 @@ def test_the_theta_objective_and_held_filters():
     assert bounds[:prob.slices[1].stop] == base.bounds()[:prob.slices[1].stop]
 
 
-def test_the_sensitivity_constraint_and_its_gradient():
+@pytest.mark.parametrize("name", PAPER_CONFIGS)
+def test_the_sensitivity_constraint_and_its_gradient(name):
     """g = ln(S_max^2 |1 + K p|^2) per loop and frequency; its Jacobian against finite differences; the
     peaks are 1 / min |1 + K p| of each loop (direct evaluation of K and p)."""
-    base = _problem("brs_t360")
+    base = _problem(name)
     prob = DesignProblem(base.gp, base.filters, gamma=30.0, constraints=_constraints(base.gp, stability_margin=3e-4))
     prob.max_sensitivity = 3.0
     th = prob.pack()
