@@ -245,7 +245,7 @@ def paper_weight_cost(cfg, gp_design, filters, gamma: float, constraints, fs: fl
     from offline_opt.synthesis.objective import DesignProblem
 
     gp_paper = build_generalized_plant(cfg, fits=gp_design.fits, actuation_delay_s=cfg.synthesis.delay_samples / fs,
-                                       weight_rolloff=False)
+                                       weight_rolloff=False, converters=True)
     prob = DesignProblem(gp_paper, filters, gamma, constraints=constraints)
     scores = prob.exact(prob.pack())
     return {"h2_cost_paper_weight": float(np.sqrt(scores.h2_sq)), "h2_cost_paper_weight_method": scores.h2_method}

@@ -390,8 +390,39 @@ def actuation_delay(delay_s: float) -> StateSpace:
     return zpk_to_ss([w], [-w], -1.0)
 
 
+def converter_filters(cfg: Configuration) -> StateSpace | None:
+    """The AA filter of the ADCs and the AI filter of the DACs in series (continuous Butterworths, unit DC gain),
+    or None where the configuration has no instrument chain, or both converters are off.
+
+    Every path through the controller crosses both: each sensor channel's ADC (the same AA filter on every
+    channel) and each command's DAC.  A scalar filter on every input of a linear controller equals that filter
+    on each of its outputs, so on the design plant they stand, as the delay does, on the actuator inputs u2 and
+    u4, and the design sees the phase they cost at its crossovers (at 23 Hz, 12.5 deg on OmniSens' x loop;
+    docs/instrument_chain.md).  The calibration undoes each instrument's response up to
+    ``chain.calibration.high_hz`` (2 kHz): what it leaves (a pole there) is not on the design plant.
+
+    >>> from offline_opt.models.configuration import load_configuration
+    >>> converter_filters(load_configuration("omnisens")) is None, converter_filters(load_configuration("omnisens_chain")).nstates
+    (True, 4)
+    """
+    from offline_opt.models.instruments import butterworth_poles
+
+    chain = getattr(cfg, "chain", None)
+    if chain is None or not chain.active:
+        return None
+    poles = []
+    if chain.adc.enabled:
+        poles += list(butterworth_poles(chain.adc.aa_order, 2 * np.pi * chain.adc.aa_hz))
+    if chain.dac.enabled:
+        poles += list(butterworth_poles(chain.dac.ai_order, 2 * np.pi * chain.dac.ai_hz))
+    if not poles:
+        return None
+    return zpk_to_ss([], poles, float(np.real(np.prod(-np.asarray(poles)))))
+
+
 def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None = None,
-                            actuation_delay_s: float = 0.0, weight_rolloff: bool = True) -> GeneralizedPlant:
+                            actuation_delay_s: float = 0.0, weight_rolloff: bool = True,
+                            converters: bool = False) -> GeneralizedPlant:
     """Assemble P (Appendix C) for a configuration, prescaled for conditioning.
 
     ``actuation_delay_s`` > 0 puts a first-order Pade delay on the actuator
@@ -399,6 +430,8 @@ def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None =
     zero-order hold), so that a design made on P keeps its margins at the
     node rate.  The blending inputs u1 and u3 are computed in the same
     sample as the blend they join, so they are not delayed.
+    ``converters``: the instrument chain's AA and AI filters go there too (:func:`converter_filters`; nothing
+    where the configuration has no chain).
     ``weight_rolloff=False`` leaves the z2 weight's roll-off (``weights.rolloff_hz``) out: the paper's
     weight, flat beyond the Oustaloup band, whose H2 cost ``summary.json`` reports as ``h2_cost_paper_weight``.
     """
@@ -434,6 +467,11 @@ def build_generalized_plant(cfg: Configuration, fits: dict[str, AsdFit] | None =
         blocks["p_coupled"] = StateSpace(act.A, act.B @ m_in, act.C, act.D @ m_in)
         blocks["p_theta"] = blocks["p_coupled"].select([1], [1])
         blocks["p_x"] = blocks["p_coupled"].select([0], [0])
+    chain = converter_filters(cfg) if converters else None
+    if chain is not None:
+        blocks["p_theta"] = chain.series(blocks["p_theta"])
+        blocks["p_x"] = chain.series(blocks["p_x"])
+        blocks["p_coupled"] = _diagonal(chain, chain).series(blocks["p_coupled"])
     if actuation_delay_s > 0:
         delay = actuation_delay(actuation_delay_s)
         blocks["p_theta"] = delay.series(blocks["p_theta"])
@@ -468,11 +506,12 @@ def actuation_matrix(cfg: Configuration) -> np.ndarray:
 def design_plants(cfg: Configuration, fs: float) -> tuple[GeneralizedPlant, GeneralizedPlant]:
     """(design plant, physical plant) at node rate ``fs``, one set of fits for both.
 
-    The design plant carries the node's actuation delay (``synthesis.delay_samples``, Pade) so that a
-    design keeps its margins when sampled; the physical one, without it, is the contract's (export,
-    exact checks, the discrete check with the exact delay).
+    The design plant carries the node's actuation delay (``synthesis.delay_samples``, Pade) and, with an
+    instrument chain, its AA and AI filters (:func:`converter_filters`), so that a design keeps its margins
+    when sampled behind the converters; the physical one, without them, is the contract's (export, exact
+    checks, the discrete check with the exact delay; the chain's own check is synthesis.chain_check's).
     """
-    gp_design = build_generalized_plant(cfg, actuation_delay_s=cfg.synthesis.delay_samples / fs)
+    gp_design = build_generalized_plant(cfg, actuation_delay_s=cfg.synthesis.delay_samples / fs, converters=True)
     return gp_design, build_generalized_plant(cfg, fits=gp_design.fits)
 
 

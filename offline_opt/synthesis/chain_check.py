@@ -1,8 +1,9 @@
 """A design against the instrument chain it will run behind: margins with and without it, and its spread.
 
-The design plant holds the platform, the noises and one actuation delay; the rig adds, per sensor input,
-the instrument's response, the AA filter and the calibration filter that undoes the response, and on the
-commands the DAC's AI filter (offline_opt.models.instruments).  :func:`chain_check` puts a design's sections
+The design plant holds the platform, the noises, one actuation delay and the AA and AI filters
+(offline_opt.plant.genplant.converter_filters); the rig adds, per sensor input, the instrument's response, the
+AA filter and the calibration filter that undoes the response, and on the commands the DAC's AI filter
+(offline_opt.models.instruments).  :func:`chain_check` puts a design's sections
 on the sampled graph model (:class:`offline_opt.plant.sampled_graph.SampledGraph`) three ways:
 
 * ``ideal``: no chain (what the design assumed);

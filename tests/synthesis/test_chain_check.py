@@ -53,3 +53,33 @@ def test_a_design_the_chain_makes_unstable_is_not_exported(nominal):
     broken = dict(doc, calibration={k: dict(v, sos=unity[k].tolist()) for k, v in doc["calibration"].items()})
     with pytest.raises(DesignRejected, match="unstable behind the configured instrument chain"):
         instrument_chain_report(cfg, broken, FS)
+
+
+def test_the_design_plant_holds_the_chains_aa_and_ai_filters():
+    """On the design plant of a chain configuration the actuators are behind the AA and AI filters: two
+    2nd-order Butterworths at 300 Hz, 1 / (1 - r^2 + j sqrt(2) r) each with r = f / f_c (Butterworth 1930),
+    in series with the delay on every actuator path; a configuration without the chain has the same plant to
+    the bit, and so the same designs."""
+    from offline_opt.plant.genplant import build_generalized_plant, converter_filters, design_plants
+
+    chained, base = load_configuration("omnisens_chain"), load_configuration("omnisens")
+    assert (chained.chain.adc.aa_hz, chained.chain.dac.ai_hz, chained.chain.adc.aa_order) == (300.0, 300.0, 2)
+    f = np.array([0.1, 1.0, 23.0, 300.0, 1000.0])
+    r = f / 300.0
+    closed_form = (1.0 / (1.0 - r**2 + 1j * np.sqrt(2.0) * r)) ** 2
+    assert np.allclose(converter_filters(chained).freqresp(f)[0, 0], closed_form, rtol=1e-10, atol=0)
+    with_chain, _ = design_plants(chained, FS)
+    without, physical = design_plants(base, FS)
+    for block in ("p_x", "p_theta"):
+        ratio = with_chain.blocks[block].freqresp(f)[0, 0] / without.blocks[block].freqresp(f)[0, 0]
+        assert np.allclose(ratio, closed_form, rtol=1e-8), block
+    coupled = with_chain.blocks["p_coupled"].freqresp(f) / without.blocks["p_coupled"].freqresp(f)
+    assert np.allclose(coupled, closed_form[None, None, :], rtol=1e-8)
+    again = build_generalized_plant(base, fits=without.fits, actuation_delay_s=base.synthesis.delay_samples / FS,
+                                    converters=True)
+    for name in ("A", "B", "C", "D"):
+        assert np.array_equal(getattr(again.P, name), getattr(without.P, name))
+    off = dataclasses.replace(chained, chain=dataclasses.replace(
+        chained.chain, adc=dataclasses.replace(chained.chain.adc, enabled=False),
+        dac=dataclasses.replace(chained.chain.dac, enabled=False)))
+    assert converter_filters(off) is None
