@@ -78,7 +78,7 @@ def test_the_design_plant_holds_the_chains_aa_and_ai_filters():
     again = build_generalized_plant(base, fits=without.fits, actuation_delay_s=base.synthesis.delay_samples / FS,
                                     converters=True)
     for name in ("A", "B", "C", "D"):
-        assert np.array_equal(getattr(again.P, name), getattr(without.P, name))
+        assert np.array_equal(getattr(again.ss, name), getattr(without.ss, name))
     off = dataclasses.replace(chained, chain=dataclasses.replace(
         chained.chain, adc=dataclasses.replace(chained.chain.adc, enabled=False),
         dac=dataclasses.replace(chained.chain.dac, enabled=False)))
