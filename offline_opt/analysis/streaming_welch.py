@@ -2,7 +2,8 @@
 
 Hann window, 50 % overlap, linear detrend per segment, one-sided PSD in
 unit^2/Hz (the same estimate as ``scipy.signal.welch(..., detrend="linear")``
-on the samples fed so far, up to the segments that fit).
+on the samples fed so far, up to the segments that fit); prewhitened, bin by bin the smaller of that and
+the same without the detrend (the class's docstring says why).
 
 Examples
 --------
@@ -26,6 +27,18 @@ class StreamingWelch:
     """``prewhiten = d``: the estimate is made on the d-th difference of the samples and divided by
     |2 sin(pi f / fs)|^(2 d) after, so that a red spectrum (platform motion: most of its power below
     0.1 Hz) does not leak through the window's sidelobes into the high frequencies.
+
+    Prewhitened, each bin is the smaller of two estimates of the same segments that differ only in the line
+    taken out of each: a least-squares one, and none.  Each fails at the lowest bins, and only upwards (what
+    leaks in adds power), each from its own side.  The line keeps a drift below the first bin out of them
+    (without it, a BRS-T360 platform's drift below 10 mHz put 13x the model into x's 0.016-0.1 Hz and 13 %
+    into its microseism band).  But a line fitted through a series that the difference has made blue
+    carries the high band into the lowest bins, falling only as 1/k^2 with the distance k in bins, and the
+    division by the difference's gain (7.7e14 at 0.031 Hz of a 1024 Hz record for d = 2) raises it: it put
+    theta at 16x the model over 0.016-0.1 Hz (1.6e-9 rad/sqrt(Hz) at 0.031 Hz of a record whose whole RMS
+    was 2.0e-11).  Without the line the estimate is the window's kernel on the differences' spectrum
+    exactly, as etiso analyze's prediction sees it.  Both come from one FFT: the undetrended segment's
+    transform is the detrended one's plus the line's.
     """
 
     def __init__(self, fs: float, nperseg: int, prewhiten: int = 0):
@@ -33,6 +46,8 @@ class StreamingWelch:
         self.window = scipy.signal.get_window("hann", self.nperseg)
         t = np.arange(self.nperseg) - (self.nperseg - 1) / 2.0
         self._line = np.stack([self.window, t * self.window / float(t @ t)])  # the window times 1 and times t
+        self._line_fft = np.fft.rfft(self._line, axis=1)  # what the line adds back to a detrended segment's FFT
+        self.sum_undetrended = np.zeros(self.nperseg // 2 + 1)
         self.scale = 1.0 / (self.fs * np.sum(self.window**2))
         self.buffer = np.zeros(0)
         self.sum = np.zeros(self.nperseg // 2 + 1)
@@ -64,8 +79,12 @@ class StreamingWelch:
         n_seg = (buf.size - self.nperseg) // self.step + 1 if buf.size >= self.nperseg else 0
         if n_seg > 0:
             segs = np.lib.stride_tricks.sliding_window_view(buf, self.nperseg)[::self.step][:n_seg]  # a view
-            spec = np.fft.rfft(_detrended_windowed(segs, self.window, self._line), axis=1)
+            windowed, coef = _detrended_windowed(segs, self.window, self._line, with_coefficients=True)
+            spec = np.fft.rfft(windowed, axis=1)
             self.sum += (spec.real**2 + spec.imag**2).sum(axis=0)
+            if self.prewhiten:
+                spec += coef @ self._line_fft
+                self.sum_undetrended += (spec.real**2 + spec.imag**2).sum(axis=0)
             self.averages += n_seg
             buf = buf[n_seg * self.step:]
         self.buffer = buf
@@ -76,7 +95,7 @@ class StreamingWelch:
             self._process()
         if self.averages == 0:
             raise ValueError(f"{self.samples} samples: fewer than one segment of {self.nperseg}")
-        p = self.sum / self.averages * self.scale
+        p = (np.minimum(self.sum, self.sum_undetrended) if self.prewhiten else self.sum) / self.averages * self.scale
         p[1:-1 if self.nperseg % 2 == 0 else None] *= 2.0
         f = np.fft.rfftfreq(self.nperseg, 1.0 / self.fs)
         if self.prewhiten:
@@ -86,7 +105,7 @@ class StreamingWelch:
         return f, p
 
 
-def _detrended_windowed(segs: np.ndarray, window: np.ndarray, line: np.ndarray) -> np.ndarray:
+def _detrended_windowed(segs: np.ndarray, window: np.ndarray, line: np.ndarray, with_coefficients: bool = False):
     """Each row less its least-squares line (scipy.signal.detrend(type="linear")), times the window.
 
     On a centred time axis t the line's two coefficients are independent, the mean and sum(t x) / sum(t^2).
@@ -107,7 +126,7 @@ def _detrended_windowed(segs: np.ndarray, window: np.ndarray, line: np.ndarray) 
     coef = np.stack([segs.mean(axis=1), segs @ t], axis=1)
     out = segs * window
     out -= coef @ line
-    return out
+    return (out, coef) if with_coefficients else out
 
 
 def difference_gain(f, fs: float, order: int) -> np.ndarray:

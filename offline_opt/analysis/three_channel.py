@@ -48,7 +48,11 @@ def self_noise_psd(series, fs: float, nperseg: int, prewhiten: int = 0):
                          f"{[s.size for s in x]}")
 
     def csd(a, b):
-        return scipy.signal.csd(x[a], x[b], fs=fs, window="hann", nperseg=nperseg, noverlap=nperseg // 2)
+        # the differences undetrended: a mean taken out of a blue series leaks its high band into the lowest
+        # bins, which the difference's gain then raises (StreamingWelch); a drift below the first bin is the
+        # same signal in all three and leaves the method's difference of cross spectra
+        return scipy.signal.csd(x[a], x[b], fs=fs, window="hann", nperseg=nperseg, noverlap=nperseg // 2,
+                                detrend=False if prewhiten else "constant")
 
     f = csd(0, 0)[0]
     p = {(a, b): csd(a, b)[1] for a in range(3) for b in range(3)}
