@@ -31,8 +31,8 @@ class StreamingWelch:
     Prewhitened, each bin is the smaller of two estimates of the same segments that differ only in the line
     taken out of each: a least-squares one, and none.  Each fails at the lowest bins, and only upwards (what
     leaks in adds power), each from its own side.  The line keeps a drift below the first bin out of them
-    (without it, a BRS-T360 platform's drift below 10 mHz put 13x the model into x's 0.016-0.1 Hz and 13 %
-    into its microseism band).  But a line fitted through a series that the difference has made blue
+    (without it, a BRS-T360 platform's drift below 10 mHz put 13x the model into x's 0.016-0.1 Hz and raised
+    its 0.1-0.5 Hz by 19 %).  But a line fitted through a series that the difference has made blue
     carries the high band into the lowest bins, falling only as 1/k^2 with the distance k in bins, and the
     division by the difference's gain (7.7e14 at 0.031 Hz of a 1024 Hz record for d = 2) raises it: it put
     theta at 16x the model over 0.016-0.1 Hz (1.6e-9 rad/sqrt(Hz) at 0.031 Hz of a record whose whole RMS
