@@ -8,7 +8,9 @@ keyword arguments, the code it runs and the numerical libraries.  The key is a S
 - the ASD's values at those points (the exact bytes);
 - the source of ``fitting.py`` and of every module of ours that it imports, directly or not, found from
   the import statements (:func:`code_digest`), and of this module;
-- the numpy and scipy versions.
+- the numpy and scipy versions, and the BLAS and LAPACK libraries that they run on with the kernels that
+  those chose (:func:`blas_kernels`: OpenBLAS picks its kernels by CPU, ``OPENBLAS_CORETYPE`` overrides
+  them, and the fits' least squares come out bit-different under each).
 
 The fit itself runs on a table of the hashed values (:class:`TabulatedAsd`), which refuses any other
 point, so the key cannot miss an input.  What follows from that:
@@ -184,7 +186,7 @@ class FitSpec:
         for a in (*self.grids, *self.values):
             h.update(f"{a.dtype.str}{a.shape}".encode() + np.ascontiguousarray(a).tobytes())
         h.update(code_digest(*FIT_MODULES).encode())
-        h.update(f"numpy {np.__version__} scipy {scipy.__version__} format {FORMAT}".encode())
+        h.update(f"numpy {np.__version__} scipy {scipy.__version__} format {FORMAT} blas {blas_kernels()}".encode())
         return h.hexdigest()
 
     def make(self):
@@ -192,6 +194,24 @@ class FitSpec:
         from .fitting import fit_asd
 
         return fit_asd(self.name, TabulatedAsd(self.grids, self.values), **self.params)
+
+
+@functools.lru_cache(maxsize=1)
+def blas_kernels() -> str:
+    """The BLAS and LAPACK libraries loaded (numpy's and scipy's), each with its version and the kernels it chose.
+
+    >>> "openblas" in blas_kernels() or blas_kernels() == "unknown"
+    True
+    """
+    import scipy.linalg  # noqa: F401  (scipy's own OpenBLAS is loaded with its linalg)
+
+    try:
+        from threadpoolctl import threadpool_info
+    except ImportError:  # the key then leaves the kernels out, as before
+        return "unknown"
+    found = sorted({f"{i.get('internal_api')} {i.get('version')} {i.get('architecture')}" for i in threadpool_info()
+                    if i.get("user_api") == "blas"})
+    return "; ".join(found) or "unknown"
 
 
 def load(key: str):

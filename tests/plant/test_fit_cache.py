@@ -81,6 +81,28 @@ def test_a_key_changes_with_what_a_fit_reads_and_with_nothing_else():
     assert LOW.key() != dataclasses.replace(LOW, params=dict(LOW.params, max_order=3)).key()
 
 
+def test_a_key_changes_with_the_blas_kernels_and_the_fits_do_too():
+    """OpenBLAS picks its kernels by CPU (OPENBLAS_CORETYPE overrides them, as another x86 machine would), and
+    the same fit comes out bit-different under each: an entry made under one must not serve another."""
+    code = SPECS + textwrap.dedent("""
+        import hashlib, sys
+        from offline_opt.models.configuration import load_configuration
+        from offline_opt.plant.genplant import fit_specs
+        spec = next(s for s in fit_specs(load_configuration("brs_t360")) if s.name == "eta_theta_sens")
+        fit = spec.make()
+        print(LOW.key(), hashlib.sha256(fit.poles.tobytes()).hexdigest())
+    """)
+    out = {}
+    for kernel in ("Haswell", "Sandybridge"):
+        env = dict(os.environ, OPENBLAS_CORETYPE=kernel, ETISO_NO_CACHE="1",
+                   PYTHONPATH=str(fit_cache.PACKAGE.parent) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+        assert res.returncode == 0, res.stderr[-2000:]
+        out[kernel] = res.stdout.split()
+    assert out["Haswell"][0] != out["Sandybridge"][0]  # the keys
+    assert out["Haswell"][1] != out["Sandybridge"][1]  # the fits themselves (which is why)
+
+
 def test_the_fit_reads_only_the_hashed_values():
     grid = LOW.grids[0]
     table = TabulatedAsd(LOW.grids, LOW.values)
