@@ -5,7 +5,7 @@ The truth is the process' own PSD: for a sum of independent white noise and high
 S(f) = 2 a^2 / fs + 2 b^2 |H(e^{j 2 pi f / fs})|^2 / fs (one-sided; Bendat and Piersol, Random Data, 4th ed.,
 eq. 5.68 for the one-sided PSD of a filtered process).  A least-squares line taken out of each segment of
 the second difference carried the high band into the lowest bins, and the difference's gain then raised it
-by 1e14: here the first bins read 1e10 times what they should (7e6 for the three-channel method).  Without
+by 1e14: here the first bins read 1e10 times what they should (3e6 for the three-channel method).  Without
 the line a drift below the first bin leaks in instead; the estimate takes the smaller of the two.
 """
 import numpy as np
