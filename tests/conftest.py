@@ -107,9 +107,7 @@ def forked_etiso():
     for tests that start many short runs; the environment is the ``env`` fixture's."""
     from forked_etiso import ForkedEtiso
 
-    e = dict(os.environ)
-    e["PYTHONPATH"] = str(ROOT) + os.pathsep + e.get("PYTHONPATH", "")
-    server = ForkedEtiso(e, ROOT)
+    server = ForkedEtiso(_with_root_on_path(), ROOT)
     yield server
     server.close()
 
@@ -121,11 +119,16 @@ def obspy_data():
     return Path(obspy.__file__).parent / "signal" / "tests" / "data"
 
 
-@pytest.fixture()
-def env():
+def _with_root_on_path() -> dict:
+    """This process' environment with the checkout first on PYTHONPATH (what every etiso the tests start gets)."""
     e = dict(os.environ)
     e["PYTHONPATH"] = str(ROOT) + os.pathsep + e.get("PYTHONPATH", "")
     return e
+
+
+@pytest.fixture()
+def env():
+    return _with_root_on_path()
 
 
 @pytest.fixture(scope="session")

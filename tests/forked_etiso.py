@@ -21,19 +21,21 @@ _SERVER = r"""
 import importlib, json, os, pkgutil, sys, traceback
 import offline_opt
 from offline_opt.cli import main
-packages = [offline_opt]
-try:  # the graph's commands (etiso sim, replay, node), when the ROS extra is there
-    import rclpy, et_isolation_nodes  # noqa: F401
-    packages.append(et_isolation_nodes)
-except ImportError:
-    pass
-# every module of ours, and what the commands import lazily, once: a child that had to import them would
-# spend most of its run there
-for pkg in packages:
+def loaded(name):  # the module, or None where its optional extra is not installed
+    try:
+        return importlib.import_module(name)
+    except ImportError:
+        return None
+# every module of ours (the graph's commands when the ROS extra is there), and what the commands import
+# lazily, once: a child that had to import them would spend most of its run there
+packages = [offline_opt] + ([loaded("et_isolation_nodes")] if loaded("rclpy") else [])
+# a regular package only: run from the checkout, "et_isolation_nodes" may be its folder (a namespace holding
+# setup.py, which walking would run), and the child then imports the graph's commands itself
+for pkg in [p for p in packages if getattr(p, "__file__", None)]:
     for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
         importlib.import_module(info.name)
 for name in sys.argv[1:]:
-    importlib.import_module(name)
+    loaded(name)
 print("ready", flush=True)
 for line in sys.stdin:
     req = json.loads(line)
