@@ -40,9 +40,16 @@ TOPICS = {  # topic -> (channels, units)
 }
 
 
+#: A start-up ring on the platform's x (and the sensors' that see it): 0.5 Hz, 1e4 times the noise, decaying in
+#: 5 s.  Its measured end (about 40 s) is later than the nominal design's modes' rule (26 s), so the analysis
+#: takes its first segments out after the pass, as it does on a graph's bag: the path timed is the real one.
+STARTUP_X_M, STARTUP_DECAY_S = 1.0e-5, 5.0
+STARTUP_TOPICS = ("/platform/motion", "/sensors/hoqi", "/sensors/omnisens")
+
+
 def write_bag(path: Path, seconds: float, fs: float, filters: Path, seed: int = 0, block: int = 0) -> int:
     """The graph's record: ground in blocks of 32 samples, platform, sensors and command one sample per
-    message (the loop advances a sample at a time), the status once a second.  ``block`` > 0 puts every
+    message (the loop advances a sample at a time), the status once a second; a start-up ring on x.  ``block`` > 0 puts every
     topic in blocks of that many samples instead (a cheaper record than the graph writes).
 
     One message per topic is serialised by rosbags; the others are that message with its stamp, index
@@ -82,6 +89,10 @@ def write_bag(path: Path, seconds: float, fs: float, filters: Path, seed: int = 
         templates = {}
         for first in range(0, n, 32):
             values = {t: rng.standard_normal((min(32, n - first), 2)) * scale.get(t, 1e-9) for t in TOPICS}
+            t_s = (first + np.arange(min(32, n - first))) / fs
+            if t_s[0] < 30 * STARTUP_DECAY_S:
+                for topic in STARTUP_TOPICS:  # the engagement's ring on x, as a graph's run starts
+                    values[topic][:, 0] += STARTUP_X_M * np.exp(-t_s / STARTUP_DECAY_S) * np.sin(2 * np.pi * 0.5 * t_s)
             for k in range(first, min(first + 32, n)):
                 for topic, (channels, units) in TOPICS.items():
                     size = sizes[topic]
@@ -156,6 +167,8 @@ def main(argv=None) -> int:
                 w, m = time_analyze(bag, tmp / f"an_{int(seconds)}_{r}")
                 walls.append(w)
                 mems.append(m)
+            welch = json.loads((tmp / f"an_{int(seconds)}_0" / "asd.json").read_text())["welch"]
+            print(f"{seconds:7.0f} s: the first {welch['discarded_s']:.1f} s left out ({welch['discard']})", flush=True)
             rows.append((seconds, count, size, t_write, walls, max(mems)))
             print(f"{seconds:7.0f} s at {args.fs:g} Hz: {count} messages, {size:.0f} MiB (written in {t_write:.1f} s); "
                   f"etiso analyze median {statistics.median(walls):.2f} s over {len(walls)} "

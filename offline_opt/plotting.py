@@ -28,8 +28,11 @@ def _style(ax, ylabel: str) -> None:
     ax.legend(fontsize=8)
 
 
-def _save(plt, fig, path: Path, overwrite: bool, dpi: int = 110) -> Path:
-    fig.tight_layout()
+def _save(plt, fig, path: Path, overwrite: bool, dpi: int = 110, tight: bool = True) -> Path:
+    """Write ``fig`` to ``path`` (atomically) and close it; ``tight=False`` keeps the figure's own margins (a
+    tight layout draws the whole figure once more to measure it: half of a budget plot's time)."""
+    if tight:
+        fig.tight_layout()
     save_figure_atomic(fig, path, overwrite=overwrite, dpi=dpi)
     plt.close(fig)
     return path

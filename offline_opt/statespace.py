@@ -73,10 +73,14 @@ class StateSpace:
         # A plain LU solve per frequency.  (A Hessenberg reduction would be faster,
         # but its orthogonal mixing of states smears rounding errors of the
         # large-gain blocks (T: 2.5e7 at DC) into structurally zero entries.)
+        # Stacked solves, a block of frequencies at a time: numpy's solve runs LAPACK's gesv on each matrix of a
+        # stack as it does on one (16384 frequencies of a 20-state system: 0.64 s one by one, the Python calls).
         eye = np.eye(self.nstates)
-        for i, fi in enumerate(f):
-            s = 2j * np.pi * fi
-            out[:, :, i] = self.C @ np.linalg.solve(s * eye - self.A, self.B) + self.D
+        block = max(1, 2**21 // (self.nstates * self.nstates))  # 32 MiB of complex matrices at most
+        for lo in range(0, f.size, block):
+            s = 2j * np.pi * f[lo:lo + block]
+            x = np.linalg.solve(s[:, None, None] * eye - self.A, np.broadcast_to(self.B, (s.size, *self.B.shape)))
+            out[:, :, lo:lo + block] = np.moveaxis(self.C @ x + self.D, 0, -1)
         return out
 
     def select(self, outputs=None, inputs=None) -> "StateSpace":

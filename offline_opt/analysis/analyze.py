@@ -38,8 +38,10 @@ PREWHITEN = 2  #: Welch on the second difference, undone after (see StreamingWel
 DB_PER_SIGMA = 10 / np.log(10)
 
 
-def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
-    """Welch per channel of every SampleBlock topic: {topic: {channel: StreamingWelch}}, fs, samples per topic."""
+def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0, startup: "StartupMeter | None" = None):
+    """Welch per channel of every SampleBlock topic: {topic: {channel: StreamingWelch}}, fs, samples per topic.
+
+    ``startup``: fed the platform's motion from its first sample, in the same pass (where the start-up ends)."""
     from .bag_io import BagFormatError, bag_info, stream_sample_blocks
     from .streaming_welch import StreamingWelch
 
@@ -50,7 +52,7 @@ def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
                           f"(the bag has {sorted(topics) or 'no SampleBlock topic'})")
     welch, expected, fs = {}, {}, None
     pending: dict[str, list] = {}  # samples gathered per topic, fed to Welch in batches (numpy per call)
-    batch = 8192
+    batch = 65536  # samples a topic per Welch job (8192 made 8x the hand-overs between the threads: 0.8 s more in 1 h)
     # Welch runs in a thread of its own, beside the reading (numpy's FFT and array arithmetic release the
     # GIL): one thread, so each channel's batches go in their order; a few batches in flight at most.
     in_flight: collections.deque = collections.deque()
@@ -77,12 +79,16 @@ def stream_bag(bag, nperseg: int | None = None, discard_s: float = 0.0):
                     k = int(np.argmax(firsts != starts))
                     raise ConfigError(f"{bag}: {topic}: sample {firsts[k]} where {starts[k]} was expected (a gap)")
                 expected[topic] = int(firsts[-1] + counts[-1])
+                if startup is not None and topic == PLATFORM:
+                    startup.feed(data, fs)
                 if expected[topic] <= discard:
                     continue
                 if firsts[0] < discard:
                     data = data[discard - firsts[0]:]
                 if topic not in welch:
                     welch[topic] = {ch: StreamingWelch(fs, seg, PREWHITEN) for ch in channels}
+                    for w in welch[topic].values():
+                        w.first_sample = max(discard, int(firsts[0]))  # where its segments start
                     pending[topic] = []
                 blocks = pending[topic]
                 blocks.append(data)  # stream_sample_blocks gives arrays of their own, never views of a chunk
@@ -140,12 +146,44 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
 
     ``discard_s``: the start-up left out; by default :func:`startup_transient_s` of the design.
     """
+    from threadpoolctl import threadpool_limits
+
+    # One BLAS thread: the Welch step's small products gain nothing from a second, whose spinning took the
+    # core that the bag's reading needs (1 h: 14.5 s of CPU in place of 23, and 1 s less wall time).
+    with threadpool_limits(limits=1, user_api="blas"), \
+            concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="model") as pool:
+        return _analyze(pool, bag, out, filters, config, nperseg, discard_s, force, plot, basis)
+
+
+def model_spectra(cfg, design, fs: float, nperseg: int) -> dict:
+    """The sampled graph's prediction on the Welch grid of ``nperseg`` samples at ``fs`` (its first bin left
+    out): each source's share, the converters' rounding, their sum, the open loop, xi of both loops, and the
+    Welch estimate the model expects in every 1/6-decade band, keyed by the band's lower edge."""
+    from offline_opt.models.noise_models import NoiseModels
+    from offline_opt.plant.sampled_graph import SampledGraph
+
+    graph = SampledGraph(cfg, design.sos, fs, design.structure, design.calibration)
+    f = np.fft.rfftfreq(nperseg, 1.0 / fs)
+    fpos = f[1:]
+    shares = graph.source_psd(fpos)  # each source's share of the model on the Welch grid (plots, asd.json)
+    # with an instrument chain, each converter's rounding is a source of its own (empty for an ideal chain)
+    quantisation = graph.quantisation_psd(fpos)
+    pred = shares.sum(axis=1) + sum(quantisation.values()) if quantisation else shares.sum(axis=1)
+    models = NoiseModels(cfg)
+    every = bands(f, n_avg=np.inf)  # the bands any number of averages can choose from
+    expected = _bands_expected(graph, pred, fs, nperseg, fpos, [sel[1:] for _lo, _hi, sel, _eff in every])
+    return {"shares": shares, "quantisation": quantisation, "predicted": pred, "open": graph.open_loop_psd(fpos),
+            "xi": {loop: models.xi(loop, fpos, weighted=False) for loop in ("x", "theta")},
+            "bands_expected": {lo: e for (lo, _hi, _sel, _eff), e in zip(every, expected)}}
+
+
+def _analyze(pool, bag, out, filters, config, nperseg, discard_s, force, plot, basis) -> dict:
     from offline_opt.models.configuration import load_configuration
     from offline_opt.runtime.filter_file import read_filter_file
     from offline_opt.models.run_identity import configuration_name, require_match
-    from offline_opt.models.noise_models import NoiseModels
     from offline_opt.models.sources import SOURCES
-    from offline_opt.plant.sampled_graph import SampledGraph
+
+    from .bag_io import bag_info
     bag, out = Path(bag), Path(out)
     targets = [out / "asd.json", out / "report.md"]
     if any(t.exists() for t in targets) and not force:
@@ -175,13 +213,29 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
         modes_s = MIN_DISCARD_S
         if design is not None:
             modes_s = startup_transient_s(cfg, design.sos, fs_run, structure=design.structure)
-        measured_s, _length_s = measured_startup_s(bag)
-        discard_s = max(modes_s, measured_s)
+        discard_s = modes_s
+    # The model's spectra on the Welch grid that the metadata foretell, in a thread beside the pass (numpy
+    # releases the GIL in most of both); recomputed after it if the bag says otherwise.
+    model, seg_run = None, None
+    if design is not None:
+        seg_run = nperseg or default_nperseg(fs_run, total_samples(bag_info(bag), PLATFORM, fs_run))
+        model = pool.submit(model_spectra, cfg, design, fs_run, seg_run)
+    # One pass: Welch from the modes' rule on, the start-up's end measured on the way; the segments before a
+    # later measured end are taken out after (the second half, which the measure needs, is the record's end).
+    meter = StartupMeter() if auto_discard else None
+    welch, fs, counts, _custom = stream_bag(bag, nperseg, discard_s, startup=meter)
+    if auto_discard:
+        measured_s = startup_end_s(bag, meter)
+        if int(round(measured_s * fs)) > int(round(modes_s * fs)) and PLATFORM in welch:
+            ratio = drop_first_segments(bag, welch, int(round(measured_s * fs)))
+            discard_s = next(iter(welch[PLATFORM].values())).first_sample / fs
+            if ratio > MAX_REMOVED_RATIO:  # a start-up so loud that the difference would lose digits: a new pass
+                welch, fs, counts, _custom = stream_bag(bag, nperseg, discard_s)
         discard_how = (f"auto: the later of ten decay times of the slowest closed-loop mode above "
                        f"{TRANSIENT_FLOOR_HZ:g} Hz (at least {MIN_DISCARD_S:g} s: {modes_s:.1f} s) and the start-up's "
                        f"end measured on the platform motion (the last {SETTLE_WINDOW_S:g} s window above "
-                       f"{SETTLE_FACTOR:g}x the second half's loudest: {measured_s:.1f} s)")
-    welch, fs, counts, _custom = stream_bag(bag, nperseg, discard_s)
+                       f"{SETTLE_FACTOR:g}x the second half's loudest: {measured_s:.1f} s), up to the first Welch "
+                       f"segment from then")
     plat = welch.get(PLATFORM)
     if plat is None:
         raise ConfigError(f"{bag}: {PLATFORM}: too short for the analysis ({counts.get(PLATFORM, 0)} samples, "
@@ -198,29 +252,27 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
     if not chosen:
         raise ConfigError(f"{bag}: {counts[PLATFORM]} samples give {n_avg} Welch averages of {seg} samples: "
                           f"no 1/6-decade band holds {MIN_AVERAGES} effective averages (record longer)")
-    if design is None or fs != fs_run:  # the structure (tilt subtraction, actuation) the controller ran
-        design = read_filter_file(filters, fs)
-    graph = SampledGraph(cfg, design.sos, fs, design.structure, design.calibration)
-    models = NoiseModels(cfg)
+    if model is not None and (fs, seg) == (fs_run, seg_run):
+        model = model.result()  # computed beside the pass
+    else:  # the bag's rate or segment is not what its metadata said: the model on the bag's own
+        if design is None or fs != fs_run:  # the structure (tilt subtraction, actuation) the controller ran
+            design = read_filter_file(filters, fs)
+        model = model_spectra(cfg, design, fs, seg)
     fpos = f[1:]
-    shares = graph.source_psd(fpos)  # each source's share of the model on the Welch grid (plots, asd.json)
-    # with an instrument chain, each converter's rounding is a source of its own (empty for an ideal chain)
-    quantisation = graph.quantisation_psd(fpos)
-    pred = shares.sum(axis=1) + sum(quantisation.values()) if quantisation else shares.sum(axis=1)
-    open_loop = graph.open_loop_psd(fpos)
+    shares, quantisation, pred, open_loop = (model[k] for k in ("shares", "quantisation", "predicted", "open"))
     result = {"bag": str(bag), "config": cfg.name, "filters": str(filters), "fs_hz": fs,
               "welch": {"window": "hann", "overlap": 0.5, "detrend": "linear", "nperseg": seg,
                         "segment_s": seg / fs, "averages": n_avg, "discarded_s": discard_s,
                         "discard": discard_how},
               "freq_hz": fpos.tolist()}
     agreement = {}
-    expected_by_band = _bands_expected(graph, pred, fs, seg, fpos, [sel[1:] for _lo, _hi, sel, _eff in chosen])
+    expected_by_band = [model["bands_expected"][lo] for lo, _hi, _sel, _eff in chosen]
     for i, loop in enumerate(("x", "theta")):
         meas = (px if loop == "x" else pt)[1:]
         result[f"{loop}_measured"] = np.sqrt(meas).tolist()
         result[f"{loop}_predicted"] = np.sqrt(pred[i]).tolist()
         result[f"{loop}_open"] = np.sqrt(open_loop[i]).tolist()
-        result[f"{loop}_xi"] = models.xi(loop, fpos, weighted=False).tolist()  # the physical optimum
+        result[f"{loop}_xi"] = model["xi"][loop].tolist()  # the physical optimum
         rows = []
         for b, (lo, hi, sel, eff) in enumerate(chosen):
             s = sel[1:]
@@ -252,6 +304,9 @@ def analyze(bag, out, filters=None, config=None, nperseg=None, discard_s: float 
 
 
 MIN_DISCARD_S = 8.0
+#: a start-up whose segments, taken out of the sums after the pass, held more than this times the power left in
+#: a bin (the difference's relative rounding: this times 2.2e-16) is analysed again in a pass of its own
+MAX_REMOVED_RATIO = 1.0e6
 #: modes below the design band's bottom (decay times of 80-1600 s in the designs) are drifts across a segment that
 #: its linear detrend removes; every mode from here up is seen by the analysis's bands (a design's heavily damped
 #: 0.02 Hz mode, decay time 7.7 s, reaches the first 0.03 Hz bins).  It was 0.1 Hz, and left that mode in.
@@ -343,25 +398,132 @@ def settled_after_s(spreads: np.ndarray, window_s: float = SETTLE_WINDOW_S, fact
     return end
 
 
+class StartupMeter:
+    """:func:`window_spreads` of the platform's motion fed block by block, and from them the start-up's end
+    (:func:`settled_after_s`): what the analysis measures in its one pass over the bag.
+
+    >>> rng = np.random.default_rng(0)
+    >>> x = rng.standard_normal((40 * 64, 2)) * np.where(np.arange(40 * 64) < 3 * 64, 100.0, 1.0)[:, None]
+    >>> meter = StartupMeter(window_s=8.0)
+    >>> for part in np.array_split(x, 7):
+    ...     meter.feed(part, 8.0)
+    >>> bool(np.array_equal(meter.spreads(), window_spreads(x, 8.0, 8.0))), meter.end_s(), meter.length_s
+    (True, 24.0, 320.0)
+    """
+
+    def __init__(self, window_s: float = SETTLE_WINDOW_S):
+        self.window_s, self.fs = float(window_s), None
+        self._pending: list = []
+        self._pending_n = 0
+        self._spreads: list = []
+        self.samples = 0
+
+    def feed(self, data, fs: float) -> None:
+        """The next samples, shape (n, channels), at ``fs`` (the rate of the first call holds)."""
+        self.fs = self.fs or float(fs)
+        data = np.asarray(data, float)
+        self._pending.append(data)
+        self._pending_n += data.shape[0]
+        self.samples += data.shape[0]
+        if self._pending_n >= 64 * self._window_n:
+            self._flush()
+
+    @property
+    def _window_n(self) -> int:
+        return int(round(self.window_s * self.fs))
+
+    @property
+    def length_s(self) -> float:
+        return self.samples / self.fs if self.fs else 0.0
+
+    def _flush(self) -> None:
+        if not self._pending:
+            return
+        buf = np.concatenate(self._pending)
+        whole = buf.shape[0] // self._window_n * self._window_n
+        if whole:
+            self._spreads.append(window_spreads(buf[:whole], self.fs, self.window_s))
+        rest = buf[whole:]
+        self._pending, self._pending_n = ([rest], rest.shape[0]) if rest.shape[0] else ([], 0)
+
+    def spreads(self) -> np.ndarray:
+        """Every whole window's spread so far: shape (windows, channels)."""
+        self._flush()
+        return np.concatenate(self._spreads) if self._spreads else np.zeros((0, 0))
+
+    def end_s(self) -> float:
+        """The start-up's end (s); ValueError where :func:`settled_after_s` cannot see it."""
+        return settled_after_s(self.spreads(), self.window_s)
+
+
 def measured_startup_s(bag, window_s: float = SETTLE_WINDOW_S) -> tuple[float, float]:
     """(the start-up's end measured on the bag's platform motion, the record's length), both in s."""
     from .bag_io import BagFormatError, stream_sample_blocks
 
-    blocks, fs = [], None
+    meter = StartupMeter(window_s)
     try:
         for _topic, _firsts, _counts, data, rate, _channels in stream_sample_blocks(bag, {PLATFORM}):
-            fs = fs or rate
-            blocks.append(np.asarray(data, float))
+            meter.feed(data, rate)
     except BagFormatError as exc:  # the same bad bag that stream_bag would name; anything else is a bug
         raise ConfigError(f"{bag}: the MCAP data cannot be read to its end ({exc}); a truncated bag?") from None
-    if fs is None:
+    return startup_end_s(bag, meter), meter.length_s
+
+
+def startup_end_s(bag, meter: StartupMeter) -> float:
+    """The meter's start-up end, or a ConfigError naming the bag."""
+    if meter.fs is None:
         raise ConfigError(f"{bag}: no {PLATFORM} samples")
-    samples = np.concatenate(blocks)
     try:
-        return settled_after_s(window_spreads(samples, fs, window_s), window_s), samples.shape[0] / fs
+        return meter.end_s()
     except ValueError as exc:
-        raise ConfigError(f"{bag}: {PLATFORM}: {exc} ({samples.shape[0] / fs:g} s recorded); record longer, "
+        raise ConfigError(f"{bag}: {PLATFORM}: {exc} ({meter.length_s:g} s recorded); record longer, "
                           f"or pass --discard-s") from None
+
+
+def drop_first_segments(bag, welch: dict, before_sample: int) -> float:
+    """Take out of each channel's Welch (stream_bag's, whose segments start at its ``first_sample``) the segments
+    that start before ``before_sample``: their samples read again from the bag's start, as far as they reach.
+    Each estimate's ``first_sample`` moves to its first segment left.  Returns the largest ratio of the power
+    taken out to the power left (:meth:`StreamingWelch.remove`)."""
+    import contextlib
+
+    from .bag_io import BagFormatError, stream_sample_blocks
+    from .streaming_welch import StreamingWelch
+
+    head, stops = {}, {}
+    for topic, per in welch.items():
+        w = next(iter(per.values()))
+        k = -(-(before_sample - w.first_sample) // w.step)  # segments from first_sample that start too early
+        if k > 0:
+            head[topic] = {ch: StreamingWelch(w.fs, w.nperseg, w.prewhiten) for ch in per}
+            # the k segments' samples, and the difference's history before the last one
+            stops[topic] = (w.first_sample, w.first_sample + (k - 1) * w.step + w.nperseg + w.prewhiten, k)
+    if not head:
+        return 0.0
+    reached = set()
+    try:
+        with contextlib.closing(stream_sample_blocks(bag, set(head))) as blocks:
+            for topic, firsts, counts, data, _rate, _channels in blocks:
+                start, stop, _k = stops[topic]
+                end = int(firsts[-1] + counts[-1])
+                lo, hi = max(start, int(firsts[0])), min(stop, end)
+                if hi > lo:
+                    part = data[lo - int(firsts[0]):hi - int(firsts[0])]
+                    for i, w in enumerate(head[topic].values()):
+                        w.feed(part[:, i])
+                if end >= stop:
+                    reached.add(topic)
+                    if len(reached) == len(head):
+                        break
+    except BagFormatError as exc:
+        raise ConfigError(f"{bag}: the MCAP data cannot be read to its end ({exc}); a truncated bag?") from None
+    ratio = 0.0
+    for topic, per in head.items():
+        for ch, first in per.items():
+            w = welch[topic][ch]
+            ratio = max(ratio, w.remove(first))
+            w.first_sample += stops[topic][2] * w.step
+    return ratio
 
 
 def startup_transient_s(cfg, sos: dict, fs: float, decay_times: float = 10.0, floor_hz: float = TRANSIENT_FLOOR_HZ,
@@ -471,7 +633,8 @@ def plot_budget(r: dict, out: Path, overwrite: bool, basis: str = "displacement"
     conv = (2 * np.pi * f) ** power
     paths = []
     for loop, unit in (("x", "m"), ("theta", "rad")):
-        fig, ax = plt.subplots(figsize=(9.5, 5.5))
+        # margins fixed for this size and these labels, in place of a tight layout (which draws the figure twice)
+        fig, ax = plt.subplots(figsize=(9.5, 5.5), gridspec_kw=dict(left=0.085, right=0.985, bottom=0.09, top=0.945))
         for k, (name, asd) in enumerate(r["sources"][loop].items()):
             # a converter's rounding (an instrument chain's) dashed: the colours would repeat past ten sources
             ax.loglog(f, np.array(asd) * conv, lw=0.9, color=SOURCE_COLOURS[k % len(SOURCE_COLOURS)],
@@ -486,11 +649,11 @@ def plot_budget(r: dict, out: Path, overwrite: bool, basis: str = "displacement"
         ax.set_ylim(top * 1e-9, top * 3)  # sources far below everything else would flatten the plot
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel(f"platform {loop} {basis} ASD [{unit}{per}/sqrt(Hz)]")
-        ax.grid(True, which="both", alpha=0.3)
+        ax.grid(True, which="major", alpha=0.3)
+        ax.grid(True, which="minor", axis="x", alpha=0.3)
         ax.legend(fontsize=8, ncol=2)
         a = r["agreement"][loop]
         ax.set_title(f"{r['config']}: noise budget of platform {loop}; measured/predicted median {a['median_db']:+.2f} dB, "
                      f"worst {a['worst_db']:+.2f} dB over {a['band_hz'][0]:.2g}-{a['band_hz'][1]:.2g} Hz", fontsize=9)
-        fig.tight_layout()
-        paths.append(_save(plt, fig, out / f"budget_{loop}.png", overwrite))
+        paths.append(_save(plt, fig, out / f"budget_{loop}.png", overwrite, tight=False))
     return paths

@@ -300,10 +300,11 @@ def _mcap_block_records(f, path, wanted: dict, known: set, topics: set):
 
     parser = SampleBlockParser()
     pending, index = None, {}
+    layouts: dict = {}  # (topic, size) -> _RunLayout, kept across the file's chunks
 
     def flush():
         if pending is not None:
-            yield from _chunk_sample_blocks(pending, index, wanted, known, topics, parser, path)
+            yield from _chunk_sample_blocks(pending, index, wanted, known, topics, parser, path, layouts)
 
     for op, body in _top_level_records(f, path, read={0x04, 0x06, 0x07}):
         if op == 0x07 and pending is not None:  # MessageIndex: channel id, then (log time, offset) pairs
@@ -387,10 +388,12 @@ def _gather(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
     Rows of a zero-copy sliding-window view: a row gather, not a (rows, width) index array (16x faster for
     the 100-byte middles of the blocks' checks).
     """
-    return np.lib.stride_tricks.sliding_window_view(buf, width)[starts]
+    # the view made directly: sliding_window_view's checks cost 45 us a call, 1 s of an hour's reading
+    windows = np.ndarray((buf.size - width + 1, width), np.uint8, buffer=buf, strides=(1, 1))
+    return windows[starts]
 
 
-def _chunk_sample_blocks(body, index, wanted, known, topics, parser, path):
+def _chunk_sample_blocks(body, index, wanted, known, topics, parser, path, layouts=None):
     """One chunk's blocks, per topic; with its index, vectorised by message size."""
     if not index or any(cid not in known for cid in index):  # no index, or a channel defined in the chunk
         batches: dict[str, list] = {}
@@ -414,30 +417,83 @@ def _chunk_sample_blocks(body, index, wanted, known, topics, parser, path):
         starts = offsets + 9 + 22  # opcode, length; channel id, sequence, log and publish time
         runs = np.flatnonzero(np.diff(lengths)) + 1
         for lo, hi in zip(np.r_[0, runs], np.r_[runs, offsets.size]):  # runs of one size, in file order
-            yield from _same_size_blocks(topic, records, buf, starts[lo:hi], int(lengths[lo]) - 22, parser)
+            yield from _same_size_blocks(topic, records, buf, starts[lo:hi], int(lengths[lo]) - 22, parser,
+                                         {} if layouts is None else layouts)
 
 
-def _same_size_blocks(topic, records, buf, starts, size, parser):
-    """k messages of one topic and one size: parsed once, the rest gathered (their strings compared)."""
-    raw0 = bytes(records[starts[0]:starts[0] + size])
-    first0, rate, channels, n, data0 = parser.parse(raw0)
-    width = len(channels)
-    if starts.size == 1 or not width or data0.size != n * width:
-        return _joined(topic, [_one_block(parser, records[s:s + size]) for s in starts])
-    first_at = BlockLayout.of(raw0).first_index_at
-    data_at = size - 8 * n * width
-    # Everything but the stamp (bytes 4-12), first_index and the samples must be the first message's: frame
-    # id; rate, channels, units, samples_per_channel, the data's length and padding.
-    row0 = np.frombuffer(raw0, np.uint8)
-    rows = _gather(buf, starts, size)  # every message whole, in one gather (a gather a field was 5x the calls)
-    same = (np.array_equal(rows[:, :4], np.broadcast_to(row0[:4], (starts.size, 4)))
-            and np.all(rows[:, 12:first_at] == row0[12:first_at])
-            and np.all(rows[:, first_at + 8:data_at] == row0[first_at + 8:data_at]))
-    if not same:
-        return _joined(topic, [_one_block(parser, records[s:s + size]) for s in starts])
-    firsts = np.ascontiguousarray(rows[:, first_at:first_at + 8]).view("<u8")[:, 0].astype(np.int64)
-    data = np.ascontiguousarray(rows[:, data_at:]).view("<f8").reshape(-1, width)
-    return [(topic, firsts, np.full(starts.size, n, np.int64), data, rate, channels)]
+class _RunLayout:
+    """The layout that messages of one topic and one size share, from the first one parsed: where first_index
+    and the samples are, and a template of every other byte (the stamp aside), compared a word at a time."""
+
+    def __init__(self, raw0: bytes, rate, channels, n: int):
+        self.rate, self.channels, self.n, self.width = rate, channels, n, len(channels)
+        size = len(raw0)
+        self.size, self.words = size, -(-size // 8)
+        layout = BlockLayout.of(raw0)
+        self.first_at = layout.first_index_at
+        self.data_at = size - 8 * n * self.width
+        # Everything but the stamp (bytes 4-12), first_index, the samples and the alignment's padding (which a
+        # writer need not zero: rosbags' does not) must be the first message's: the encapsulation, frame id;
+        # rate, channels, units, samples_per_channel and the data's length.
+        keep = np.zeros(8 * self.words, np.uint8)
+        keep[:size] = 0xFF
+        keep[4:12] = 0
+        keep[self.first_at:self.first_at + 8] = 0
+        keep[self.data_at:size] = 0
+        for lo, hi in layout.padding:
+            keep[lo:hi] = 0
+        template = np.zeros(8 * self.words, np.uint8)
+        template[:size] = np.frombuffer(raw0, np.uint8)
+        self.mask = keep.view("<u8")
+        self.template = (template & keep).view("<u8")
+        self._tiled = 0
+
+    def matching(self, rows: np.ndarray) -> int:
+        """How many rows (uint8, of 8 x words bytes) from the first are the template's but for the stamp, index,
+        samples and padding.
+
+        On the rows flattened, against the mask and template tiled to as many rows: a row of 15 words broadcast
+        against them made numpy loop 15 elements at a time (4x slower)."""
+        k = rows.shape[0]
+        if k > self._tiled:
+            self._tiled = max(k, 2 * self._tiled)
+            self._masks, self._templates = np.tile(self.mask, self._tiled), np.tile(self.template, self._tiled)
+        words = rows.reshape(-1).view("<u8")
+        kept = np.bitwise_and(words, self._masks[:words.size])
+        if np.array_equal(kept, self._templates[:words.size]):
+            return k
+        return int(np.argmax(kept != self._templates[:words.size])) // self.words
+
+
+def _same_size_blocks(topic, records, buf, starts, size, parser, layouts: dict) -> list:
+    """k messages of one topic and one size: the topic's first of this size parsed, the others gathered and
+    compared with it (a layout kept per topic and size across chunks: the parse was a quarter of the reading).
+    Where the layout changes within the run, the messages from there on are compared with the first of them."""
+    # every message whole, in one gather (a gather a field was 5x the calls), to a whole number of words: the
+    # last one's few bytes past it are the chunk's next record, or (at its end) read with bytes of their own
+    words = -(-size // 8)
+    if starts[-1] + 8 * words <= buf.size:
+        rows = _gather(buf, starts, 8 * words)
+    else:
+        rows = np.zeros((starts.size, 8 * words), np.uint8)
+        rows[:, :size] = _gather(buf, starts, size)
+    out, at = [], 0
+    while at < starts.size:
+        lay = layouts.get((topic, size))
+        same = 0 if lay is None else lay.matching(rows[at:])
+        if same == 0:  # the topic's first message of this size, or its layout changed here
+            raw0 = bytes(records[starts[at]:starts[at] + size])
+            _first0, rate, channels, n, data0 = parser.parse(raw0)
+            if not channels or data0.size != n * len(channels):  # not a layout to gather: the rest one by one
+                return out + _joined(topic, [_one_block(parser, records[s:s + size]) for s in starts[at:]])
+            lay = layouts[(topic, size)] = _RunLayout(raw0, rate, channels, n)
+            same = lay.matching(rows[at:])  # at least the message it was made of
+        part = rows[at:at + same]
+        firsts = np.ascontiguousarray(part[:, lay.first_at:lay.first_at + 8]).view("<u8")[:, 0].astype(np.int64)
+        data = np.ascontiguousarray(part[:, lay.data_at:size]).view("<f8").reshape(-1, lay.width)
+        out.append((topic, firsts, np.full(same, lay.n, np.int64), data, lay.rate, lay.channels))
+        at += same
+    return out
 
 
 def _joined(topic, blocks) -> list:

@@ -56,6 +56,7 @@ class StreamingWelch:
         self.pending: list = []  # small pieces, joined once a half segment is in (one sample per message is common)
         self.pending_n = 0
         self.prewhiten = int(prewhiten)
+        self.first_sample = 0  #: the record's sample that the first segment starts at (the caller's bookkeeping)
         self._tail = np.zeros(0)  # the last samples, to difference across chunks
 
     def feed(self, x) -> None:
@@ -88,6 +89,38 @@ class StreamingWelch:
             self.averages += n_seg
             buf = buf[n_seg * self.step:]
         self.buffer = buf
+
+    def remove(self, first: "StreamingWelch") -> float:
+        """Take out the segments of ``first``: an estimate fed the same samples that this one was fed first,
+        as far as its own segments reach (a discard that is known only after the pass).  Returns r, the
+        largest bin's power taken out over the power left: the sums left carry a rounding error of about r
+        times the float epsilon, relative (a start-up 1e5 times the settled power in 3 of 200 segments: r of
+        about 1.5e3, an error of 3e-13).
+
+        >>> import numpy as np
+        >>> x = np.random.default_rng(1).standard_normal(5000)
+        >>> whole, head, rest = StreamingWelch(100.0, 256), StreamingWelch(100.0, 256), StreamingWelch(100.0, 256)
+        >>> whole.feed(x); head.feed(x[:3 * 128 + 128]); rest.feed(x[3 * 128:])
+        >>> r = whole.remove(head)
+        >>> (whole.averages, rest.averages, bool(np.allclose(whole.result()[1], rest.result()[1], rtol=1e-12)))
+        (35, 35, True)
+        """
+        for w in (self, first):
+            if w.pending:
+                w._process()
+        if first.nperseg != self.nperseg or first.prewhiten != self.prewhiten or first.averages > self.averages:
+            raise ValueError("remove: the segments taken out must be this estimate's own first segments")
+        self.sum -= first.sum
+        self.sum_undetrended -= first.sum_undetrended
+        self.averages -= first.averages
+        self.samples -= first.averages * self.step
+        if self.averages == 0:  # nothing left: exact zeros, not the rounding of a difference
+            self.sum[:] = 0.0
+            self.sum_undetrended[:] = 0.0
+            return 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = [first.sum / self.sum] + ([first.sum_undetrended / self.sum_undetrended] if self.prewhiten else [])
+        return float(max(np.nanmax(r, initial=0.0) for r in ratio))
 
     def result(self) -> tuple[np.ndarray, np.ndarray]:
         """(f in Hz, one-sided PSD); raises if no whole segment was fed."""

@@ -36,6 +36,7 @@ True
 from __future__ import annotations
 
 import dataclasses
+import functools
 import typing
 from pathlib import Path
 from typing import Literal
@@ -217,6 +218,31 @@ def ground_model(p: GroundParams, config_dir: str | Path = ".") -> GroundModel:
                        p.rayleigh_speed_m_s, "parametric")
 
 
+@functools.lru_cache(maxsize=None)
+def peterson_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(periods in s, NLNM, NHNM in dB re 1 (m/s^2)^2/Hz): the table behind obspy's ``get_nlnm`` and
+    ``get_nhnm``, read from obspy's own file without importing ``obspy.signal`` (whose import took 1.0 s of
+    an ``etiso analyze``).  ``tests/models/test_ground.py`` holds it to obspy's functions."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("obspy")  # the package's place, not its import
+    if spec is None or not spec.submodule_search_locations:
+        raise ImportError("Peterson's NLNM and NHNM are read from obspy's tables: pip install obspy")
+    path = Path(list(spec.submodule_search_locations)[0]) / "signal" / "data" / "noise_models.npz"
+    with np.load(path) as data:
+        return data["model_periods"].copy(), data["low_noise"].copy(), data["high_noise"].copy()
+
+
+def _nlnm():
+    periods, low, _high = peterson_tables()
+    return periods, low
+
+
+def _nhnm():
+    periods, _low, high = peterson_tables()
+    return periods, high
+
+
 def _peterson(getter) -> tuple[np.ndarray, np.ndarray]:
     """(frequency, acceleration PSD in dB re 1 (m/s^2)^2/Hz) of one of Peterson's models, ascending."""
     periods, db = getter()
@@ -228,10 +254,8 @@ def _peterson(getter) -> tuple[np.ndarray, np.ndarray]:
 def nlnm_displacement_asd(f_hz) -> np.ndarray:
     """Peterson's NLNM as displacement ASD, m/sqrt(Hz), defined everywhere: beyond obspy's table (1e-5 to
     10 Hz) its end accelerations are held."""
-    from obspy.signal.spectral_estimation import get_nlnm
-
     f = np.asarray(f_hz, dtype=float)
-    fr, acc_db = _peterson(get_nlnm)
+    fr, acc_db = _peterson(_nlnm)
     return np.sqrt(10 ** (np.interp(np.log(f), np.log(fr), acc_db) / 10)) / (2 * np.pi * f) ** 2
 
 
@@ -241,11 +265,9 @@ def peterson_displacement_asd(f_hz) -> tuple[np.ndarray, np.ndarray]:
     obspy tabulates them for periods 0.1 s to 1e5 s, so outside 1e-5-10 Hz
     the result is NaN.
     """
-    from obspy.signal.spectral_estimation import get_nhnm, get_nlnm
-
     f = np.asarray(f_hz, dtype=float)
     out = []
-    for getter in (get_nlnm, get_nhnm):
+    for getter in (_nlnm, _nhnm):
         fr, acc_db = _peterson(getter)
         vals = np.interp(np.log(f), np.log(fr), acc_db, left=np.nan, right=np.nan)
         out.append(np.sqrt(10 ** (vals / 10)) / (2 * np.pi * f) ** 2)

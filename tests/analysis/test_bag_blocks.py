@@ -45,10 +45,15 @@ def _messages(store, rng):
     return out
 
 
-def test_the_vectorised_reader_equals_rosbags_message_for_message(tmp_path):
+def test_the_vectorised_reader_equals_rosbags_message_for_message(tmp_path, monkeypatch):
     from rosbags.rosbag2 import Reader
 
+    from offline_opt.analysis import bag_io
     from offline_opt.analysis.bag_io import stream_sample_blocks, typestore_with_schema
+
+    parsed = []  # the messages parsed one at a time: after a change of layout too, the runs are gathered
+    one_block = bag_io._one_block
+    monkeypatch.setattr(bag_io, "_one_block", lambda parser, raw: parsed.append(1) or one_block(parser, raw))
 
     store = typestore_with_schema()
     bag = tmp_path / "bag"
@@ -73,3 +78,4 @@ def test_the_vectorised_reader_equals_rosbags_message_for_message(tmp_path):
         for g, e in zip(got[topic], expected[topic]):
             assert g[0] == e[0] and g[1] == e[1] and np.array_equal(g[2], e[2]) and g[3] == e[3], (topic, g[0])
     assert batches < 0.1 * sum(len(v) for v in expected.values())  # batched, not one message at a time
+    assert len(parsed) < 0.02 * sum(len(v) for v in expected.values()), len(parsed)

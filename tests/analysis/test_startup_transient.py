@@ -79,3 +79,37 @@ def test_a_record_loud_to_its_middle_is_refused_as_too_short(tmp_path):
     _write_platform_bag(tmp_path / "bag", loud + np.random.default_rng(2).standard_normal(loud.shape))
     with pytest.raises(ConfigError, match="too short to see the start-up end"):
         measured_startup_s(tmp_path / "bag")
+
+
+def test_one_pass_with_the_start_up_taken_out_after_is_a_pass_from_its_first_segment(transient_bag):
+    """etiso analyze's one pass: Welch from the modes' rule (10 s here, off the 8 s windows' grid), the start-up's
+    end measured on the way, then the segments that start before it taken out (read again from the bag's
+    start).  The result is the Welch estimate of a pass from the first segment at or after the measured end."""
+    from offline_opt.analysis.analyze import (PLATFORM, StartupMeter, drop_first_segments, measured_startup_s,
+                                              startup_end_s, stream_bag)
+
+    meter = StartupMeter()
+    welch, fs, _counts, _ = stream_bag(transient_bag, 2048, 10.0, startup=meter)
+    end = startup_end_s(transient_bag, meter)
+    assert (end, meter.length_s) == measured_startup_s(transient_bag)
+    ratio = drop_first_segments(transient_bag, welch, int(round(end * fs)))
+    start = welch[PLATFORM]["theta"].first_sample
+    assert (start - 10 * FS) % 1024 == 0 and end * FS <= start < end * FS + 1024  # the pass's grid, from 10 s
+    assert ratio > 1e3  # the ring taken out was far louder than the noise left (a difference, not a sum)
+    reference, *_ = stream_bag(transient_bag, 2048, start / FS)
+    for ch in ("x", "theta"):
+        ours, theirs = welch[PLATFORM][ch], reference[PLATFORM][ch]
+        assert ours.averages == theirs.averages
+        assert np.allclose(ours.result()[1], theirs.result()[1], rtol=1e-9, atol=0), ch
+
+
+def test_the_meter_fed_in_pieces_is_the_spreads_of_the_whole_record():
+    from offline_opt.analysis.analyze import StartupMeter, window_spreads
+
+    x = np.random.default_rng(5).standard_normal((100_000, 2))
+    meter = StartupMeter(window_s=1.0)  # 16 samples a window at 16 Hz: the meter folds every 64 windows
+    cuts = np.sort(np.random.default_rng(6).integers(0, x.shape[0], 40))
+    for part in np.split(x, cuts):
+        meter.feed(part, 16.0)
+    assert np.array_equal(meter.spreads(), window_spreads(x, 16.0, 1.0))
+    assert meter.length_s == x.shape[0] / 16.0

@@ -35,6 +35,17 @@ def test_peterson_conversion_matches_the_anchor_table():
         assert nhnm[i] == pytest.approx(ANCHORS[fi][1], rel=0.03)
 
 
+def test_the_peterson_tables_are_obspys():
+    """The tables read from obspy's file (without importing obspy.signal) are what its functions return."""
+    from obspy.signal.spectral_estimation import get_nhnm, get_nlnm
+
+    from offline_opt.models.ground import peterson_tables
+
+    periods, low, high = peterson_tables()
+    for (p, db), ours in ((get_nlnm(), low), (get_nhnm(), high)):
+        assert np.array_equal(p, periods) and np.array_equal(db, ours)
+
+
 @pytest.mark.parametrize("site", ["sos_enattos", "terziet"])
 def test_a_site_is_its_public_file_with_the_asd_the_square_root_of_its_psd(site):
     """Unsmoothed, the site model is the file at its points: the ASD is sqrt(PSD) (the files hold m^2/Hz)."""
