@@ -52,6 +52,7 @@ def main() -> int:
     ap.add_argument("--skip-realtime", action="store_true")
     ap.add_argument("--skip-lockstep", action="store_true")
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--profile-out", default="", help="with --profile: write the whole profile to this file")
     ap.add_argument("--rt-priority", type=int, help="SCHED_FIFO priority for the realtime runs (refused: said, run on)")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
@@ -150,6 +151,9 @@ def main() -> int:
         prof.disable()
         print("profile of a composed lockstep run (top 20 by own time):")
         pstats.Stats(prof).sort_stats("tottime").print_stats(20)
+        if args.profile_out:
+            prof.dump_stats(args.profile_out)
+            print(f"the whole profile: {args.profile_out} (pstats)")
     return 0
 
 
