@@ -5,6 +5,7 @@ import os
 import signal
 import sys
 import threading
+import time
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -45,6 +46,26 @@ def fill_block(m, index: int, fs: float, values, n: int = 1):
     return m
 
 
+class OutsideSubscribers:
+    """Whether a DDS subscriber outside the process is matched to ``pub`` (in-process subscribers have no DDS
+    subscription), asked of DDS at most every ``every_s`` seconds: the question cost 2 us, four times a sample
+    of a composed lockstep run.  The first call asks, so a subscriber that a run awaits before its first
+    sample gets every message; one matched during a run gets them from at most ``every_s`` after.
+    """
+
+    __slots__ = ("pub", "every_s", "_matched", "_asked")
+
+    def __init__(self, pub, every_s: float = 0.01):
+        self.pub, self.every_s = pub, every_s
+        self._matched, self._asked = False, -float("inf")
+
+    def __call__(self) -> bool:
+        now = time.perf_counter()
+        if now - self._asked >= self.every_s:
+            self._matched, self._asked = self.pub.get_subscription_count() > 0, now
+        return self._matched
+
+
 class BlockPublisher:
     """A publisher of SampleBlocks with fixed channels and units, one reused message.
 
@@ -66,6 +87,7 @@ class BlockPublisher:
         bus = intra_process.current()
         self.bus = bus if bus is not None and bus.carries(topic) else None
         if self.bus is not None:
+            self._outside = OutsideSubscribers(self.pub)
             self._encoder = cdr.BlockEncoder(frame_id, channels, units, self.fs)
             self._pool: list = []
             self._new_block = lambda: intra_process.LocalBlock(channels, units, self.fs, frame_id)
@@ -73,7 +95,7 @@ class BlockPublisher:
 
     def publish(self, index: int, values, n: int = 1) -> None:
         bus = self.bus
-        if bus is None or self.pub.get_subscription_count():  # in-process, the count is of outside subscribers
+        if bus is None or self._outside():
             self.pub.publish(fill_block(self.msg, index, self.fs, values, n))
         if bus is None:
             return
@@ -97,9 +119,10 @@ class Publisher:
         self.topic = topic
         bus = intra_process.current()
         self.bus = bus if bus is not None and bus.carries(topic) else None
+        self._outside = OutsideSubscribers(self.pub)
 
     def publish(self, msg) -> None:
-        if self.bus is None or self.pub.get_subscription_count():
+        if self.bus is None or self._outside():
             self.pub.publish(msg)
         if self.bus is not None:
             from rclpy.serialization import serialize_message
@@ -120,9 +143,12 @@ def subscribe(node, msg_type, topic: str, callback, qos=DATA_QOS, raw: bool = Fa
 
 def block_samples(msg):
     """[(index, (values per channel)), ...] of a SampleBlock."""
-    n_ch = len(msg.channels)
     data = msg.data
-    return [(msg.first_index + i, tuple(data[i * n_ch:(i + 1) * n_ch])) for i in range(msg.samples_per_channel)]
+    n = msg.samples_per_channel
+    if n == 1 and len(data) == len(msg.channels):  # the loop's messages: one sample each, six a sample of a run
+        return [(msg.first_index, tuple(data))]
+    n_ch = len(msg.channels)
+    return [(msg.first_index + i, tuple(data[i * n_ch:(i + 1) * n_ch])) for i in range(n)]
 
 
 #: Set by SIGINT or SIGTERM once :func:`init_ros` has run; holds the signal's number.

@@ -61,6 +61,7 @@ class Controller(LifecycleNode):
                       topics["x"]: ((2, "x"),), topics["theta"]: ((3, "theta"),)}
         if topics["x"] == topics["theta"]:
             self.slots[topics["x"]] = ((2, "x"), (3, "theta"))
+        self._picks: dict = {}  #: topic -> (its blocks' channels, (input, channel's place or None) per slot)
         qos = common.EXTERNAL_QOS if self.p["external_inputs"] else common.DATA_QOS
         for topic in self.slots:
             common.subscribe(self, SampleBlock, topic, lambda m, t=topic: self.on_sensor(t, m), qos)
@@ -108,11 +109,15 @@ class Controller(LifecycleNode):
 
     # -- data ------------------------------------------------------------------------------------
     def on_sensor(self, topic: str, msg) -> None:
-        names = list(msg.channels)
+        names = tuple(msg.channels)
         if topic not in self.units_checked and self.core is not None:
-            if not self._units_agree(topic, names, list(msg.units)):
+            if not self._units_agree(topic, list(names), list(msg.units)):
                 return
             self.units_checked.add(topic)
+        picks = self._picks.get(topic)
+        if picks is None or picks[0] != names:  # where each input is in this topic's blocks, once a layout
+            picks = self._picks[topic] = (names, tuple((pos, names.index(ch) if ch in names else None)
+                                                       for pos, ch in self.slots[topic]))
         for i, values in common.block_samples(msg):
             last = self.last_index.get(topic, -1)
             if i == last or (i < self.k):
@@ -125,8 +130,8 @@ class Controller(LifecycleNode):
                 self.index_gaps += i - last - 1
             self.last_index[topic] = max(i, last)
             slot = self.inputs.setdefault(i, {})
-            for pos, ch in self.slots[topic]:
-                slot[pos] = values[names.index(ch)] if ch in names else float("nan")
+            for pos, at in picks[1]:
+                slot[pos] = values[at] if at is not None else float("nan")
         self.run()
 
     def _units_agree(self, topic: str, names, units) -> bool:

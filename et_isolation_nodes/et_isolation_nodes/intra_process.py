@@ -6,9 +6,11 @@ object: most of a lockstep step's cost).  With a :class:`Bus` installed
 (:func:`installed`), :func:`subscribe` registers a callback on the bus for the
 topics it carries, and :class:`BlockPublisher` / :class:`Publisher` call those
 callbacks with the message object itself.  They publish on DDS as well only
-while a subscriber outside the process is matched (``get_subscription_count``:
-the in-process subscribers have no DDS subscription), so an outside listener
-still sees every message from the moment it is matched.
+while a subscriber outside the process is matched (``get_subscription_count``,
+asked at most every 10 ms: the in-process subscribers have no DDS
+subscription; :class:`~.common.OutsideSubscribers`), so an outside listener
+sees every message from at most 10 ms after it is matched, and every message
+of a run that awaits it (``--await-subscriber``).
 
 Delivery is breadth-first through one queue: a callback that publishes (the
 plant's output, which the sensors turn into the controller's inputs, whose

@@ -117,10 +117,12 @@ class Recorder(Node):
         nsec = int.from_bytes(raw[8:12], "little")
         append_message(self.writer, self.connections[topic], sec * 1_000_000_000 + nsec, raw)
         if canonical is not None:
-            self.counts[topic] = first + n  # samples written so far on this topic
-            done = min(self.counts.values()) - 1
-            if done >= self._reported + 256 or (done == self.samples - 1 and done > self._reported):
-                self.report(done)  # the last sample at once: the runner waits for it to end the run
+            written = self.counts[topic] = first + n  # samples written so far on this topic
+            # what every topic has written is at most this topic's: the minimum only when that may report
+            if written - 1 >= self._reported + 256 or written >= self.samples > 0:
+                done = min(self.counts.values()) - 1
+                if done >= self._reported + 256 or (done == self.samples - 1 and done > self._reported):
+                    self.report(done)  # the last sample at once: the runner waits for it to end the run
 
     def _new_samples_only(self, raw: bytes, written: int) -> bytes:
         """The block from sample ``written`` on: index, stamp, count and data cut; serialised by rosbags (zero
@@ -180,19 +182,26 @@ def append_message(writer, connection, timestamp: int, data: bytes) -> None:
     """
     storage = writer.storage
     cid = connection.id
-    storage.message_start_time = min(timestamp, storage.message_start_time)
-    storage.message_end_time = max(timestamp, storage.message_end_time)
+    # comparisons, not min() and max(): twelve builtin calls a sample of a lockstep run
+    if timestamp < storage.message_start_time:
+        storage.message_start_time = timestamp
+    if timestamp > storage.message_end_time:
+        storage.message_end_time = timestamp
     storage.channel_stats[cid] += 1
     chunk = storage.chunk
-    chunk.message_start_time = min(timestamp, chunk.message_start_time)
-    chunk.message_end_time = max(timestamp, chunk.message_end_time)
+    if timestamp < chunk.message_start_time:
+        chunk.message_start_time = timestamp
+    if timestamp > chunk.message_end_time:
+        chunk.message_end_time = timestamp
     bio = chunk.bio
     chunk.msgs[cid].extend((timestamp, bio.tell()))  # flat (log time, offset) pairs: see adopt_chunk
     bio.write(_MESSAGE_HEAD.pack(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
     bio.write(data)
     writer.counts[cid] += 1
-    writer.min_timestamp = min(timestamp, writer.min_timestamp)
-    writer.max_timestamp = max(timestamp, writer.max_timestamp)
+    if timestamp < writer.min_timestamp:
+        writer.min_timestamp = timestamp
+    if timestamp > writer.max_timestamp:
+        writer.max_timestamp = timestamp
     if bio.tell() > 2**20:
         close_chunk(storage)
 

@@ -186,16 +186,26 @@ class BlockEncoder:
         out += bytes(4)
         pad(8)
         self.head = bytes(out)
+        # the fixed bytes between the variable fields, for one pack a block (a copy of the head and four
+        # pack_into calls were 2.5 us a message, four messages a sample of a lockstep run)
+        self._between = (self.head[:_BASE], self.head[_BASE + 8:self.first_index_at],
+                         self.head[self.first_index_at + 8:self.samples_at])
+        self._tail = self.head[self.count_at + 4:]
+        self._structs: dict[int, struct.Struct] = {}
+
+    def _struct(self, values: int) -> struct.Struct:
+        lead, frame, middle = self._between
+        s = self._structs[values] = struct.Struct(f"<{len(lead)}siI{len(frame)}sQ{len(middle)}sII{len(self._tail)}s"
+                                                  f"{values}d")
+        return s
 
     def encode(self, first_index: int, stamp_ns: int, samples_per_channel: int, data) -> bytes:
         """The bytes of one block (``data`` sample-major, as in the message)."""
-        head = bytearray(self.head)
+        values = len(data)
+        s = self._structs.get(values) or self._struct(values)
         sec, nsec = divmod(stamp_ns, 1_000_000_000)
-        struct.pack_into("<iI", head, _BASE, sec, nsec)
-        struct.pack_into("<Q", head, self.first_index_at, first_index)
-        struct.pack_into("<I", head, self.samples_at, samples_per_channel)
-        struct.pack_into("<I", head, self.count_at, len(data))
-        return bytes(head) + struct.pack(f"<{len(data)}d", *data)
+        lead, frame, middle = self._between
+        return s.pack(lead, sec, nsec, frame, first_index, middle, samples_per_channel, values, self._tail, *data)
 
 
 def stamp_of(index: int, fs: float) -> int:

@@ -45,6 +45,30 @@ def test_the_encoder_writes_what_rmw_serialises_with_the_padding_zeroed(frame_id
     assert (back.header.stamp.sec, back.header.stamp.nanosec) == (msg.header.stamp.sec, msg.header.stamp.nanosec)
 
 
+def test_dds_is_asked_for_outside_subscribers_at_the_first_publish_and_then_at_most_every_period(monkeypatch):
+    from et_isolation_nodes import common
+
+    class Pub:
+        asked = 0
+        count = 0
+
+        def get_subscription_count(self):
+            self.asked += 1
+            return self.count
+
+    now = [100.0]
+    monkeypatch.setattr(common.time, "perf_counter", lambda: now[0])
+    pub = Pub()
+    outside = common.OutsideSubscribers(pub, every_s=0.01)
+    pub.count = 1  # matched before the first publish (a run that awaits it): that publish goes on DDS
+    assert outside() and pub.asked == 1
+    pub.count = 0
+    now[0] += 0.005
+    assert outside() and pub.asked == 1  # within the period: the answer kept
+    now[0] += 0.006
+    assert not outside() and pub.asked == 2
+
+
 def test_the_raw_subscribers_come_after_the_chain_in_publishing_order():
     """The recorder (raw) is off the command's path: every plain callback of a chain first, then the raw ones."""
     from et_isolation_nodes.intra_process import Bus
