@@ -2,12 +2,15 @@
 
 Run:  .venv/bin/python benchmarks/graph.py [--config omnisens] [--lockstep-s 20] [--realtime-s 30] [--repeats 3]
                                           [--pairs 5] [--sweep] [--chain] [--skip-realtime] [--skip-lockstep]
-                                          [--profile] [--rt-priority N]
+                                          [--profile [--profile-out F]] [--rt-priority N]
+                                          [--shared-process] [--cpus C]
 
 * lockstep: sim-seconds per wall-second at 1024 Hz (median of --repeats runs),
   composed with in-process delivery, composed with every message on DDS (the
   ratio of the two in one run), and with --processes; goals >= 10x composed,
-  >= 3x with --processes.
+  >= 3x with --processes.  Each run is an ``etiso sim --json`` of its own, as a user runs it
+  (``--shared-process``: all in this process, as the benchmark ran them before 2026-12-18, when the
+  second and third were the slower); ``--cpus C``: their CPU affinity, as ``etiso sim --cpus``.
 * realtime, paired (issue 25): ``--pairs`` rounds of the bare periodic loop (benchmarks/floors.py: C,
   sleeping to absolute deadlines, doing nothing) for --realtime-s at the rate, then the graph for
   --realtime-s at that rate: composed at 1024 Hz, --processes at 512 Hz.  Each round's figure is the graph's
@@ -20,7 +23,8 @@ Run:  .venv/bin/python benchmarks/graph.py [--config omnisens] [--lockstep-s 20]
   each topic, timed on the bus (mean us a sample), and the recorder's encoding.
 * --rt-priority N: every realtime run asks for SCHED_FIFO at N (the policy it got is printed); lockstep
   runs do not (a busy SCHED_FIFO loop starves the threads it waits on).
-* --profile: where a composed lockstep run's time goes (cProfile, top 20 by own time).
+* --profile: where a composed lockstep run's time goes (cProfile, top 20 by own time; --profile-out F keeps
+  the whole profile for pstats).
 
 Every run prints the machine (CPU model, cores, kernel) first.  The filters are each configuration's
 nominal design (offline_opt.export.nominal), so the benchmark does not depend on an optimiser run.
@@ -31,6 +35,7 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import warnings
@@ -54,6 +59,9 @@ def main() -> int:
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--profile-out", default="", help="with --profile: write the whole profile to this file")
     ap.add_argument("--rt-priority", type=int, help="SCHED_FIFO priority for the realtime runs (refused: said, run on)")
+    ap.add_argument("--shared-process", action="store_true",
+                    help="the lockstep runs one after the other in this process (default: each its own `etiso sim`)")
+    ap.add_argument("--cpus", default="", help="the lockstep runs' CPU affinity, as `etiso sim --cpus` (e.g. 1)")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -77,6 +85,19 @@ def main() -> int:
         fs = kw.pop("fs", 1024.0)
         return run_sim(args.config, str(filters_at(fs)), fs=fs, seed=0, bag=str(tmp / f"bag{next(counter)}"), **kw)
 
+    def run_fresh(duration, intra_process=True, processes=False):
+        """One lockstep run as a user starts it: `etiso sim --json` in a process of its own.  In one process,
+        the second and third runs were 20 % slower than the first (8.0x against 10.5x, 2026-12-18)."""
+        cmd = [sys.executable, "-m", "offline_opt.cli", "sim", args.config, "--filters", str(filters_at(1024.0)),
+               "--duration", str(duration), "--fs", "1024", "--seed", "0", "--bag", str(tmp / f"bag{next(counter)}"),
+               "--json", *(["--no-intra-process"] if not intra_process else []),
+               *(["--processes"] if processes else []), *(["--cpus", args.cpus] if args.cpus else [])]
+        res = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
+        if res.returncode != 0:
+            raise SystemExit(f"etiso sim failed:\n{res.stderr[-3000:]}")
+        lines = res.stdout.splitlines()
+        return json.loads("\n".join(lines[lines.index("{"):]))
+
     print(f"graph benchmark, {args.config}, nominal filters; {machine_line()}; "
           f"rt-priority {args.rt_priority or 'not asked'}", flush=True)
     lockstep = {"composed": ({"intra_process": True}, "composed, in-process delivery", 10, 30),
@@ -84,10 +105,13 @@ def main() -> int:
                 "processes": ({"processes": True}, "--processes", 3, 5)}
     for key in (() if args.skip_lockstep else lockstep):
         kw, label, goal, moon = lockstep[key]
-        speeds = [run(duration=args.lockstep_s, **kw)["speed_sim_per_wall"]
+        one = run if args.shared_process else run_fresh
+        speeds = [one(duration=args.lockstep_s, **kw)["speed_sim_per_wall"]
                   for _ in range(args.repeats)]
         target = f"goal >= {goal}x, moonshot >= {moon}x" if goal else "the old path, for the ratio"
-        print(f"lockstep 1024 Hz {label}: median {statistics.median(speeds):.2f}x real time "
+        how = ("one process for all runs" if args.shared_process else "each run its own `etiso sim`") + (
+            f", CPUs {args.cpus}" if args.cpus else "")
+        print(f"lockstep 1024 Hz {label} ({how}): median {statistics.median(speeds):.2f}x real time "
               f"(runs: {', '.join(f'{s:.2f}' for s in speeds)}; {target})", flush=True)
     def realtime(fs, processes):
         try:
