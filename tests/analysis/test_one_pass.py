@@ -8,16 +8,24 @@ FS, SECONDS = 1024.0, 200.0
 
 
 @pytest.fixture(scope="module")
-def ringing_bag(tmp_path_factory, nominal_filters):
-    """The platform's motion: white noise, and on x a 0.5 Hz ring 1e4 times louder that decays in 5 s."""
+def ringing_bag(tmp_path_factory):
+    """The platform's motion: white noise, and on x a 0.5 Hz ring 1e4 times louder that decays in 5 s; the
+    OmniSens nominal filters (OmniSens alone: the session's nominal_filters fixture also designs BRS-T360, 30 s
+    more on a fast-tier worker that no other test of it needs)."""
+    import json
+
+    from offline_opt.export.nominal import nominal_filters_document
     from tests.analysis.synthetic_bags import write_blocks_bag
 
     rng = np.random.default_rng(3)
     t = np.arange(int(SECONDS * FS)) / FS
     motion = rng.standard_normal((t.size, 2)) * [1e-10, 1e-11]
     motion[:, 0] += 1e-6 * np.exp(-t / 5.0) * np.sin(2 * np.pi * 0.5 * t)
-    bag = tmp_path_factory.mktemp("ringing") / "bag"
-    run = {"config": "omnisens", "filters": str(nominal_filters["omnisens"]), "fs_hz": FS}
+    d = tmp_path_factory.mktemp("ringing")
+    filters = d / "filters.json"
+    filters.write_text(json.dumps(nominal_filters_document("omnisens", FS)))
+    bag = d / "bag"
+    run = {"config": "omnisens", "filters": str(filters), "fs_hz": FS}
     write_blocks_bag(bag, {"/platform/motion": (("x", "theta"), ("m", "rad"), motion)}, run, fs=FS)
     return bag
 
