@@ -6,6 +6,10 @@ import pytest
 
 FS, SECONDS = 1024.0, 200.0
 
+#: the nominal design's fits and design are 13 s on a fast-tier worker that needs them for this alone: make test
+#: runs it (the one pass's arithmetic is in the fast tier: tests/analysis/test_startup_transient.py)
+pytestmark = pytest.mark.full
+
 
 @pytest.fixture(scope="module")
 def ringing_bag(tmp_path_factory):
