@@ -76,6 +76,10 @@ class StateSpace:
         # Stacked solves, a block of frequencies at a time: numpy's solve runs LAPACK's gesv on each matrix of a
         # stack as it does on one (16384 frequencies of a 20-state system: 0.64 s one by one, the Python calls).
         eye = np.eye(self.nstates)
+        if f.size <= 8:  # a few points (a margin's search asks for one at a time): the stack's set-up costs more
+            for i, fi in enumerate(f):
+                out[:, :, i] = self.C @ np.linalg.solve(2j * np.pi * fi * eye - self.A, self.B) + self.D
+            return out
         block = max(1, 2**21 // (self.nstates * self.nstates))  # 32 MiB of complex matrices at most
         for lo in range(0, f.size, block):
             s = 2j * np.pi * f[lo:lo + block]
