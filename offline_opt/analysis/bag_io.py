@@ -393,7 +393,7 @@ def _gather(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
     return windows[starts]
 
 
-def _chunk_sample_blocks(body, index, wanted, known, topics, parser, path, layouts=None):
+def _chunk_sample_blocks(body, index, wanted, known, topics, parser, path, layouts: dict):
     """One chunk's blocks, per topic; with its index, vectorised by message size."""
     if not index or any(cid not in known for cid in index):  # no index, or a channel defined in the chunk
         batches: dict[str, list] = {}
@@ -417,8 +417,7 @@ def _chunk_sample_blocks(body, index, wanted, known, topics, parser, path, layou
         starts = offsets + 9 + 22  # opcode, length; channel id, sequence, log and publish time
         runs = np.flatnonzero(np.diff(lengths)) + 1
         for lo, hi in zip(np.r_[0, runs], np.r_[runs, offsets.size]):  # runs of one size, in file order
-            yield from _same_size_blocks(topic, records, buf, starts[lo:hi], int(lengths[lo]) - 22, parser,
-                                         {} if layouts is None else layouts)
+            yield from _same_size_blocks(topic, records, buf, starts[lo:hi], int(lengths[lo]) - 22, parser, layouts)
 
 
 class _RunLayout:
@@ -428,7 +427,7 @@ class _RunLayout:
     def __init__(self, raw0: bytes, rate, channels, n: int):
         self.rate, self.channels, self.n, self.width = rate, channels, n, len(channels)
         size = len(raw0)
-        self.size, self.words = size, -(-size // 8)
+        self.words = -(-size // 8)
         layout = BlockLayout.of(raw0)
         self.first_at = layout.first_index_at
         self.data_at = size - 8 * n * self.width
