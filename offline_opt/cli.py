@@ -195,6 +195,10 @@ def _cmd_optimize(args) -> int:
         print(f"  high-frequency rule, {hf['from_hz']:g}-{hf['to_hz']:g} Hz in 1/3-octave bands: closed / open loop at "
               f"most {hf['worst']['x']:.3f} (x), {hf['worst']['theta']:.3f} (theta), bound {hf['bound']:g}; the paper's "
               f"weight's cost {s['h2_cost_paper_weight']:.5g}")
+    lf = s.get("low_frequency_rule")
+    if lf:
+        print(f"  low-frequency rule, {lf['from_hz']:g}-{lf['to_hz']:g} Hz in 1/3-octave bands: closed / open loop at "
+              f"most {lf['worst']['x']:.3f} (x), {lf['worst']['theta']:.3f} (theta), bound {lf['bound']:g}")
     for path in s["written"]:
         print(f"  wrote {path}")
     return 0

@@ -103,10 +103,19 @@ class FitParams:
     #: top: the high-frequency rule compares the closed with the open loop up to the node's Nyquist, and a fit
     #: that extrapolates its last slope there overstates the ground (the weights stay on band_hz)
     noise_top_hz: float = 512.0
+    #: and down to here (0: band_hz[0]): the low-frequency rule compares the closed with the open loop below the
+    #: design band, where a fit made from band_hz[0] up says nothing of the noises
+    noise_bottom_hz: float = 0.0
     sources: Sources = Sources()
     DEFAULT_SOURCES: typing.ClassVar[dict] = {
         "noise_top_hz": "assumed: the default, the Nyquist frequency of the node's 1024 Hz (docs/optimiser.md, "
-                        "The noise fits up to Nyquist)"}
+                        "The noise fits up to Nyquist)",
+        "noise_bottom_hz": "assumed: the default, 0: the noise fits start at band_hz[0]"}
+
+    @property
+    def noise_band_hz(self) -> tuple[float, float]:
+        """The band the ground and sensor-noise colourings are fitted over (Hz)."""
+        return (self.noise_bottom_hz or self.band_hz[0], self.noise_top_hz)
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "target_db", "max_order", "per_decade", "tilt_eps_hz", "g_tilt")
@@ -118,6 +127,9 @@ class FitParams:
                               f"got {self.noise_top_hz:g}")
         if not self.tilt_eps_hz < lo / 10:
             raise ConfigError(f"{where}: {prefix}.tilt_eps_hz: must be at least a decade below band_hz[0]")
+        if not (self.noise_bottom_hz == 0 or 10 * self.tilt_eps_hz <= self.noise_bottom_hz <= lo):
+            raise ConfigError(f"{where}: {prefix}.noise_bottom_hz: must be 0 (band_hz[0]) or from 10 tilt_eps_hz "
+                              f"({10 * self.tilt_eps_hz:g}) to band_hz[0] ({lo:g}), got {self.noise_bottom_hz:g}")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -163,10 +175,20 @@ class SynthesisParams:
     #: loop's in every 1/3-octave band from high_frequency_from_hz to the node's Nyquist frequency (0: off)
     high_frequency_ratio: float = 0.0
     high_frequency_from_hz: float = 10.0
+    #: the same rule below the design band, where the cost does not look: the closed loop's x and theta at most
+    #: this times the open loop's in every 1/3-octave band from low_frequency_from_hz to low_frequency_to_hz
+    #: (0: off; the fits' noise_bottom_hz must reach low_frequency_from_hz)
+    low_frequency_ratio: float = 0.0
+    low_frequency_from_hz: float = 1.0e-3
+    low_frequency_to_hz: float = 1.0e-2
     sources: Sources = Sources()
     DEFAULT_SOURCES: typing.ClassVar[dict] = {
         "high_frequency_ratio": "assumed: the default, 0: no high-frequency rule",
-        "high_frequency_from_hz": "assumed: the default, 10 Hz (used only with a high_frequency_ratio)"}
+        "high_frequency_from_hz": "assumed: the default, 10 Hz (used only with a high_frequency_ratio)",
+        "low_frequency_ratio": "assumed: the default, 0: no low-frequency rule",
+        "low_frequency_from_hz": "assumed: the default, 1 mHz (used only with a low_frequency_ratio)",
+        "low_frequency_to_hz": "assumed: the default, 10 mHz, the design band's bottom (used only with a "
+                               "low_frequency_ratio)"}
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "gamma_theta", "stability_margin", "max_iter")
@@ -181,6 +203,11 @@ class SynthesisParams:
         if not (self.high_frequency_ratio == 0 or self.high_frequency_ratio >= 1):
             raise ConfigError(f"{where}: {prefix}.high_frequency_ratio: must be 0 (off) or >= 1, got {self.high_frequency_ratio}")
         require_positive(where, prefix, self, "high_frequency_from_hz")
+        if not (self.low_frequency_ratio == 0 or self.low_frequency_ratio >= 1):
+            raise ConfigError(f"{where}: {prefix}.low_frequency_ratio: must be 0 (off) or >= 1, got {self.low_frequency_ratio}")
+        if not 0 < self.low_frequency_from_hz < self.low_frequency_to_hz:
+            raise ConfigError(f"{where}: {prefix}.low_frequency_from_hz: needs 0 < low_frequency_from_hz < "
+                              f"low_frequency_to_hz, got {self.low_frequency_from_hz:g} and {self.low_frequency_to_hz:g}")
         if not 0 <= self.min_damping < 1:
             raise ConfigError(f"{where}: {prefix}.min_damping: must be in [0, 1), got {self.min_damping}")
 
@@ -247,6 +274,11 @@ def load_configuration(name_or_path: str) -> Configuration:
     if "path" in data:  # set here, not by the file (``extends`` is taken out by _extended)
         raise ConfigError(f"{path}: path: unknown key")
     cfg = load_mapping(Configuration, data, where=str(path))
+    sp = cfg.synthesis
+    if sp.low_frequency_ratio > 0 and cfg.fit.noise_band_hz[0] > sp.low_frequency_from_hz * (1 + 1e-9):
+        raise ConfigError(f"{path}: fit.noise_bottom_hz: the low-frequency rule looks from "
+                          f"synthesis.low_frequency_from_hz ({sp.low_frequency_from_hz:g} Hz), the noise fits start at "
+                          f"{cfg.fit.noise_band_hz[0]:g} Hz: set noise_bottom_hz to at most that")
     ground_model(cfg.ground, path.parent)  # the ground's files (a site's, an asd_file) read and checked now
     if cfg.sensors.noise_files is not None:  # and the measured noises'
         from .noise_files import read_noise_file

@@ -339,7 +339,8 @@ def fit_specs(cfg: Configuration) -> list:
     # The noises up to the node's Nyquist: beyond the design band the ground falls faster than its fit's last
     # slope (the g_x fit to 100 Hz was 2.7x high at 200 Hz and 15x at 512 Hz), and the high-frequency rule,
     # closed against open loop up to fs/2, would then pass on the design plant and fail in the bag.
-    noise_kw = dict(kw, band_hz=(fp.band_hz[0], fp.noise_top_hz))
+    # Down to noise_bottom_hz where a low-frequency rule looks below the band.
+    noise_kw = dict(kw, band_hz=fp.noise_band_hz)
     specs = [FitSpec("g_x", lambda f: NM * nm.ground("x", f), noise_kw),
              FitSpec("g_theta", lambda f: NM * nm.ground("theta", f), noise_kw)]
     for loop in ("theta", "x"):

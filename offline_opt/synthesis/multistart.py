@@ -8,6 +8,7 @@ Each start is a local optimisation of the frequency-grid problem
                coupled ISI's cross terms close) <= -margin
                |1 / (1 + K p)| <= max_sensitivity on each SISO loop
                closed / open loop <= high_frequency_ratio in every 1/3-octave band above 10 Hz
+               (and, if set, <= low_frequency_ratio in every 1/3-octave band below the design band)
 
 (the H-infinity constraint discretised on a grid that is dense around the
 platform modes, the paper's constraint set K of Sec. 3), solved by SLSQP
@@ -204,6 +205,7 @@ class StartResult:
     polished: bool = False
     #: the worst closed/open band RMS of the high-frequency rule on the design grid (nan: no rule)
     hf_ratio: float = float("nan")
+    lf_ratio: float = float("nan")  #: the same of the low-frequency rule (nan: no rule)
     h2_method: str = ""  #: how h2_sq was scored (DesignProblem.exact)
     unstable_start: bool = False  #: the local search began on an unstable loop (every seeded draw was)
 
@@ -259,6 +261,10 @@ class _Evaluations:
         """(g, dg) of the high-frequency rule (DesignProblem.hf_constraint)."""
         return self._get("hf", th, self.problem.hf_constraint)
 
+    def low_frequency(self, th):
+        """(g, dg) of the low-frequency rule."""
+        return self._get("lf", th, lambda t: self.problem.hf_constraint(t, rule="lf"))
+
     def abscissa(self, th) -> float:
         return float(np.max(self.loops(th)[0]))
 
@@ -287,6 +293,8 @@ class _LocalSearch:
             violation = max(violation, -float(np.min(self.evals.sensitivity(th)[0])))
         if self.problem.hf_ratio > 0:
             violation = max(violation, -float(np.min(self.evals.high_frequency(th)[0])))
+        if self.problem.lf_ratio > 0:
+            violation = max(violation, -float(np.min(self.evals.low_frequency(th)[0])))
         return violation
 
     def _constraints(self, scale: float) -> list[dict]:
@@ -298,6 +306,8 @@ class _LocalSearch:
             out.append({"type": "ineq", "fun": lambda th: e.sensitivity(th)[0], "jac": lambda th: e.sensitivity(th)[1]})
         if prob.hf_ratio > 0:
             out.append({"type": "ineq", "fun": lambda th: e.high_frequency(th)[0], "jac": lambda th: e.high_frequency(th)[1]})
+        if prob.lf_ratio > 0:
+            out.append({"type": "ineq", "fun": lambda th: e.low_frequency(th)[0], "jac": lambda th: e.low_frequency(th)[1]})
         return out
 
     def _log_cost(self, th):
@@ -354,13 +364,15 @@ class _LocalSearch:
         J_grid = prob.grid(theta, grad=False)[0]
         peaks = prob.sensitivity_peaks(theta)
         hf = float(np.max(prob.hf_ratios(theta))) if prob.hf_ratio > 0 else float("nan")
+        lf = float(np.max(prob.hf_ratios(theta, rule="lf"))) if prob.lf_ratio > 0 else float("nan")
         feasible = bool(exact.abscissa < -prob.margin and exact.z1_peak <= prob.gamma * (1 + 1e-6)
                         and np.isfinite(exact.h2_sq) and exact.h2_sq > 0 and np.all(np.isfinite(theta))
                         and (prob.max_sensitivity == 0 or max(peaks) <= prob.max_sensitivity * (1 + 1e-3))
-                        and (prob.hf_ratio == 0 or hf <= prob.hf_ratio * (1 + 1e-3)))
+                        and (prob.hf_ratio == 0 or hf <= prob.hf_ratio * (1 + 1e-3))
+                        and (prob.lf_ratio == 0 or lf <= prob.lf_ratio * (1 + 1e-3)))
         return StartResult(index, theta, J_grid, exact.h2_sq, exact.z1_peak, exact.abscissa, feasible, self.nit,
                            self.nfev, self.message, time.perf_counter() - t0, sensitivity_peaks=peaks,
-                           peak_refinements=refinements, hf_ratio=hf, h2_method=exact.h2_method)
+                           peak_refinements=refinements, hf_ratio=hf, lf_ratio=lf, h2_method=exact.h2_method)
 
 
 def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_iter: int = 100) -> StartResult:
@@ -497,7 +509,8 @@ def _near_feasible(r: StartResult, constraints: Constraints | None, gamma: float
     room = 1 + NEAR_FEASIBLE
     return bool(r.hinf_theta <= gamma * room
                 and (constraints.max_sensitivity == 0 or max(r.sensitivity_peaks) <= constraints.max_sensitivity * room)
-                and (constraints.hf_ratio == 0 or not np.isfinite(r.hf_ratio) or r.hf_ratio <= constraints.hf_ratio * room))
+                and (constraints.hf_ratio == 0 or not np.isfinite(r.hf_ratio) or r.hf_ratio <= constraints.hf_ratio * room)
+                and (constraints.lf_ratio == 0 or not np.isfinite(r.lf_ratio) or r.lf_ratio <= constraints.lf_ratio * room))
 
 
 def _rank(r: StartResult, constraints: Constraints | None = None, gamma: float | None = None) -> tuple:

@@ -54,6 +54,11 @@ class Constraints:
     hf_ratio: float = 0.0
     hf_from_hz: float = 10.0
     hf_to_hz: float = 512.0  #: the node's Nyquist frequency (``of(..., fs=)``)
+    #: the same rule below the design band (0: off): where the cost does not look, a loop may still drive the
+    #: platform far from where the ground holds it (a tilt sensor's noise through g / omega^2)
+    lf_ratio: float = 0.0
+    lf_from_hz: float = 1.0e-3
+    lf_to_hz: float = 1.0e-2
 
     @classmethod
     def of(cls, synthesis, fs: float | None = None) -> "Constraints":
@@ -61,7 +66,15 @@ class Constraints:
         extra = {} if fs is None else {"hf_to_hz": fs / 2}
         return cls(stability_margin=synthesis.stability_margin, min_damping=synthesis.min_damping,
                    max_sensitivity=synthesis.max_sensitivity, coupled_min_damping=synthesis.coupled_min_damping,
-                   hf_ratio=synthesis.high_frequency_ratio, hf_from_hz=synthesis.high_frequency_from_hz, **extra)
+                   hf_ratio=synthesis.high_frequency_ratio, hf_from_hz=synthesis.high_frequency_from_hz,
+                   lf_ratio=synthesis.low_frequency_ratio, lf_from_hz=synthesis.low_frequency_from_hz,
+                   lf_to_hz=synthesis.low_frequency_to_hz, **extra)
+
+    def rule_bands(self, rule: str) -> list[tuple[float, float]]:
+        """The 1/3-octave bands of the high-frequency ("hf") or the low-frequency ("lf") rule (Hz)."""
+        if rule == "hf":
+            return third_octave_bands(self.hf_from_hz, self.hf_to_hz)
+        return third_octave_bands(self.lf_from_hz, self.lf_to_hz)
 
 
 def third_octave_bands(f_lo: float, f_hi: float) -> list[tuple[float, float]]:
@@ -150,42 +163,75 @@ class DesignProblem:
         self.coupled_min_damping = max(self.min_damping, float(constraints.coupled_min_damping))
         self._p_grid = None
         self.hf_ratio = float(constraints.hf_ratio)
-        self._hf_bands = None
+        self.lf_ratio = float(constraints.lf_ratio)
+        self._rule_bands = {}
 
-    # -- the high-frequency rule -----------------------------------------------------------------------
+    # -- the high- and low-frequency rules -----------------------------------------------------------------
     def hf_band_matrix(self) -> np.ndarray:
         """(bands, nf): row b holds the H2 quadrature weights of the grid frequencies in 1/3-octave band b of the
         high-frequency rule (each grid point in one band, by its own frequency), rebuilt when the grid grows."""
-        if self._hf_bands is None or self._hf_bands.shape[1] != self.f.size:
-            c = self.constraints
-            bands = third_octave_bands(c.hf_from_hz, c.hf_to_hz)
+        B = self._rule_bands.get("hf")
+        if B is None or B.shape[1] != self.f.size:
             # the design grid's points; the H-infinity refinement's (zero weight) do not count
             w = np.where(self.quad_w > 0, self.quad_w, 0.0)
-            self._hf_bands = np.array([np.where((self.f >= lo) & (self.f < hi), w, 0.0) for lo, hi in bands])
-        return self._hf_bands
+            B = np.array([np.where((self.f >= lo) & (self.f < hi), w, 0.0)
+                          for lo, hi in self.constraints.rule_bands("hf")])
+            self._rule_bands["hf"] = B
+        return B
 
-    def hf_ratios(self, theta) -> np.ndarray:
-        """(bands, 2): closed over open loop, band RMS, of z1 (theta) and z2 (x) in each band of the rule."""
+    def _lf_grid(self) -> tuple:
+        """(f, P, B) of the low-frequency rule: the design grid's points in its bands, P there with the ground's
+        x as the platform gets it, and the bands' quadrature weights (bands, len(f)).
+
+        P's x ground carries lambda_x, the paper's boost of the ground below 0.05 Hz (10x at DC), which is a
+        weight of the cost, not the ground: against it a loop 10x above the platform's own open loop passed
+        the rule (BRS-T360, 1-10 mHz).  So the rule's P has the g_x fit alone."""
+        got = self._rule_bands.get("lf")
+        if got is None:
+            bands = self.constraints.rule_bands("lf")
+            take = (self.quad_w > 0) & (self.f >= bands[0][0]) & (self.f < bands[-1][1])
+            f = self.f[take]
+            B = np.array([np.where((f >= lo) & (f < hi), self.quad_w[take], 0.0) for lo, hi in bands])
+            overrides = {"ground_x": self.gp.fits["g_x"].response(f)} if "g_x" in getattr(self.gp, "fits", {}) else {}
+            P = np.moveaxis(self.gp.signal_response(f, self.gp.outputs, overrides), -1, 0)
+            got = self._rule_bands["lf"] = (f, P, B)
+        return got
+
+    def hf_ratios(self, theta, rule: str = "hf") -> np.ndarray:
+        """(bands, 2): closed over open loop, band RMS, of z1 (theta) and z2 (x) in each band of the rule
+        (``rule="lf"``: the low-frequency rule's)."""
+        if rule == "lf":
+            f, P, B = self._lf_grid()
+            return np.sqrt((B @ self._closed_loop_power(theta, f, P)) / (B @ _open_power(P)))
         B = self.hf_band_matrix()
         return np.sqrt((B @ self.output_power(theta)) / (B @ self.open_loop_power()))
 
-    def hf_constraint(self, theta):
+    def hf_constraint(self, theta, rule: str = "hf"):
         """(g, dg): g = ln(ratio^2 P_open) - ln(P_closed) >= 0 per band, theta's bands then x's."""
-        B = self.hf_band_matrix()
-        pw, dpw = self.grid_power_jacobian(theta)
-        ol = B @ self.open_loop_power()
+        if rule == "lf":
+            f, P, B = self._lf_grid()
+            ratio = self.lf_ratio
+            pw, dpw = self.grid_power_jacobian(theta, f, P)
+            ol = B @ _open_power(P)
+        else:
+            B = self.hf_band_matrix()
+            ratio = self.hf_ratio
+            pw, dpw = self.grid_power_jacobian(theta)
+            ol = B @ self.open_loop_power()
         g, dg = [], []
         for r in (0, 1):
             cl = B @ pw[:, r]
-            g.append(np.log(self.hf_ratio**2 * ol[:, r]) - np.log(cl))
+            g.append(np.log(ratio**2 * ol[:, r]) - np.log(cl))
             dg.append(-(B @ dpw[r]) / cl[:, None])
         return np.concatenate(g), np.vstack(dg)
 
-    def grid_power_jacobian(self, theta):
-        """|T_z|^2 on the grid, (nf, 2), and its Jacobian for z1 and z2, each (nf, n_params)."""
-        nf = self.f.size
-        Kv, dK = self._filter_responses(theta)
-        T, a, b = self._lft_parts(Kv)
+    def grid_power_jacobian(self, theta, f: np.ndarray | None = None, P: np.ndarray | None = None):
+        """|T_z|^2 on the grid (or on ``f``, with P's response ``P`` there), (nf, 2), and its Jacobian for z1 and
+        z2, each (nf, n_params)."""
+        f, P = (self.f, self.Pf) if f is None else (f, P)
+        nf = f.size
+        Kv, dK = self._filter_responses(theta, f)
+        T, a, b = closed_loop_lft(P, Kv, parts=True)
         pw = np.sum(np.abs(T) ** 2, axis=2)
         dpw = [np.zeros((nf, self.n_params)), np.zeros((nf, self.n_params))]
         for i, sl in enumerate(self.slices):
@@ -194,12 +240,14 @@ class DesignProblem:
                 dpw[r][:, sl] = 2 * np.real(g[:, r][:, None] * dK[i])
         return pw, dpw
 
-    def _filter_responses(self, theta):
-        """Each filter's response on the grid, (nf, 4) in the contract order, and its Jacobians (nf, n_params_i)."""
-        Kv = np.empty((self.f.size, N_U), complex)
+    def _filter_responses(self, theta, f: np.ndarray | None = None):
+        """Each filter's response on the grid (or on ``f``), (nf, 4) in the contract order, and its Jacobians
+        (nf, n_params_i)."""
+        f = self.f if f is None else f
+        Kv = np.empty((f.size, N_U), complex)
         dK = []
         for i, (flt, th) in enumerate(zip(self.filters, self.split(theta))):
-            r, J = flt.response_and_jac(th, self.f)
+            r, J = flt.response_and_jac(th, f)
             Kv[:, i] = r
             dK.append(J)
         return Kv, dK
@@ -249,7 +297,7 @@ class DesignProblem:
 
     def open_loop_power(self) -> np.ndarray:
         """The same with every filter at zero, (nf, 2)."""
-        return np.sum(np.abs(self.Pf[:, :2, :6]) ** 2, axis=2)
+        return _open_power(self.Pf)
 
     def grid(self, theta, grad: bool = True):
         """(J, dJ, c, dc): grid H2^2 of z2 (or z1: objective_output), and c_k = |T_z1(j w_k)|^2 / gamma^2 with Jacobian."""
@@ -544,6 +592,11 @@ def _design_grid_cached() -> np.ndarray:
 
         _DESIGN_GRID.append(design_grid())
     return _DESIGN_GRID[0]
+
+
+def _open_power(P: np.ndarray) -> np.ndarray:
+    """sum over the noise inputs of |P_w->z|^2, (nf, 2): the loops open."""
+    return np.sum(np.abs(P[:, :2, :6]) ** 2, axis=2)
 
 
 def _grid_response(gp, f: np.ndarray) -> np.ndarray:
