@@ -124,8 +124,8 @@ def run_optimize(config: str, starts: int, jobs: int, seed: int, out: str, fs: f
                          "can change; h2_cost_paper_weight is the same design's with the paper's weight, flat "
                          "beyond the Oustaloup band"),
         **paper_weight_cost(cfg, gp_design, res.filters, gamma, Constraints.of(sp, fs=fs), fs),
-        "high_frequency_rule": high_frequency_report(gp_design, res.filters, gamma, Constraints.of(sp, fs=fs)),
-        **({"low_frequency_rule": high_frequency_report(gp_design, res.filters, gamma, Constraints.of(sp, fs=fs), "lf")}
+        "high_frequency_rule": rule_report(gp_design, res.filters, gamma, Constraints.of(sp, fs=fs), "hf"),
+        **({"low_frequency_rule": rule_report(gp_design, res.filters, gamma, Constraints.of(sp, fs=fs), "lf")}
            if sp.low_frequency_ratio > 0 else {}),
         "hinf_theta": best.hinf_theta,
         "gamma_theta": gamma,
@@ -253,17 +253,16 @@ def paper_weight_cost(cfg, gp_design, filters, gamma: float, constraints, fs: fl
     return {"h2_cost_paper_weight": float(np.sqrt(scores.h2_sq)), "h2_cost_paper_weight_method": scores.h2_method}
 
 
-def high_frequency_report(gp_design, filters, gamma: float, constraints, rule: str = "hf") -> dict:
-    """The paper's finite-UGF rule on the design plant: closed over open loop, band RMS, per 1/3-octave band
-    (``rule="lf"``: the low-frequency rule below the design band)."""
+def rule_report(gp_design, filters, gamma: float, constraints, rule: str) -> dict:
+    """The paper's finite-UGF rule ("hf") or the low-frequency rule below the design band ("lf") on the design
+    plant: closed over open loop, band RMS, per 1/3-octave band."""
     from offline_opt.synthesis.multistart import design_grid
     from offline_opt.synthesis.objective import DesignProblem
 
     prob = DesignProblem(gp_design, filters, gamma, f_grid=design_grid(), constraints=constraints)
-    ratios = prob.hf_ratios(prob.pack(), rule=rule)
+    ratios = prob.rule_ratios(prob.pack(), rule)
     bands = constraints.rule_bands(rule)
-    bound, lo, hi = ((constraints.hf_ratio, constraints.hf_from_hz, constraints.hf_to_hz) if rule == "hf" else
-                     (constraints.lf_ratio, constraints.lf_from_hz, constraints.lf_to_hz))
+    bound, lo, hi = constraints.rule(rule)
     return {"bound": bound, "from_hz": lo, "to_hz": hi,
             "worst": {"theta": float(ratios[:, 0].max()), "x": float(ratios[:, 1].max())},
             "bands_hz": [[float(lo), float(hi)] for lo, hi in bands],

@@ -258,12 +258,12 @@ class _Evaluations:
         return self._get("sens", th, self.problem.sensitivity)
 
     def high_frequency(self, th):
-        """(g, dg) of the high-frequency rule (DesignProblem.hf_constraint)."""
-        return self._get("hf", th, self.problem.hf_constraint)
+        """(g, dg) of the high-frequency rule (DesignProblem.rule_constraint)."""
+        return self._get("hf", th, self.problem.rule_constraint)
 
     def low_frequency(self, th):
         """(g, dg) of the low-frequency rule."""
-        return self._get("lf", th, lambda t: self.problem.hf_constraint(t, rule="lf"))
+        return self._get("lf", th, lambda t: self.problem.rule_constraint(t, "lf"))
 
     def abscissa(self, th) -> float:
         return float(np.max(self.loops(th)[0]))
@@ -363,8 +363,8 @@ class _LocalSearch:
         theta = self.theta
         J_grid = prob.grid(theta, grad=False)[0]
         peaks = prob.sensitivity_peaks(theta)
-        hf = float(np.max(prob.hf_ratios(theta))) if prob.hf_ratio > 0 else float("nan")
-        lf = float(np.max(prob.hf_ratios(theta, rule="lf"))) if prob.lf_ratio > 0 else float("nan")
+        hf = float(np.max(prob.rule_ratios(theta, "hf"))) if prob.hf_ratio > 0 else float("nan")
+        lf = float(np.max(prob.rule_ratios(theta, "lf"))) if prob.lf_ratio > 0 else float("nan")
         feasible = bool(exact.abscissa < -prob.margin and exact.z1_peak <= prob.gamma * (1 + 1e-6)
                         and np.isfinite(exact.h2_sq) and exact.h2_sq > 0 and np.all(np.isfinite(theta))
                         and (prob.max_sensitivity == 0 or max(peaks) <= prob.max_sensitivity * (1 + 1e-3))

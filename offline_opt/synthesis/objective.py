@@ -70,11 +70,15 @@ class Constraints:
                    lf_ratio=synthesis.low_frequency_ratio, lf_from_hz=synthesis.low_frequency_from_hz,
                    lf_to_hz=synthesis.low_frequency_to_hz, **extra)
 
-    def rule_bands(self, rule: str) -> list[tuple[float, float]]:
-        """The 1/3-octave bands of the high-frequency ("hf") or the low-frequency ("lf") rule (Hz)."""
+    def rule(self, rule: str) -> tuple[float, float, float]:
+        """(bound, from Hz, to Hz) of the high-frequency ("hf") or the low-frequency ("lf") rule."""
         if rule == "hf":
-            return third_octave_bands(self.hf_from_hz, self.hf_to_hz)
-        return third_octave_bands(self.lf_from_hz, self.lf_to_hz)
+            return self.hf_ratio, self.hf_from_hz, self.hf_to_hz
+        return self.lf_ratio, self.lf_from_hz, self.lf_to_hz
+
+    def rule_bands(self, rule: str) -> list[tuple[float, float]]:
+        """The 1/3-octave bands of the rule (Hz)."""
+        return third_octave_bands(*self.rule(rule)[1:])
 
 
 def third_octave_bands(f_lo: float, f_hi: float) -> list[tuple[float, float]]:
@@ -164,64 +168,54 @@ class DesignProblem:
         self._p_grid = None
         self.hf_ratio = float(constraints.hf_ratio)
         self.lf_ratio = float(constraints.lf_ratio)
-        self._rule_bands = {}
+        self._hf_bands = None
+        self._lf_grid = None
 
     # -- the high- and low-frequency rules -----------------------------------------------------------------
     def hf_band_matrix(self) -> np.ndarray:
         """(bands, nf): row b holds the H2 quadrature weights of the grid frequencies in 1/3-octave band b of the
         high-frequency rule (each grid point in one band, by its own frequency), rebuilt when the grid grows."""
-        B = self._rule_bands.get("hf")
-        if B is None or B.shape[1] != self.f.size:
+        if self._hf_bands is None or self._hf_bands.shape[1] != self.f.size:
             # the design grid's points; the H-infinity refinement's (zero weight) do not count
             w = np.where(self.quad_w > 0, self.quad_w, 0.0)
-            B = np.array([np.where((self.f >= lo) & (self.f < hi), w, 0.0)
-                          for lo, hi in self.constraints.rule_bands("hf")])
-            self._rule_bands["hf"] = B
-        return B
+            self._hf_bands = np.array([np.where((self.f >= lo) & (self.f < hi), w, 0.0)
+                                       for lo, hi in self.constraints.rule_bands("hf")])
+        return self._hf_bands
 
-    def _lf_grid(self) -> tuple:
-        """(f, P, B) of the low-frequency rule: the design grid's points in its bands, P there with the ground's
-        x as the platform gets it, and the bands' quadrature weights (bands, len(f)).
+    def rule_grid(self, rule: str) -> tuple:
+        """(f, P, B) of a rule: its frequencies, P's response there (nf, 6, 10) and its bands' quadrature
+        weights (bands, nf).  The high-frequency rule's are the design grid's own.
 
-        P's x ground carries lambda_x, the paper's boost of the ground below 0.05 Hz (10x at DC), which is a
-        weight of the cost, not the ground: against it a loop 10x above the platform's own open loop passed
-        the rule (BRS-T360, 1-10 mHz).  So the rule's P has the g_x fit alone."""
-        got = self._rule_bands.get("lf")
-        if got is None:
+        The low-frequency rule's are the design grid's points in its bands, with P's x ground as the
+        platform gets it.  P's x ground carries lambda_x, the paper's boost of the ground below 0.05 Hz (10x at
+        DC), which is a weight of the cost, not the ground: against it a loop 10x above the platform's own
+        open loop passed the rule (BRS-T360, 1-10 mHz).  So the rule's P has the g_x fit alone."""
+        if rule == "hf":
+            return self.f, self.Pf, self.hf_band_matrix()
+        if self._lf_grid is None:  # the refinement's points (zero weight) never fall in it: made once
             bands = self.constraints.rule_bands("lf")
             take = (self.quad_w > 0) & (self.f >= bands[0][0]) & (self.f < bands[-1][1])
             f = self.f[take]
             B = np.array([np.where((f >= lo) & (f < hi), self.quad_w[take], 0.0) for lo, hi in bands])
-            overrides = {"ground_x": self.gp.fits["g_x"].response(f)} if "g_x" in getattr(self.gp, "fits", {}) else {}
-            P = np.moveaxis(self.gp.signal_response(f, self.gp.outputs, overrides), -1, 0)
-            got = self._rule_bands["lf"] = (f, P, B)
-        return got
+            P = self.gp.signal_response(f, self.gp.outputs, {"ground_x": self.gp.fits["g_x"].response(f)})
+            self._lf_grid = (f, np.moveaxis(P, -1, 0), B)
+        return self._lf_grid
 
-    def hf_ratios(self, theta, rule: str = "hf") -> np.ndarray:
-        """(bands, 2): closed over open loop, band RMS, of z1 (theta) and z2 (x) in each band of the rule
-        (``rule="lf"``: the low-frequency rule's)."""
-        if rule == "lf":
-            f, P, B = self._lf_grid()
-            return np.sqrt((B @ self._closed_loop_power(theta, f, P)) / (B @ _open_power(P)))
-        B = self.hf_band_matrix()
-        return np.sqrt((B @ self.output_power(theta)) / (B @ self.open_loop_power()))
+    def rule_ratios(self, theta, rule: str = "hf") -> np.ndarray:
+        """(bands, 2): closed over open loop, band RMS, of z1 (theta) and z2 (x) in each band of the rule."""
+        f, P, B = self.rule_grid(rule)
+        return np.sqrt((B @ self._closed_loop_power(theta, f, P)) / (B @ _open_power(P)))
 
-    def hf_constraint(self, theta, rule: str = "hf"):
-        """(g, dg): g = ln(ratio^2 P_open) - ln(P_closed) >= 0 per band, theta's bands then x's."""
-        if rule == "lf":
-            f, P, B = self._lf_grid()
-            ratio = self.lf_ratio
-            pw, dpw = self.grid_power_jacobian(theta, f, P)
-            ol = B @ _open_power(P)
-        else:
-            B = self.hf_band_matrix()
-            ratio = self.hf_ratio
-            pw, dpw = self.grid_power_jacobian(theta)
-            ol = B @ self.open_loop_power()
+    def rule_constraint(self, theta, rule: str = "hf"):
+        """(g, dg): g = ln(bound^2 P_open) - ln(P_closed) >= 0 per band of the rule, theta's bands then x's."""
+        f, P, B = self.rule_grid(rule)
+        bound = self.constraints.rule(rule)[0]
+        pw, dpw = self.grid_power_jacobian(theta, f, P)
+        ol = B @ _open_power(P)
         g, dg = [], []
         for r in (0, 1):
             cl = B @ pw[:, r]
-            g.append(np.log(ratio**2 * ol[:, r]) - np.log(cl))
+            g.append(np.log(bound**2 * ol[:, r]) - np.log(cl))
             dg.append(-(B @ dpw[r]) / cl[:, None])
         return np.concatenate(g), np.vstack(dg)
 
@@ -231,7 +225,7 @@ class DesignProblem:
         f, P = (self.f, self.Pf) if f is None else (f, P)
         nf = f.size
         Kv, dK = self._filter_responses(theta, f)
-        T, a, b = closed_loop_lft(P, Kv, parts=True)
+        T, a, b = closed_loop_lft(P, Kv, parts=True)  # a = P12 N: column i is a_i; b = M P21: row i is b_i
         pw = np.sum(np.abs(T) ** 2, axis=2)
         dpw = [np.zeros((nf, self.n_params)), np.zeros((nf, self.n_params))]
         for i, sl in enumerate(self.slices):

@@ -25,7 +25,7 @@ def _problem(name="brs_t360", ratio=2.0):
 
 def test_its_bands_are_the_third_octaves_from_1_to_10_mhz():
     prob = _problem()
-    f, P, B = prob._lf_grid()
+    f, P, B = prob.rule_grid("lf")
     bands = prob.constraints.rule_bands("lf")
     assert len(bands) == 9 and bands[0][0] == 1.0e-3 and bands[-1][1] <= 1.0e-2
     assert B.shape == (9, f.size) and np.all(f >= 1.0e-3) and np.all(f < 1.0e-2)
@@ -37,7 +37,7 @@ def test_its_open_loop_is_the_ground_without_lambda_x():
     """P_rule = P with the x ground's column divided by lambda_x = (s + 2 pi f_z) / (s + 2 pi f_p); the
     other columns untouched."""
     prob = _problem()
-    f, P, _B = prob._lf_grid()
+    f, P, _B = prob.rule_grid("lf")
     w = prob.gp.config.weights
     s = 2j * np.pi * f
     lam = (s + 2 * np.pi * w.lambda_zero_hz) / (s + 2 * np.pi * w.lambda_pole_hz)
@@ -52,21 +52,21 @@ def test_its_open_loop_is_the_ground_without_lambda_x():
 def test_the_rule_gradient_matches_finite_differences():
     prob = _problem()
     th = prob.pack()
-    g, dg = prob.hf_constraint(th, rule="lf")
+    g, dg = prob.rule_constraint(th, "lf")
     assert g.size == 2 * 9
     for i in range(0, th.size, 3):
         h = 1e-6 * max(1.0, abs(th[i]))
         e = np.zeros_like(th)
         e[i] = h
-        fd = (prob.hf_constraint(th + e, rule="lf")[0] - prob.hf_constraint(th - e, rule="lf")[0]) / (2 * h)
+        fd = (prob.rule_constraint(th + e, "lf")[0] - prob.rule_constraint(th - e, "lf")[0]) / (2 * h)
         assert np.allclose(dg[:, i], fd, rtol=1e-4, atol=1e-6), i
 
 
 def test_the_ratios_are_the_constraint_and_agree_with_the_closed_loop_power():
     prob = _problem(ratio=2.0)
     th = prob.pack()
-    r = prob.hf_ratios(th, rule="lf")
-    g, _ = prob.hf_constraint(th, rule="lf")
+    r = prob.rule_ratios(th, "lf")
+    g, _ = prob.rule_constraint(th, "lf")
     # g = ln(ratio^2 P_open) - ln(P_closed) = 2 ln(2 / r): theta's bands, then x's
     assert np.allclose(g, 2 * np.log(2.0 / np.concatenate([r[:, 0], r[:, 1]])), rtol=1e-12)
     # The shipped BRS-T360 start drives x far above the ground below 10 mHz (its tilt sensor's noise through

@@ -372,11 +372,11 @@ def test_the_high_frequency_rule_gradient_matches_finite_differences():
     filters = initial_filters(gp, Orders(K_x=4, K_theta=3, H_x=2, H_theta=3), np.random.default_rng([0, 1]), 1)
     prob = DesignProblem(gp, filters, 30.0, f_grid=design_grid(), constraints=cons)
     th = prob.pack()
-    g, dg = prob.hf_constraint(th)
+    g, dg = prob.rule_constraint(th)
     assert g.size == 2 * len(prob.hf_band_matrix())
     for i in range(0, th.size, 3):
         h = 1e-6 * max(1.0, abs(th[i]))
         e = np.zeros_like(th)
         e[i] = h
-        fd = (prob.hf_constraint(th + e)[0] - prob.hf_constraint(th - e)[0]) / (2 * h)
+        fd = (prob.rule_constraint(th + e)[0] - prob.rule_constraint(th - e)[0]) / (2 * h)
         assert np.allclose(dg[:, i], fd, rtol=1e-4, atol=1e-6), i
