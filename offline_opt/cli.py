@@ -64,8 +64,9 @@ def _print_summary(s: dict) -> None:
     p = s["plant"]
     print(f"  generalized plant: {p['states']} states, stable={p['stable']}, cond(A)={p['cond_A']:.2e}")
     bands = s.get("fit_bands_hz", {})
-    print(f"  fits (the weights over {s['fit_band_hz'][0]:g}-{s['fit_band_hz'][1]:g} Hz, the noises to "
-          f"{max((b[1] for b in bands.values()), default=s['fit_band_hz'][1]):g} Hz), worst error (dB) and order:")
+    weights, noises = bands.get("W_x", s["fit_band_hz"]), bands.get("g_x", s["fit_band_hz"])
+    print(f"  fits (the weights over {weights[0]:g}-{weights[1]:g} Hz, the noises over {noises[0]:g}-{noises[1]:g} Hz), "
+          f"worst error (dB) and order:")
     for name, err in s["fits"].items():
         print(f"    {name:16s} {err:6.3f} dB  order {s['fit_orders'][name]}")
     o = s["oustaloup"]

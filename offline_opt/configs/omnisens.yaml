@@ -104,7 +104,7 @@ synthesis:
     K_theta: 3
     H_x: 2
     H_theta: 3
-  gamma_theta: 30.0
+  gamma_theta: 10.0
   stability_margin: 3.0e-4
   max_iter: 100
   delay_samples: 1.5
@@ -123,7 +123,7 @@ synthesis:
     tilt_subtraction: "assumed: the x inertial sensor corrected as x_in - T theta_in before the blend (BRS tilt-subtraction practice): on the graph, 4 starts, x 0.1-0.5 Hz / xi 1.14 with both options, 4.6 with neither (3 of 4 starts stable), every start unstable with actuator decoupling alone (docs/coupled.md)"
     actuator_decoupling: "assumed: actuation in the ISI's static Cartesian basis (LIGO ISI practice), together with tilt subtraction: on the graph, 4 starts, x 0.1-0.5 Hz / xi 1.14 and theta 1.0 with it, 1.74 and 7.4 with tilt subtraction alone; alone it leaves every start unstable on the graph (docs/coupled.md)"
     orders: "assumed: etiso sweep (2 starts a trial, max_sensitivity 3: best cost 5768); the paper's Table 2 orders 6/4/6/1 gave 56 620 with our optimiser"
-    gamma_theta: "assumed: theta residual within 30x the coupled xi_theta at every frequency (the paper sets gamma_1 'in a relaxed way', no value); met on the coupled design plant (docs/coupled.md)"
+    gamma_theta: "assumed: theta residual within 10x the coupled xi_theta at every frequency (the paper sets gamma_1 'in a relaxed way', no value). At 30 the bound was active and theta sat 4.9x above xi on a log average over 10 mHz-100 Hz; at 10 it is 2.2x, for 0.8 % more in-band x cost (docs/optimiser.md, 'The theta bound')"
     stability_margin: "assumed: below the slowest tilt-regularisation pole (6.3e-4 rad/s)"
     max_iter: "assumed: SLSQP iterations per local round"
     delay_samples: "assumed: one sample of compute plus half a sample of zero-order hold at the node rate"

@@ -106,16 +106,25 @@ class FitParams:
     #: and down to here (0: band_hz[0]): the low-frequency rule compares the closed with the open loop below the
     #: design band, where a fit made from band_hz[0] up says nothing of the noises
     noise_bottom_hz: float = 0.0
+    #: the weights 1/xi are fitted from here (0: band_hz[0]) to band_hz's top: the cost integrates them below the
+    #: band too, and a fit made from band_hz[0] up extrapolates there differently under each BLAS kernel
+    weight_bottom_hz: float = 0.0
     sources: Sources = Sources()
     DEFAULT_SOURCES: typing.ClassVar[dict] = {
         "noise_top_hz": "assumed: the default, the Nyquist frequency of the node's 1024 Hz (docs/optimiser.md, "
                         "The noise fits up to Nyquist)",
-        "noise_bottom_hz": "assumed: the default, 0: the noise fits start at band_hz[0]"}
+        "noise_bottom_hz": "assumed: the default, 0: the noise fits start at band_hz[0]",
+        "weight_bottom_hz": "assumed: the default, 0: the weights' fits start at band_hz[0]"}
 
     @property
     def noise_band_hz(self) -> tuple[float, float]:
         """The band the ground and sensor-noise colourings are fitted over (Hz)."""
         return (self.noise_bottom_hz or self.band_hz[0], self.noise_top_hz)
+
+    @property
+    def weight_band_hz(self) -> tuple[float, float]:
+        """The band the weights 1/xi are fitted over (Hz)."""
+        return (self.weight_bottom_hz or self.band_hz[0], self.band_hz[1])
 
     def validate(self, where: str, prefix: str) -> None:
         require_positive(where, prefix, self, "target_db", "max_order", "per_decade", "tilt_eps_hz", "g_tilt")
@@ -127,9 +136,11 @@ class FitParams:
                               f"got {self.noise_top_hz:g}")
         if not self.tilt_eps_hz < lo / 10:
             raise ConfigError(f"{where}: {prefix}.tilt_eps_hz: must be at least a decade below band_hz[0]")
-        if not (self.noise_bottom_hz == 0 or 10 * self.tilt_eps_hz <= self.noise_bottom_hz <= lo):
-            raise ConfigError(f"{where}: {prefix}.noise_bottom_hz: must be 0 (band_hz[0]) or from 10 tilt_eps_hz "
-                              f"({10 * self.tilt_eps_hz:g}) to band_hz[0] ({lo:g}), got {self.noise_bottom_hz:g}")
+        for key in ("noise_bottom_hz", "weight_bottom_hz"):
+            value = getattr(self, key)
+            if not (value == 0 or 10 * self.tilt_eps_hz <= value <= lo):
+                raise ConfigError(f"{where}: {prefix}.{key}: must be 0 (band_hz[0]) or from 10 tilt_eps_hz "
+                                  f"({10 * self.tilt_eps_hz:g}) to band_hz[0] ({lo:g}), got {value:g}")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

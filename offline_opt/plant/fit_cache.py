@@ -24,6 +24,17 @@ Where the entries live: ``$ETISO_CACHE_DIR`` (default ``$XDG_CACHE_HOME/et-isola
 ``~/.cache/et-isolation/fits``).  ``ETISO_NO_CACHE=1`` turns the cache off.  Entries are ``.npz`` files,
 read with ``allow_pickle=False`` and written atomically; one that cannot be read is ignored and replaced.
 
+**Shipped fits come first.** The same fit is bit-different under each BLAS kernel, and outside its band,
+where it is only an extrapolation, two kernels' fits can differ many times over (BRS-T360's W_x 7x at 1 mHz;
+its cost lies half there, so the same design scored 19.9 on one kernel's fits and 17.9 on another's).  The
+shipped configurations' fits are therefore data: ``offline_opt/configs/fits/<input key>.npz``, written by
+``scripts/ship_fits.py``.  Their key (:meth:`FitSpec.input_key`) is what the fit is *of*: its name, its
+arguments and its ASD's values (rounded: the models' values differ in their last bits between kernels
+too), not the code or the arithmetic that made it.  So every machine builds P from the same zeros and
+poles.  A shipped entry holds the values it was made from; it is used only if they agree with the model's
+to 1e-9 and its response meets its recorded error on them.  ``ETISO_NO_SHIPPED_FITS=1`` ignores the
+shipped fits (the script sets it to make missing ones).
+
 Processes that need the same fits share the work (:func:`fit_all`).  Each fit is made under its entry's
 lock (an advisory ``flock``, released when its process ends, however it ends).  A process skips a fit
 that another one is making, makes the next free one, and reads the skipped one when it is done.
@@ -53,6 +64,9 @@ import numpy as np
 PACKAGE = Path(__file__).resolve().parents[1]
 FORMAT = 2  #: bump when the entry's layout changes
 FIT_MODULES = ("offline_opt.plant.fitting", "offline_opt.plant.fit_cache")  #: the code that a fit runs
+SHIPPED_DIR = PACKAGE / "configs" / "fits"  #: the shipped configurations' fits (scripts/ship_fits.py)
+SHIPPED_TOLERANCE_DB = 0.05  #: a shipped fit's error on its values may exceed its recorded one by this much
+SHIPPED_RTOL = 1e-9  #: and its values, stored with it, may differ from the model's by this much (rounding)
 
 
 def cache_dir(part: str = "fits") -> Path | None:
@@ -189,6 +203,22 @@ class FitSpec:
         h.update(f"numpy {np.__version__} scipy {scipy.__version__} format {FORMAT} blas {blas_kernels()}".encode())
         return h.hexdigest()
 
+    def input_key(self) -> str:
+        """A shipped entry's name: a hash of what the fit is of (its name, its arguments, and its points and
+        the ASD's values there, as log10 rounded to 1e-6 and 1e-3), not of the code or the libraries.
+
+        Rounded, because the models' values themselves differ in their last bits between BLAS kernels (the
+        ground's and xi's, seen); two kernels' values, 1e-16 apart, round alike but for a chance of about 1e-9
+        a fit.  :func:`load_shipped` then holds the values to the stored ones within :data:`SHIPPED_RTOL`.
+        """
+        h = hashlib.sha256()
+        h.update(json.dumps({"name": self.name, "params": self.params}, sort_keys=True, default=repr).encode())
+        for a, decimals in [(g, 6) for g in self.grids] + [(v, 3) for v in self.values]:
+            r = np.round(np.log10(np.asarray(a, float)), decimals) + 0.0  # + 0.0: no negative zero
+            h.update(f"{r.shape}".encode() + np.ascontiguousarray(r).tobytes())
+        h.update(f"format {FORMAT}".encode())
+        return h.hexdigest()
+
     def make(self):
         """Fit it, on the table of its hashed values."""
         from .fitting import fit_asd
@@ -214,19 +244,66 @@ def blas_kernels() -> str:
     return "; ".join(found) or "unknown"
 
 
-def load(key: str):
-    """The stored fit of ``key`` (an AsdFit), or None when there is none or it cannot be read."""
+def _read(path: Path):
     from .fitting import AsdFit
 
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return AsdFit(str(z["name"]), z["zeros"], z["poles"], float(z["gain"]),
+                          tuple(float(v) for v in z["band_hz"]), z["f_hz"], z["target"], float(z["worst_db"]))
+    except (OSError, KeyError, ValueError):  # absent, or unreadable
+        return None
+
+
+def entry_bytes(fit, spec=None) -> bytes:
+    """An entry's file content (the cache's layout; with ``spec``, a shipped entry: its values too)."""
+    buf = io.BytesIO()
+    extra = {} if spec is None else {f"values_{i}": v for i, v in enumerate(spec.values)}
+    np.savez(buf, name=np.array(fit.name), zeros=fit.zeros, poles=fit.poles, gain=np.array(fit.gain),
+             band_hz=np.array(fit.band_hz), f_hz=fit.f_hz, target=fit.target, worst_db=np.array(fit.worst_db),
+             **extra)
+    return buf.getvalue()
+
+
+def _shipped_values(path: Path):
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return [z[k] for k in sorted(z.files) if k.startswith("values_")]
+    except (OSError, KeyError, ValueError):
+        return None
+
+
+def load(key: str):
+    """The stored fit of ``key`` (an AsdFit), or None when there is none or it cannot be read."""
     where = cache_dir()
     if where is None:
         return None
-    try:
-        with np.load(where / f"{key}.npz", allow_pickle=False) as z:
-            return AsdFit(str(z["name"]), z["zeros"], z["poles"], float(z["gain"]),
-                          tuple(float(v) for v in z["band_hz"]), z["f_hz"], z["target"], float(z["worst_db"]))
-    except (OSError, KeyError, ValueError):  # absent, or unreadable: fit again (and replace it)
+    return _read(where / f"{key}.npz")  # None: fit again (and replace it)
+
+
+def shipped_error_db(spec, fit) -> float:
+    """The worst error (dB) of ``fit`` against ``spec``'s ASD on the fit's dense check grid."""
+    f_chk, values = spec.grids[1], spec.values[1]
+    return float(np.max(np.abs(20 * np.log10(np.abs(fit.response(f_chk)) / values))))
+
+
+def load_shipped(spec):
+    """The shipped fit of ``spec`` (offline_opt/configs/fits/), or None: none shipped, ETISO_NO_SHIPPED_FITS
+    set, unreadable, another name, values other than ``spec``'s (beyond :data:`SHIPPED_RTOL`), or a response
+    that misses its recorded error on them."""
+    if os.environ.get("ETISO_NO_SHIPPED_FITS"):
         return None
+    path = SHIPPED_DIR / f"{spec.input_key()}.npz"
+    fit = _read(path)
+    if fit is None or fit.name != spec.name:
+        return None
+    stored = _shipped_values(path)
+    if stored is None or len(stored) != len(spec.values) or not all(
+            a.shape == b.shape and np.allclose(a, b, rtol=SHIPPED_RTOL, atol=0) for a, b in zip(stored, spec.values)):
+        return None
+    if not shipped_error_db(spec, fit) <= fit.worst_db + SHIPPED_TOLERANCE_DB:
+        return None
+    return fit
 
 
 def store(key: str, fit) -> None:
@@ -236,12 +313,9 @@ def store(key: str, fit) -> None:
     where = cache_dir()
     if where is None:
         return
-    buf = io.BytesIO()
-    np.savez(buf, name=np.array(fit.name), zeros=fit.zeros, poles=fit.poles, gain=np.array(fit.gain),
-             band_hz=np.array(fit.band_hz), f_hz=fit.f_hz, target=fit.target, worst_db=np.array(fit.worst_db))
     try:
         where.mkdir(parents=True, exist_ok=True)
-        write_bytes_atomic(where / f"{key}.npz", buf.getvalue(), overwrite=True)
+        write_bytes_atomic(where / f"{key}.npz", entry_bytes(fit), overwrite=True)
     except OSError:
         pass
 
@@ -285,19 +359,21 @@ def entry_lock(key: str, wait: bool = True):
 
 
 def missing(specs) -> list[str]:
-    """The names of the specs that have no stored entry (all of them when the cache is off)."""
-    return [s.name for s in specs if load(s.key()) is None]
+    """The names of the specs that have neither a shipped fit nor a stored entry."""
+    return [s.name for s in specs if load_shipped(s) is None and load(s.key()) is None]
 
 
 def fit_all(specs) -> dict:
-    """Every spec's fit, by name, in the specs' order: read where stored, else made and stored.
+    """Every spec's fit, by name, in the specs' order: the shipped one if there is one, else read where
+    stored, else made and stored.
 
     A fit that another process is making is skipped and read when it is done, so that processes that need
     the same fits make them side by side, each once.
     """
-    keys = {s.name: s.key() for s in specs}
-    pending = {s.name: s for s in specs}
-    done = {}
+    done = {s.name: fit for s in specs if (fit := load_shipped(s)) is not None}
+    specs_left = [s for s in specs if s.name not in done]
+    keys = {s.name: s.key() for s in specs_left}
+    pending = {s.name: s for s in specs_left}
     while pending:
         for name, spec in list(pending.items()):
             fit = load(keys[name])

@@ -353,8 +353,10 @@ def fit_specs(cfg: Configuration) -> list:
         # two decades of range where 1/xi spans nine (the paper's reason for this basis).
         # Three roll-off poles beyond the band keep W_p = s^2 W_acc strictly proper (no D + C x
         # cancellation where W_p is small).
+        # From weight_bottom_hz: the cost integrates W below the band as well, where a fit from band_hz[0] up
+        # extrapolates differently under each BLAS kernel (BRS-T360: 50-65 % of its cost squared at 1-10 mHz).
         specs.append(FitSpec(f"W_{loop}", lambda f, l=loop: 1.0 / (NM * (2 * np.pi * f) ** 2 * nm.xi(l, f)),
-                             dict(kw, rolloff_poles=3)))
+                             dict(kw, band_hz=fp.weight_band_hz, rolloff_poles=3)))
     # The HoQI readout on its own: the coupled P's displacement-sensor noise (the tilt pair's over the lever arm);
     # inside eta_disp on the diagonal P.
     specs.append(FitSpec("hoqi", lambda f: NM * graph_source("hoqi_x").asd(nm, f), noise_kw))

@@ -20,7 +20,7 @@ def _problem(name="brs_t360", ratio=2.0):
     gp = plant_for(name)
     cons = dataclasses.replace(Constraints.of(gp.config.synthesis, fs=1024.0), lf_ratio=ratio)
     orders = Orders(**dataclasses.asdict(gp.config.synthesis.orders))
-    return DesignProblem(gp, shipped_start(name, orders), 30.0, f_grid=design_grid(), constraints=cons)
+    return DesignProblem(gp, shipped_start(name, orders), gp.config.synthesis.gamma_theta, f_grid=design_grid(), constraints=cons)
 
 
 def test_its_bands_are_the_third_octaves_from_1_to_10_mhz():
@@ -114,3 +114,24 @@ def test_without_the_keys_the_fits_and_constraints_are_as_before():
     assert cfg.fit.noise_band_hz == (cfg.fit.band_hz[0], cfg.fit.noise_top_hz)
     assert Constraints.of(cfg.synthesis).lf_ratio == 0.0
     assert {s.params["band_hz"] for s in fit_specs(cfg) if not s.name.startswith("W_")} == {(1.0e-2, 512.0)}
+
+
+def test_the_weights_are_fitted_from_weight_bottom_hz_and_only_when_it_is_set(tmp_path):
+    """fit.weight_bottom_hz moves the W fits' band down (the cost integrates W below the design band, where a fit
+    from band_hz[0] extrapolates differently under each BLAS kernel); unset, the W specs are the design band's,
+    so the fit cache's keys, and the designs, do not move; out of range, the key is named."""
+    from offline_opt.models.configuration import load_configuration
+    from offline_opt.plant.genplant import fit_specs
+
+    default = load_configuration("brs_t360")
+    assert default.fit.weight_band_hz == default.fit.band_hz
+    assert {s.params["band_hz"] for s in fit_specs(default) if s.name.startswith("W_")} == {(1.0e-2, 1.0e2)}
+    fit = "fit:\n  weight_bottom_hz: 1.0e-3\n  sources:\n    weight_bottom_hz: \"assumed: a test\"\n"
+    cfg = load_configuration(str(_write(tmp_path, fit, "")))
+    assert {s.params["band_hz"] for s in fit_specs(cfg) if s.name.startswith("W_")} == {(1.0e-3, 1.0e2)}
+    # the noises keep theirs, and a spec's key changes with its band (a new fit, not the cached one)
+    assert [s.params for s in fit_specs(cfg) if not s.name.startswith("W_")] == \
+        [s.params for s in fit_specs(default) if not s.name.startswith("W_")]
+    assert {s.key() for s in fit_specs(cfg) if s.name == "W_x"} != {s.key() for s in fit_specs(default) if s.name == "W_x"}
+    with pytest.raises(ConfigError, match=r"fit\.weight_bottom_hz: must be 0 .* got 0\.0001"):
+        load_configuration(str(_write(tmp_path, fit.replace("1.0e-3", "1.0e-4"), "")))
