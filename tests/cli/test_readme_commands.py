@@ -49,14 +49,17 @@ def test_a_readme_line_parses(line):
 
 
 def _short(line: str, scratch, obspy_data, nominal, scheduler=lambda: None) -> list[str]:
-    """A README line made short and concrete: one start (siso-mimo: as written), 2 s runs, the placeholders
+    """A README line made short and concrete: one start (siso-mimo and the redesign: as written), 2 s runs, the placeholders
     given real files and, for tcp://SCHEDULER:8786, the address of a real Dask scheduler (``scheduler()``)."""
     argv = shlex.split(line)[1:]
     out, dirs = [], iter(range(100))
     for i, a in enumerate(argv):
         prev = argv[i - 1] if i else ""
-        if prev == "--starts" and argv[0] != "siso-mimo":
-            a = "1"  # (siso-mimo keeps the README's 4: one start finds no feasible SISO design for OmniSens)
+        if prev == "--starts" and argv[0] != "siso-mimo" and not (argv[0] == "optimize" and "--start" in argv):
+            # (siso-mimo keeps the README's 4: one start finds no feasible SISO design for OmniSens; so does the
+            # redesign's optimize: on the plant measured from these 40 s bags, the warm start alone meets no
+            # gamma_theta = 10 design, 4 starts do)
+            a = "1"
         elif prev == "--duration":
             if "--excite" in argv or "--huddle" in argv:
                 a = "40"  # five sweeps of 8 s (below), or five Welch segments of 8 s
