@@ -195,13 +195,18 @@ class FitSpec:
         """The entry's name: a hash of everything the fit depends on (the module's docstring)."""
         import scipy
 
-        h = hashlib.sha256()
-        h.update(json.dumps({"name": self.name, "params": self.params}, sort_keys=True, default=repr).encode())
+        h = self._named_hash()
         for a in (*self.grids, *self.values):
             h.update(f"{a.dtype.str}{a.shape}".encode() + np.ascontiguousarray(a).tobytes())
         h.update(code_digest(*FIT_MODULES).encode())
         h.update(f"numpy {np.__version__} scipy {scipy.__version__} format {FORMAT} blas {blas_kernels()}".encode())
         return h.hexdigest()
+
+    def _named_hash(self):
+        """A SHA-256 begun with the fit's name and arguments (both keys start so)."""
+        h = hashlib.sha256()
+        h.update(json.dumps({"name": self.name, "params": self.params}, sort_keys=True, default=repr).encode())
+        return h
 
     def input_key(self) -> str:
         """A shipped entry's name: a hash of what the fit is of (its name, its arguments, and its points and
@@ -211,8 +216,7 @@ class FitSpec:
         ground's and xi's, seen); two kernels' values, 1e-16 apart, round alike but for a chance of about 1e-9
         a fit.  :func:`load_shipped` then holds the values to the stored ones within :data:`SHIPPED_RTOL`.
         """
-        h = hashlib.sha256()
-        h.update(json.dumps({"name": self.name, "params": self.params}, sort_keys=True, default=repr).encode())
+        h = self._named_hash()
         for a, decimals in [(g, 6) for g in self.grids] + [(v, 3) for v in self.values]:
             r = np.round(np.log10(np.asarray(a, float)), decimals) + 0.0  # + 0.0: no negative zero
             h.update(f"{r.shape}".encode() + np.ascontiguousarray(r).tobytes())
@@ -245,14 +249,16 @@ def blas_kernels() -> str:
 
 
 def _read(path: Path):
+    """(the entry's AsdFit, the values a shipped entry holds: [] in a cache entry), or (None, None)."""
     from .fitting import AsdFit
 
     try:
         with np.load(path, allow_pickle=False) as z:
-            return AsdFit(str(z["name"]), z["zeros"], z["poles"], float(z["gain"]),
-                          tuple(float(v) for v in z["band_hz"]), z["f_hz"], z["target"], float(z["worst_db"]))
+            fit = AsdFit(str(z["name"]), z["zeros"], z["poles"], float(z["gain"]),
+                         tuple(float(v) for v in z["band_hz"]), z["f_hz"], z["target"], float(z["worst_db"]))
+            return fit, [z[k] for k in sorted(z.files) if k.startswith("values_")]
     except (OSError, KeyError, ValueError):  # absent, or unreadable
-        return None
+        return None, None
 
 
 def entry_bytes(fit, spec=None) -> bytes:
@@ -265,20 +271,12 @@ def entry_bytes(fit, spec=None) -> bytes:
     return buf.getvalue()
 
 
-def _shipped_values(path: Path):
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return [z[k] for k in sorted(z.files) if k.startswith("values_")]
-    except (OSError, KeyError, ValueError):
-        return None
-
-
 def load(key: str):
     """The stored fit of ``key`` (an AsdFit), or None when there is none or it cannot be read."""
     where = cache_dir()
     if where is None:
         return None
-    return _read(where / f"{key}.npz")  # None: fit again (and replace it)
+    return _read(where / f"{key}.npz")[0]  # None: fit again (and replace it)
 
 
 def shipped_error_db(spec, fit) -> float:
@@ -293,12 +291,10 @@ def load_shipped(spec):
     that misses its recorded error on them."""
     if os.environ.get("ETISO_NO_SHIPPED_FITS"):
         return None
-    path = SHIPPED_DIR / f"{spec.input_key()}.npz"
-    fit = _read(path)
+    fit, stored = _read(SHIPPED_DIR / f"{spec.input_key()}.npz")
     if fit is None or fit.name != spec.name:
         return None
-    stored = _shipped_values(path)
-    if stored is None or len(stored) != len(spec.values) or not all(
+    if len(stored) != len(spec.values) or not all(
             a.shape == b.shape and np.allclose(a, b, rtol=SHIPPED_RTOL, atol=0) for a, b in zip(stored, spec.values)):
         return None
     if not shipped_error_db(spec, fit) <= fit.worst_db + SHIPPED_TOLERANCE_DB:
