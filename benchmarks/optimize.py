@@ -71,8 +71,9 @@ def main() -> int:
                 extra += (f"; sampled_h2_bound {s['sampled_h2_bound']:.5g} (floor {s['sampled_h2_bound_floor']:.5g}; "
                           f"ours {s['h2_cost_over_sampled_bound']:.3g}x, goal 1.3 OmniSens, 1.1 BRS-T360)")
             extra += (f"; feasible {s['feasible_starts']}/{s['starts']} (goal >= 27/30), within 1 % of the best "
-                      f"{spread['within_1pct_of_best']} (goal >= 10/30); start 0: {s.get('start_0')}; restarts "
-                      f"{s.get('restart_costs')}")
+                      f"{spread['within_1pct_of_best']} (goal >= 10/30); start 0: {s.get('start_0')}; "
+                      f"{s.get('explorers')} explorers, the best a {s.get('best_origin')} start; "
+                      f"{explorer_figures(s)}")
             ny = s.get("h2_cost_at_nyquist")
             if ny:
                 extra += (f"; split at fs/2 = {ny['nyquist_hz']:g} Hz: ours {ny['design_below']:.4g} below "
@@ -89,6 +90,17 @@ def main() -> int:
         print(f"{name}: {status}; synthesis wall {wall:.1f} s (target 60 s); "
               f"{evals / wall if evals == evals else float('nan'):.1f} evaluations/s; {extra}")
     return 0
+
+
+def explorer_figures(s: dict) -> str:
+    """The explorers' and the hops' own feasible counts and costs (summary.json's per-start lists)."""
+    parts = []
+    for label, keep in (("explorers", lambda o: o != "hop"), ("hops", lambda o: o == "hop")):
+        idx = [i for i, o in enumerate(s["origin_per_start"]) if keep(o)]
+        costs = sorted(s["costs_per_start"][i] for i in idx if s["feasible_per_start"][i])
+        parts.append(f"{label}: {len(costs)}/{len(idx)} feasible, best {costs[0]:.5g}" if costs
+                     else f"{label}: 0/{len(idx)} feasible")
+    return "; ".join(parts)
 
 
 def extras(name: str, args) -> None:

@@ -76,25 +76,36 @@ def design_grid() -> np.ndarray:
 
 
 def blend_frequency(models, loop: str) -> float:
-    """Where the inertial sensor's noise crosses below the displacement sensor's (Hz)."""
+    """Where the inertial sensor's noise crosses below the displacement sensor's (Hz), searched from 1 mHz.
+
+    OmniSens' inertial sensors are the quieter down to 10 uHz (no crossing): its blends then begin at 1 mHz,
+    where x's ratio comes nearest to 1 (0.62); its design blends x at 0.1 mHz and theta at 0.7 mHz.
+    """
     f = np.logspace(-3, 2, 500)
     ratio = models.asd(loop, "sens", f) / models.asd(loop, "disp", f)
     below = np.nonzero(ratio < 1)[0]
     return float(f[below[0]]) if below.size else 1.0
 
 
-def _k_initial(order: int, f_u: float, f_lo: float, plant_resp, rng, jitter: float) -> TunableFilter:
-    """Lead-lag loop shape: boost below f_lo, two zeros at f_u/4, roll-off from 4 f_u; |K p| = 1 at f_u.
+def _k_initial(order: int, f_u: float, f_lo: float, plant_resp, rng, jitter: float,
+               low_poles: int = 1) -> TunableFilter:
+    """Lead-lag loop shape: boost below f_lo, zeros at f_u/4, roll-off from 4 f_u; |K p| = 1 at f_u.
 
     Against the unit-inertia plant (slope -2 above the platform modes) this
-    crosses over with slope -1 and about 40 degrees of phase margin.
+    crosses over with slope -1 and about 40 degrees of phase margin.  ``low_poles`` 2 (order >= 4) puts a
+    second pole in the boost, a decade above the first at most, and a third zero below f_u to keep the
+    slope at the crossover: the shape of the good OmniSens basin (K_x's poles at 0.12 and 0.5 Hz), which
+    a draw with one low pole reached from no start (its second real pole began at 4 f_u).
     """
     w = 2 * np.pi
     spread = lambda: float(np.exp(jitter * rng.standard_normal()))
-    n_zeros = min(2, order - 1)
+    low_poles = 2 if low_poles == 2 and order >= 4 else 1
+    n_zeros = min(low_poles + 1, order - 1)
     zeros = [-w * f_u / 4 * spread() for _ in range(n_zeros)]
     poles = [-w * f_lo * spread()]
-    rest = order - 1
+    if low_poles == 2:
+        poles.append(-w * f_lo * float(np.exp(rng.uniform(0.0, np.log(10.0)))))
+    rest = order - low_poles
     if rest % 2:
         poles.append(-w * f_u * 4 * spread())
     for i in range(rest // 2):
@@ -140,11 +151,13 @@ def initial_filters(gp: GeneralizedPlant, orders: Orders, rng, start_index: int,
     f_lo = 0.01 if nominal else float(np.exp(rng.uniform(np.log(0.002), np.log(0.3))))
     m_t = max(1, orders.H_theta // 2) if nominal else int(rng.integers(1, orders.H_theta + 1))
     m_x = max(1, orders.H_x // 2) if nominal else int(rng.integers(1, orders.H_x + 1))
+    # half the draws boost the x loop with two low poles (_k_initial)
+    low_x = 1 if nominal else int(rng.integers(1, 3))
     return [
         _h_initial(orders.H_theta, blend_frequency(models, "theta"), rng, jitter, m_t),
         _k_initial(orders.K_theta, f_ut, f_lo, p_theta, rng, jitter),
         _h_initial(orders.H_x, blend_frequency(models, "x"), rng, jitter, m_x),
-        _k_initial(orders.K_x, f_ux, f_lo, p_x, rng, jitter),
+        _k_initial(orders.K_x, f_ux, f_lo, p_x, rng, jitter, low_poles=low_x),
     ]
 
 
@@ -208,6 +221,9 @@ class StartResult:
     lf_ratio: float = float("nan")  #: the same of the low-frequency rule (nan: no rule)
     h2_method: str = ""  #: how h2_sq was scored (DesignProblem.exact)
     unstable_start: bool = False  #: the local search began on an unstable loop (every seeded draw was)
+    #: where the start began: "given" (a warm start), "drawn" (seeded random filters) or "hop" (around the
+    #: best design of the starts before it: :func:`hop_filters`)
+    origin: str = ""
 
     @property
     def cost(self) -> float:
@@ -222,6 +238,14 @@ GRID_BOUND_ROOM = 0.99
 TIGHTEN_ROOM = 0.98
 #: Peak refinements after the first local search (each adds the exact peak's neighbourhood to the grid).
 PEAK_REFINEMENTS = 3
+#: The search holds the high- and low-frequency rules this fraction inside their bound.  A local search stopped
+#: by its iteration limit ends a little outside a bound it sits on (hops around the OmniSens design: 2.003
+#: and 2.009 against 2), and a design on the bound of the design plant lies above it in a bag (2.04-2.05).
+RULE_ROOM = 0.99
+#: The same for max_sensitivity (hops ended at 3.01 against 3, outside the check's 0.1 %).
+SENSITIVITY_ROOM = 0.995
+RULE_ROOM_LOG = 2 * np.log(RULE_ROOM)  #: the rules' room as a shift of their constraint (a log of a squared ratio)
+SENSITIVITY_ROOM_LOG = 2 * np.log(SENSITIVITY_ROOM)
 #: The stability constraint in units of 1e-3 rad/s: abscissae of order 1e-4 rad/s are then of order one for
 #: SLSQP, like the other constraints.
 MARGIN_UNIT = 1e-3
@@ -275,7 +299,8 @@ class _LocalSearch:
     Works on its own copy of the problem: peak refinement grows the constraint grid of that copy only.
     """
 
-    def __init__(self, problem: DesignProblem, theta0: np.ndarray, max_iter: int):
+    def __init__(self, problem: DesignProblem, theta0: np.ndarray, max_iter: int, refinements: int = PEAK_REFINEMENTS):
+        self.refinements = refinements
         self.problem = copy.copy(problem)
         self.theta = theta0.copy()
         self.max_iter = max_iter
@@ -286,15 +311,16 @@ class _LocalSearch:
         self.message = ""
 
     def _violation(self, th, scale: float) -> float:
-        """How far an iterate is outside the grid constraints (0: inside)."""
+        """How far an iterate is outside the grid constraints as the search holds them, with their rooms (0:
+        inside)."""
         c = self.evals.grid(th)[2]
         violation = max(float(np.max(c)) * scale - 1.0, 0.0)
         if self.problem.max_sensitivity > 0:
-            violation = max(violation, -float(np.min(self.evals.sensitivity(th)[0])))
+            violation = max(violation, -float(np.min(self.evals.sensitivity(th)[0])) - SENSITIVITY_ROOM_LOG)
         if self.problem.hf_ratio > 0:
-            violation = max(violation, -float(np.min(self.evals.high_frequency(th)[0])))
+            violation = max(violation, -float(np.min(self.evals.high_frequency(th)[0])) - RULE_ROOM_LOG)
         if self.problem.lf_ratio > 0:
-            violation = max(violation, -float(np.min(self.evals.low_frequency(th)[0])))
+            violation = max(violation, -float(np.min(self.evals.low_frequency(th)[0])) - RULE_ROOM_LOG)
         return violation
 
     def _constraints(self, scale: float) -> list[dict]:
@@ -302,12 +328,16 @@ class _LocalSearch:
         out = [{"type": "ineq", "fun": lambda th: 1.0 - scale * e.grid(th)[2], "jac": lambda th: -scale * e.grid(th)[3]},
                {"type": "ineq", "fun": lambda th: -(e.loops(th)[0] + prob.margin) / MARGIN_UNIT,
                 "jac": lambda th: -e.loops(th)[1] / MARGIN_UNIT}]
+        # the bounds are held a room inside (each g is the log of a squared ratio to its bound: a shift)
         if prob.max_sensitivity > 0:
-            out.append({"type": "ineq", "fun": lambda th: e.sensitivity(th)[0], "jac": lambda th: e.sensitivity(th)[1]})
+            out.append({"type": "ineq", "fun": lambda th: e.sensitivity(th)[0] + SENSITIVITY_ROOM_LOG,
+                        "jac": lambda th: e.sensitivity(th)[1]})
         if prob.hf_ratio > 0:
-            out.append({"type": "ineq", "fun": lambda th: e.high_frequency(th)[0], "jac": lambda th: e.high_frequency(th)[1]})
+            out.append({"type": "ineq", "fun": lambda th: e.high_frequency(th)[0] + RULE_ROOM_LOG,
+                        "jac": lambda th: e.high_frequency(th)[1]})
         if prob.lf_ratio > 0:
-            out.append({"type": "ineq", "fun": lambda th: e.low_frequency(th)[0], "jac": lambda th: e.low_frequency(th)[1]})
+            out.append({"type": "ineq", "fun": lambda th: e.low_frequency(th)[0] + RULE_ROOM_LOG,
+                        "jac": lambda th: e.low_frequency(th)[1]})
         return out
 
     def _log_cost(self, th):
@@ -353,7 +383,7 @@ class _LocalSearch:
         t0 = time.perf_counter()
         prob = self.problem
         refinements = 0
-        for refinement in range(PEAK_REFINEMENTS + 1):
+        for refinement in range(self.refinements + 1):
             self._round()
             exact = prob.exact(self.theta)
             if exact.abscissa >= -prob.margin or not np.isfinite(exact.z1_peak) or exact.z1_peak <= prob.gamma:
@@ -375,7 +405,8 @@ class _LocalSearch:
                            peak_refinements=refinements, hf_ratio=hf, lf_ratio=lf, h2_method=exact.h2_method)
 
 
-def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_iter: int = 100) -> StartResult:
+def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_iter: int = 100,
+                   refinements: int = PEAK_REFINEMENTS) -> StartResult:
     """One local optimisation (SLSQP) from theta0, re-scored exactly.
 
     Constraints: |T_z1(j w_k)|^2 <= gamma_grid^2 on every grid frequency, each loop's damped spectral
@@ -383,9 +414,9 @@ def optimise_start(problem: DesignProblem, theta0: np.ndarray, index: int, max_i
     depend on the parameters: see DesignProblem.loop_matrix), and the loops' sensitivity bound.  If the exact
     H-infinity norm then exceeds gamma, the peak's frequency joins the constraint grid (and, from the second
     time, the grid bound is tightened by the ratio) and the start continues from where it stopped, at most
-    PEAK_REFINEMENTS times.  ``problem`` itself is not changed.
+    ``refinements`` times (a screen: none).  ``problem`` itself is not changed.
     """
-    return _LocalSearch(problem, theta0, max_iter).run(index)
+    return _LocalSearch(problem, theta0, max_iter, refinements).run(index)
 
 
 # -- parallel driver ------------------------------------------------------------------------------
@@ -403,14 +434,20 @@ def problem_for(gp, gamma: float, constraints: Constraints, filters) -> DesignPr
 
 
 def _run_start(task) -> StartResult:
-    """One start: ``task`` is its index (drawn filters, the full iterations) or (index, max_iter, filters):
-    a screen (filters None: drawn) or a polish (the screen's filters, taken as they are)."""
+    """One start: ``task`` is its index (drawn filters, the full iterations) or (index, max_iter, filters[,
+    origin]): a screen (filters None: drawn; no peak refinement), a polish (the screen's filters, taken as they
+    are) or a hop (:func:`hop_filters`)."""
     w = _WORKER
-    index, max_iter, given = (task, w["max_iter"], None) if isinstance(task, (int, np.integer)) else task
+    index, max_iter, given = (task, w["max_iter"], None) if isinstance(task, (int, np.integer)) else task[:3]
+    origin = task[3] if not isinstance(task, (int, np.integer)) and len(task) > 3 else ""
+    # A screen only ranks: the peak refinements that make a start feasible are the polish's.  A screen far
+    # outside the bound spent up to four rounds on them (OmniSens, 30 starts: 80 s on one screen, 713 > 10).
+    screen = given is None and origin != "hop" and max_iter < w["max_iter"]
     rng = np.random.default_rng([w["seed"], index])
     warm = w.get("warm") or []
     if given is None and index < len(warm):  # a given start (order continuation): taken as it is
-        given = warm[index]
+        given, origin = warm[index], "given"
+    origin = origin or ("drawn" if given is None else "given")
     if given is not None:
         problem = problem_for(w["gp"], w["gamma"], w["constraints"], copy.deepcopy(given))
     else:
@@ -422,8 +459,8 @@ def _run_start(task) -> StartResult:
             if problem.abscissa(problem.pack()) < -problem.margin or index == 0:
                 break
     unstable_start = bool(problem.abscissa(problem.pack()) >= -problem.margin)
-    result = optimise_start(problem, problem.pack(), index, max_iter)
-    result = dataclasses.replace(result, unstable_start=unstable_start)
+    result = optimise_start(problem, problem.pack(), index, max_iter, 0 if screen else PEAK_REFINEMENTS)
+    result = dataclasses.replace(result, unstable_start=unstable_start, origin=origin)
     for flt, th in zip(problem.filters, problem.split(result.theta)):
         flt.params = th
     result = dataclasses.replace(result, filters=problem.filters)
@@ -460,25 +497,98 @@ class SynthesisResult:
     orders: Orders
     gamma: float
     best: StartResult | None
+    #: every start in index order: the explorers (warm and drawn) first, then the hops (``origin`` "hop")
     starts: list[StartResult]
     filters: list[TunableFilter]  #: the best start's filters (start 0's initial ones if none is feasible)
     wall_s: float
-    #: the restarts around the best start (:func:`restart_filters`); ``best`` may be one of them
-    restarts: list[StartResult] = dataclasses.field(default_factory=list)
+
+    @property
+    def hops(self) -> list[StartResult]:
+        """The starts that hopped around the best (:func:`hop_filters`)."""
+        return [r for r in self.starts if r.origin == "hop"]
 
 
-#: Restarts around the best polished start: its parameters moved by this fraction of their scale, then a full
-#: local search.  SLSQP ends where its iteration limit or a constraint's kink stops it; a perturbed restart
-#: from there finds the lower neighbouring stationary points (basin hopping, Wales and Doye 1997).
-RESTART_SPREAD = 0.03
+#: Hops around the best design: each pole, zero and gain of a loop filter, and each pole of a blend, moved by
+#: this factor in log (5 %), then a full local search.  SLSQP ends where its iteration limit or a constraint's
+#: kink stops it; a hop from there finds the lower neighbouring stationary points (basin hopping, Wales and
+#: Doye 1997).  Moves of the modal parameters themselves left every OmniSens hop unstable (0 of 20 stable at
+#: 1 %: the modal residues of K_x cancel), moves of the roots keep the loop shape.
+HOP_SPREAD = 0.05
+#: Iterations of a hop (at most max_iter): it begins next to a polished design.  OmniSens, 6 hops at 3 %: 50
+#: iterations ended where 100 did in 5 of 6, the sixth within 0.03 %, in 0.77 of the time.
+HOP_ITER = 50
+#: Seeded draws of a hop until its loop is stable (the last is taken if none is, and the start says so).
+HOP_DRAWS = 20
 
 
-def restart_filters(filters: list[TunableFilter], rng, spread: float = RESTART_SPREAD) -> list[TunableFilter]:
-    """A copy of ``filters`` with every parameter moved by ``spread`` times max(|p|, 1), seeded by ``rng``."""
-    out = [copy.deepcopy(f) for f in filters]
-    for flt in out:
-        flt.params = flt.params + spread * rng.standard_normal(flt.params.size) * np.maximum(np.abs(flt.params), 1.0)
+def perturbed_filters(filters: list[TunableFilter], rng, spread: float = HOP_SPREAD) -> list[TunableFilter]:
+    """A copy of ``filters`` with the loop filters' poles, zeros and gain, and the blends' poles, each scaled
+    by exp(spread N(0, 1)) (a complex pair as one, its damping kept); seeded by ``rng``.
+
+    >>> k = TunableFilter.from_zpk("K", [-1.0], [-2.0, -30.0], 5.0)
+    >>> (moved,) = perturbed_filters([k], np.random.default_rng(0), 0.0)
+    >>> bool(np.allclose(moved.response(moved.params, [0.1, 10.0]), k.response(k.params, [0.1, 10.0])))
+    True
+    """
+    out = []
+    for flt in filters:
+        if flt.kind == "H":
+            # H = 1 - L~/L~(0): moving L~'s poles keeps H(0) = 0 and H(inf) = 1 by construction
+            th = flt.params.copy()
+            i = 0
+            for _ in range(flt.n_real):
+                th[i] += spread * rng.standard_normal()
+                i += 2
+            for _ in range(flt.n_pairs):
+                th[i:i + 2] += spread * rng.standard_normal()
+                i += 4
+            out.append(TunableFilter(flt.kind, flt.n_real, flt.n_pairs, flt.kappa, th))
+            continue
+        zeros, poles, gain = flt.zpk()
+        out.append(TunableFilter.from_zpk("K", _scaled_roots(zeros, rng, spread), _scaled_roots(poles, rng, spread),
+                                          float(gain) * float(np.exp(spread * rng.standard_normal()))))
     return out
+
+
+def _scaled_roots(roots, rng, spread: float) -> np.ndarray:
+    """Each real root, and each complex pair together, scaled by exp(spread N(0, 1))."""
+    roots = np.asarray(roots, dtype=complex)
+    out = roots.copy()
+    done: set[int] = set()
+    for j, r in enumerate(roots):
+        if j in done:
+            continue
+        factor = float(np.exp(spread * rng.standard_normal()))
+        out[j] = factor * r
+        done.add(j)
+        if abs(r.imag) > 1e-9 * abs(r):
+            rest = [k for k in range(roots.size) if k not in done]
+            mate = min(rest, key=lambda k: abs(roots[k] - np.conj(r)))
+            out[mate] = np.conj(out[j])
+            done.add(mate)
+    return out
+
+
+def hop_filters(gp: GeneralizedPlant, gamma: float, constraints: Constraints, centre: list[TunableFilter], rng,
+                spread: float = HOP_SPREAD, draws: int = HOP_DRAWS) -> list[TunableFilter]:
+    """A hop's start: :func:`perturbed_filters` of ``centre``, drawn (seeded by ``rng``) until the closed loop
+    holds its stability margin, else until it is stable, at most ``draws`` times (else the last draw)."""
+    candidates = []
+    for _ in range(draws):
+        filters = perturbed_filters(centre, rng, spread)
+        problem = problem_for(gp, gamma, constraints, filters)
+        abscissa = problem.abscissa(problem.pack())
+        if abscissa < -problem.margin:
+            return filters
+        candidates.append((abscissa, filters))
+    stable = [c for c in candidates if c[0] < 0]
+    return (stable[0] if stable else candidates[-1])[1]
+
+
+def explore_count(starts: int) -> int:
+    """How many of ``starts`` explore (the warm start and seeded draws; screened, the best polished); the others
+    hop around the best (:func:`hop_filters`): a third, at least two (1 -> 1, 4 -> 2, 30 -> 10)."""
+    return min(starts, max(2, -(-starts // 3)))
 
 
 #: Iterations of every start's screen; only the best few (:func:`polish_count`) then run on to ``max_iter``.
@@ -532,7 +642,7 @@ def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int =
                progress=None, sampled: tuple[GeneralizedPlant, float] | None = None,
                warm: list[list[TunableFilter]] | None = None, scheduler: str | None = None,
                screen_iter: int | None = SCREEN_ITER, polish: int | None = None,
-               restarts: int | None = None) -> SynthesisResult:
+               hops: int | None = None) -> SynthesisResult:
     """Run ``starts`` seeded local optimisations on ``jobs`` processes (or, with ``scheduler``, as tasks of a
     Dask cluster: :mod:`backends`); keep the best feasible one.  The same seed gives the same result on any.
 
@@ -542,11 +652,15 @@ def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int =
     ``warm``: the first len(warm) starts begin from these filters (contract order, of ``orders``) instead
     of drawn ones (:func:`continuation_starts`).
 
-    Screen, then polish (HIFOO's short runs from every start, then the best few run on): every start
-    first runs ``screen_iter`` iterations and is scored exactly and checked; the ``polish`` best of them
-    (default :func:`polish_count`; ranked by feasibility, then cost, then index, so on results alone and
-    never on timing) go on from there for ``max_iter`` more.  ``screen_iter=None``, or a screen as long as
-    ``max_iter``, or ``polish >= starts``: every start runs ``max_iter`` at once.
+    Explore, then hop.  The first ``starts - hops`` starts explore (default :func:`explore_count`): the warm
+    starts and seeded draws.  Screen, then polish (HIFOO's short runs from every start, then the best few run
+    on): every explorer first runs ``screen_iter`` iterations and is scored exactly and checked; the ``polish``
+    best of them (default :func:`polish_count`; ranked by feasibility, then cost, then index, so on results
+    alone and never on timing) go on from there for ``max_iter`` more.  ``screen_iter=None``, or a screen as
+    long as ``max_iter``, or ``polish`` >= the explorers: every explorer runs ``max_iter`` at once.  The other
+    ``hops`` starts hop around the best design found before them (:func:`hop_filters`, HOP_ITER each), in
+    two waves when there are four or more (the second around the best after the first), so the waves do not
+    depend on ``jobs``.
     """
     t0 = time.perf_counter()
     for filters in warm or []:
@@ -555,31 +669,35 @@ def synthesise(gp: GeneralizedPlant, orders: Orders, gamma: float, starts: int =
             raise ValueError(f"a warm start has orders {got}, the synthesis {orders}")
     from .backends import run_tasks
 
-    polish = polish_count(starts) if polish is None else int(polish)
-    screened = screen_iter is not None and screen_iter < max_iter and 0 <= polish < starts
+    hops = starts - explore_count(starts) if hops is None else min(int(hops), starts - 1)
+    explorers = starts - hops
+    polish = polish_count(explorers) if polish is None else int(polish)
+    screened = screen_iter is not None and screen_iter < max_iter and 0 <= polish < explorers
     args = (gp, orders, gamma, constraints, max_iter, seed, sampled, warm)
-    tasks = [(i, int(screen_iter), None) for i in range(starts)] if screened else list(range(starts))
+    tasks = [(i, int(screen_iter), None) for i in range(explorers)] if screened else list(range(explorers))
     results: list[StartResult] = run_tasks(_init_worker, args, _run_start, tasks, jobs=jobs,
                                            scheduler=scheduler, progress=progress)
     results.sort(key=lambda r: r.index)
     if screened and polish > 0:
         chosen = sorted(results, key=lambda r: _rank(r, constraints, gamma))[:polish]
-        polished = run_tasks(_init_worker, args, _run_start, [(r.index, max_iter, r.filters) for r in chosen],
+        polished = run_tasks(_init_worker, args, _run_start,
+                             [(r.index, max_iter, r.filters, r.origin) for r in chosen],
                              jobs=min(jobs, polish), scheduler=scheduler)
         by_index = {r.index: r for r in polished}
         results = [_merged(r, by_index[r.index]) if r.index in by_index else r for r in results]
+    waves = [hops] if hops < 4 else [-(-hops // 2), hops // 2]
+    for size in waves:
+        if size <= 0:
+            continue
+        # around the best feasible design so far, else the best-ranked one (a hop may make it feasible)
+        centre = min(results, key=lambda r: _rank(r, constraints, gamma))
+        first = len(results)
+        # seeded by (seed, index): independent of the number of jobs, and of any other start's
+        tasks = [(i, min(HOP_ITER, max_iter), hop_filters(gp, gamma, constraints, centre.filters, np.random.default_rng([seed, i])),
+                  "hop") for i in range(first, first + size)]
+        results += sorted(run_tasks(_init_worker, args, _run_start, tasks, jobs=min(jobs, size),
+                                    scheduler=scheduler, progress=progress), key=lambda r: r.index)
     feasible = [r for r in results if r.feasible]
     best = min(feasible, key=lambda r: r.h2_sq) if feasible else None
-    restarts = polish if restarts is None else int(restarts)
-    restarted: list[StartResult] = []
-    if best is not None and restarts > 0 and screened:
-        # seeded by (seed, starts + j): independent of the number of jobs, and of any other start's
-        tasks = [(starts + j, max_iter, restart_filters(best.filters, np.random.default_rng([seed, starts + j])))
-                 for j in range(restarts)]
-        restarted = sorted(run_tasks(_init_worker, args, _run_start, tasks, jobs=min(jobs, restarts),
-                                     scheduler=scheduler), key=lambda r: r.index)
-        better = [r for r in restarted if r.feasible and r.h2_sq < best.h2_sq]
-        if better:
-            best = min(better, key=lambda r: r.h2_sq)
     filters = best.filters if best is not None else initial_filters(gp, orders, np.random.default_rng([seed, 0]), 0)
-    return SynthesisResult(orders, gamma, best, results, filters, time.perf_counter() - t0, restarts=restarted)
+    return SynthesisResult(orders, gamma, best, results, filters, time.perf_counter() - t0)

@@ -139,9 +139,8 @@ def run_siso_mimo(config: str, starts: int, jobs: int, seed: int, out: str, fs: 
                                for k, v in r.items() if k != "filters"} for r in siso],
            "mimo_costs_per_start": [r.cost if np.isfinite(r.cost) else None for r in mimo.starts],
            "mimo_feasible_per_start": [r.feasible for r in mimo.starts],
-           # the restarts around the best start (multistart.synthesise): the MIMO design may be one of them
-           "mimo_restart_costs": [r.cost if np.isfinite(r.cost) else None for r in mimo.restarts],
-           "mimo_restart_feasible": [r.feasible for r in mimo.restarts]}
+           # each MIMO start's origin: explorers, then hops around the best (multistart.synthesise)
+           "mimo_origin_per_start": [r.origin for r in mimo.starts]}
     out_dir.mkdir(parents=True, exist_ok=True)
     write_text_atomic(targets[0], json.dumps(doc, indent=1), overwrite=force)
     from offline_opt.plotting import plot_siso_mimo

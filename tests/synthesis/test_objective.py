@@ -300,16 +300,23 @@ def test_the_exact_h2_quadrature_from_p_cached_response_equals_the_closed_loop_s
         th = prob.pack()
         assert prob.abscissa(th) < -prob.margin
         sub = structural_subsystem(prob._scaled_closed_loop(th), [output])
-        by_state_space = h2_squared(sub, 0)
-        by_response = h2_squared(sub, 0, power=lambda f: prob._power_on(th, f))
+        # A negative rtol: the quadrature, whether or not the two Lyapunov expressions agree.  Whether they do
+        # is the BLAS kernel's: with OpenBLAS's Prescott kernels they agree to 1e-3 on this loop (2026-12-18).
+        quadrature = -1.0
+        by_state_space = h2_squared(sub, 0, rtol=quadrature)
+        by_response = h2_squared(sub, 0, rtol=quadrature, power=lambda f: prob._power_on(th, f))
         assert by_state_space[1] == by_response[1] == "quadrature"
         assert np.isclose(by_response[0], by_state_space[0], rtol=1e-6)
-        # exact() integrates the same response on the grid refined around the loop's lightly damped poles
+        # exact() integrates the same response on the grid refined around the loop's lightly damped poles, unless
+        # its Lyapunov expressions agree to 1e-6
         f, refined = prob.scoring_grid(th)
-        on_refined = h2_squared(sub, 0, power=lambda ff: prob._power_on(th, ff), f_hz=f)
+        on_refined = h2_squared(sub, 0, rtol=quadrature, power=lambda ff: prob._power_on(th, ff), f_hz=f)
         scores = prob.exact(th)
-        assert scores.h2_method == on_refined[1] == ("quadrature-refined" if refined.any() else "quadrature")
-        assert np.isclose(scores.h2_sq, on_refined[0], rtol=1e-12)
+        if scores.h2_method == "lyapunov":
+            assert h2_squared(sub, 0, rtol=1e-6)[1] == "lyapunov"
+        else:
+            assert scores.h2_method == on_refined[1] == ("quadrature-refined" if refined.any() else "quadrature")
+            assert np.isclose(scores.h2_sq, on_refined[0], rtol=1e-12)
         # the refined grid's points around the lightly damped poles move this loop's integral a little: 1.06e-6
         # with OpenBLAS's Sandybridge and Prescott kernels, which place those poles a few bits elsewhere
         assert np.isclose(scores.h2_sq, by_response[0], rtol=1e-5)

@@ -120,8 +120,8 @@ def check_siso_mimo_json(m: dict, out_dir) -> None:
     best_theta = min(feasible_siso, key=lambda r: r["theta_cost"])  # the SISO design is the best theta loop
     assert best_theta["x_cost"] == pytest.approx(siso["x_h2_cost"])
     assert best_theta["theta_cost"] == pytest.approx(siso["theta_h2_cost"])
-    mimo_costs = [c for c, ok in zip(m["mimo_costs_per_start"] + m["mimo_restart_costs"],
-                                     m["mimo_feasible_per_start"] + m["mimo_restart_feasible"]) if ok]
+    assert len(m["mimo_origin_per_start"]) == m["starts"]
+    mimo_costs = [c for c, ok in zip(m["mimo_costs_per_start"], m["mimo_feasible_per_start"]) if ok]
     assert mimo_costs and min(mimo_costs) == pytest.approx(mimo["x_h2_cost"])
     assert mimo["hinf_theta"] <= m["gamma_theta"]
     for d in (siso, mimo):

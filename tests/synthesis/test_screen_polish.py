@@ -17,7 +17,9 @@ def _kw(gp, **given):
     cons = dataclasses.replace(Constraints.of(gp.config.synthesis), stability_margin=3e-4, min_damping=0.0,
                                hf_ratio=0.0)
     # seed 7: the starts' screens end at different costs, so the ranking below is of real results
-    return dict(orders=ORDERS, gamma=1e6, starts=4, seed=7, constraints=cons, max_iter=30, screen_iter=2) | given
+    # (hops=0: every start explores, so the screens and polishes below are of all four)
+    return dict(orders=ORDERS, gamma=1e6, starts=4, seed=7, constraints=cons, max_iter=30, screen_iter=2,
+                hops=0) | given
 
 
 def _summary(res):
@@ -48,7 +50,7 @@ def test_the_merge_keeps_the_better_of_screen_and_polish_and_counts_both():
     """multistart._merged on made-up results: a feasible polish replaces the screen only if it is no worse; an
     infeasible one never replaces a feasible screen; the iterations, evaluations and time of both are counted."""
     gp = plant_for("omnisens")
-    (r,) = synthesise(gp, **_kw(gp, starts=1, screen_iter=1, polish=0, max_iter=1, restarts=0)).starts
+    (r,) = synthesise(gp, **_kw(gp, starts=1, screen_iter=1, polish=0, max_iter=1, hops=0)).starts
     screen = dataclasses.replace(r, feasible=True, h2_sq=10.0, nit=3, nfev=5, wall_s=1.0, theta=np.zeros(2))
     better = dataclasses.replace(r, feasible=True, h2_sq=9.0, nit=7, nfev=11, wall_s=2.0, theta=np.ones(2))
     worse = dataclasses.replace(better, h2_sq=11.0)
@@ -71,8 +73,8 @@ def test_a_polish_lowers_the_cost_of_a_screen_stopped_far_from_its_optimum():
     moves, and how far, is a property of the path, not of the search: another BLAS kernel gives another path,
     and on the plant with the noise fits to 512 Hz one of seed 0's two draws, at 1.4e9, does not move.)"""
     gp = plant_for("omnisens")
-    screen = synthesise(gp, **_kw(gp, starts=3, screen_iter=1, polish=0, seed=0, restarts=0))
-    both = synthesise(gp, **_kw(gp, starts=3, screen_iter=1, polish=2, seed=0, max_iter=31, restarts=0))
+    screen = synthesise(gp, **_kw(gp, starts=3, screen_iter=1, polish=0, seed=0, hops=0))
+    both = synthesise(gp, **_kw(gp, starts=3, screen_iter=1, polish=2, seed=0, max_iter=31, hops=0))
     pairs = [(screen.starts[r.index], r) for r in both.starts if r.polished]
     assert len(pairs) == 2 and all(b.feasible <= p.feasible for b, p in pairs)
     assert any(p.feasible and p.h2_sq < 0.5 * b.h2_sq for b, p in pairs), [(b.h2_sq, p.h2_sq) for b, p in pairs]
