@@ -509,7 +509,7 @@ class SynthesisResult:
 
 
 #: Hops around the best design: each pole, zero and gain of a loop filter, and each pole of a blend, moved by
-#: this factor in log (5 %), then a full local search.  SLSQP ends where its iteration limit or a constraint's
+#: this factor in log (5 %), then a local search of HOP_ITER iterations.  SLSQP ends where its iteration limit or a constraint's
 #: kink stops it; a hop from there finds the lower neighbouring stationary points (basin hopping, Wales and
 #: Doye 1997).  Moves of the modal parameters themselves left every OmniSens hop unstable (0 of 20 stable at
 #: 1 %: the modal residues of K_x cancel), moves of the roots keep the loop shape.
@@ -561,8 +561,8 @@ def _scaled_roots(roots, rng, spread: float) -> np.ndarray:
         factor = float(np.exp(spread * rng.standard_normal()))
         out[j] = factor * r
         done.add(j)
-        if abs(r.imag) > 1e-9 * abs(r):
-            rest = [k for k in range(roots.size) if k not in done]
+        rest = [k for k in range(roots.size) if k not in done]
+        if abs(r.imag) > 1e-9 * abs(r) and rest:
             mate = min(rest, key=lambda k: abs(roots[k] - np.conj(r)))
             out[mate] = np.conj(out[j])
             done.add(mate)

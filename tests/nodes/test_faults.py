@@ -45,7 +45,7 @@ class _Rig:
     """The test as the rest of the graph: publishes sample blocks and step grants, hears the controller's
     commands and statuses, and spins its own executor."""
 
-    def __init__(self, name: str, topics):
+    def __init__(self, name: str, topics, listen=()):
         import rclpy
         from msgs_schema.msg import ControllerStatus, SampleBlock, Step
         from rclpy.experimental import EventsExecutor
@@ -63,6 +63,12 @@ class _Rig:
         self.node.create_subscription(SampleBlock, common.COMMAND,
                                       lambda m: self.commands.update(common.block_samples(m)), common.DATA_QOS)
         self.node.create_subscription(ControllerStatus, common.STATUS, self.statuses.append, common.DATA_QOS)
+        #: the sample indices heard on each topic of ``listen`` (another node's output the test waits for)
+        self.heard: dict[str, set] = {t: set() for t in listen}
+        for t in listen:
+            self.node.create_subscription(
+                SampleBlock, t, lambda m, t=t: self.heard[t].update(i for i, _ in common.block_samples(m)),
+                common.DATA_QOS)
         self.ex = EventsExecutor()
         self.ex.add_node(self.node)
         self._idle = Future()
@@ -98,6 +104,13 @@ class _Rig:
         self.step_pub.publish(s)
         if k >= 2 and not whole:
             self._await(k - 2)
+
+    def await_heard(self, topic: str, j: int) -> None:
+        """Wait (60 s at most) until sample j was heard on ``topic``."""
+        until = time.monotonic() + 60
+        while j not in self.heard[topic] and time.monotonic() < until:
+            self.spin(0.005)
+        assert j in self.heard[topic], f"no sample {j} on {topic} within 60 s"
 
     def _await(self, j: int) -> None:
         until = time.monotonic() + 60
@@ -212,7 +225,10 @@ def test_a_killed_sensor_node_is_seen_stale_and_a_restarted_one_is_ramped_back_i
                                 env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
     sensor = start_sensor()
-    rig = _Rig("sensor_kill_rig", (common.PLATFORM, common.HOQI))
+    # The rig hears the sensor node's output: after the restart, grant k waits for its sample k - 2, and then
+    # for that sample's command, so a busy machine's late delivery never turns a sample the new node sent
+    # into a missing one (which restarts the ramp: a run under load ended still ramping).
+    rig = _Rig("sensor_kill_rig", (common.PLATFORM, common.HOQI), listen=(common.OMNISENS,))
 
     def graph_ready():
         return (rig.node.count_subscribers(common.PLATFORM) and rig.node.count_publishers(common.OMNISENS)
@@ -233,7 +249,9 @@ def test_a_killed_sensor_node_is_seen_stale_and_a_restarted_one_is_ramped_back_i
             x = 1e-7 * rng.standard_normal()
             rig.publish(common.PLATFORM, k, (x, 0.0))
             rig.publish(common.HOQI, k, (x, 0.0))
-            rig.grant(k)
+            if k >= RESTART + 2:
+                rig.await_heard(common.OMNISENS, k - 2)
+            rig.grant(k, complete_before=lambda j: j >= RESTART and j in rig.heard[common.OMNISENS])
         cmd = rig.drain(N_KILL - 2)
         statuses = rig.statuses
     finally:

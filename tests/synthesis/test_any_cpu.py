@@ -16,9 +16,10 @@ from offline_opt.synthesis.warm_start import shipped_reference_cost
 
 pytestmark = pytest.mark.slow
 
-#: xi_log_ratio theta each design is held to: OmniSens the goal of 3 (gamma_theta 10: the grid's worst 2.19 on
-#: 2026-12-18); BRS-T360, at gamma_theta 30, misses it: the grid's worst, 6.45 (docs/optimiser.md), and 5 % more
-XI_THETA_HELD = {"omnisens": 3.0, "brs_t360": 6.45 * 1.05}
+#: xi_log_ratio theta each design is held to: OmniSens the goal of 3 (gamma_theta 10: the grid's worst 2.21 on
+#: 2026-12-18); BRS-T360, at gamma_theta 30, misses it: the grid's worst, 5.32 (docs/optimiser.md, the search
+#: that hops; 6.45 before), and 5 % more
+XI_THETA_HELD = {"omnisens": 3.0, "brs_t360": 5.32 * 1.05}
 
 #: two core types other than a current x86 machine's own (AVX2 or newer): SSE3 and AVX kernels
 OTHER_CORES = ("Sandybridge", "Prescott")
