@@ -442,11 +442,11 @@ def _run_start(task) -> StartResult:
     origin = task[3] if not isinstance(task, (int, np.integer)) and len(task) > 3 else ""
     # A screen only ranks: the peak refinements that make a start feasible are the polish's.  A screen far
     # outside the bound spent up to four rounds on them (OmniSens, 30 starts: 80 s on one screen, 713 > 10).
-    screen = given is None and origin != "hop" and max_iter < w["max_iter"]
+    screen = given is None and max_iter < w["max_iter"]
     rng = np.random.default_rng([w["seed"], index])
     warm = w.get("warm") or []
     if given is None and index < len(warm):  # a given start (order continuation): taken as it is
-        given, origin = warm[index], "given"
+        given = warm[index]
     origin = origin or ("drawn" if given is None else "given")
     if given is not None:
         problem = problem_for(w["gp"], w["gamma"], w["constraints"], copy.deepcopy(given))

@@ -61,7 +61,8 @@ def test_a_loop_filters_roots_move_by_factors_near_one_and_a_pair_keeps_its_damp
         assert np.all((ratio < bound) & (ratio > 1 / bound)) and not np.allclose(ratio, 1.0)
         # the angle of every root (so a pair's damping ratio) is kept
         assert np.allclose(np.sort(np.abs(np.angle(after))), np.sort(np.abs(np.angle(before))), atol=1e-7)
-    assert 1 / bound < g1 / g0 < bound
+    # the gain moves too, by a factor within the same bound (seed 3: the draw is fixed, so is its factor)
+    assert 1e-6 < abs(np.log(g1 / g0)) < np.log(bound)
 
 
 def test_a_hop_around_the_shipped_design_begins_on_a_loop_that_holds_the_margin(omnisens_design_plant):
