@@ -240,12 +240,24 @@ TIGHTEN_ROOM = 0.98
 PEAK_REFINEMENTS = 3
 #: The search holds the high- and low-frequency rules this fraction inside their bound.  A local search stopped
 #: by its iteration limit ends a little outside a bound it sits on (hops around the OmniSens design: 2.003
-#: and 2.009 against 2), and a design on the bound of the design plant lies above it in a bag (2.04-2.05).
-RULE_ROOM = 0.99
+#: and 2.009 against 2), and the bag reads a band 2-3 % above the design plant: with 1 % of room the designs
+#: held 1.98 and their bags read 2.02 (OmniSens, 63.5-80 Hz) and 2.04 (BRS-T360, 25.2-31.7 Hz), 2026-12-18.
+RULE_ROOM = 0.96
 #: The same for max_sensitivity (hops ended at 3.01 against 3, outside the check's 0.1 %).
 SENSITIVITY_ROOM = 0.995
 RULE_ROOM_LOG = 2 * np.log(RULE_ROOM)  #: the rules' room as a shift of their constraint (a log of a squared ratio)
 SENSITIVITY_ROOM_LOG = 2 * np.log(SENSITIVITY_ROOM)
+#: SLSQP works on u = (theta - theta_start) / STEP_SCALE.  Its first quasi-Newton model is the identity, so
+#: its first steps are of order one in what it works on; in theta itself (log-frequencies, gains) that moved a
+#: root by a factor e and sent a screen out of the stable set or into another basin.  OmniSens, 30 starts,
+#: seed 0: feasible 27/30 with the scale against 22/30 without, in half the evaluations.
+STEP_SCALE = 0.1
+#: A local search ranks its iterates by (violation, cost), with a violation up to this counted as none.  A design
+#: that SLSQP ended on a bound held with its room sits on it to SLSQP's own tolerance: polishing the best
+#: omnisens_chain design (23.87, high-frequency rule 1.920) read a violation of 2.8e-7 at its start, so the first
+#: iterate strictly inside won, at 15x the cost (93.3).  1e-5 (a log of a squared ratio, or a relative excess of
+#: the grid bound) is far inside every room and check.
+VIOLATION_TOLERANCE = 1e-5
 #: The stability constraint in units of 1e-3 rad/s: abscissae of order 1e-4 rad/s are then of order one for
 #: SLSQP, like the other constraints.
 MARGIN_UNIT = 1e-3
@@ -312,7 +324,7 @@ class _LocalSearch:
 
     def _violation(self, th, scale: float) -> float:
         """How far an iterate is outside the grid constraints as the search holds them, with their rooms (0:
-        inside)."""
+        inside, or outside by no more than VIOLATION_TOLERANCE)."""
         c = self.evals.grid(th)[2]
         violation = max(float(np.max(c)) * scale - 1.0, 0.0)
         if self.problem.max_sensitivity > 0:
@@ -321,7 +333,7 @@ class _LocalSearch:
             violation = max(violation, -float(np.min(self.evals.high_frequency(th)[0])) - RULE_ROOM_LOG)
         if self.problem.lf_ratio > 0:
             violation = max(violation, -float(np.min(self.evals.low_frequency(th)[0])) - RULE_ROOM_LOG)
-        return violation
+        return violation if violation > VIOLATION_TOLERANCE else 0.0
 
     def _constraints(self, scale: float) -> list[dict]:
         e, prob = self.evals, self.problem
@@ -360,14 +372,29 @@ class _LocalSearch:
                 best.update(key=key, theta=th.copy())
 
         track(self.theta)
-        res = scipy.optimize.minimize(self._log_cost, self.theta, jac=True,
-            method="SLSQP", bounds=self.problem.bounds(), constraints=self._constraints(scale),
-            options={"maxiter": self.max_iter, "ftol": 1e-9}, callback=track)
+        origin = self.theta.copy()
+
+        def at(u):
+            return origin + STEP_SCALE * u
+
+        def cost(u):
+            value, grad = self._log_cost(at(u))
+            return value, grad * STEP_SCALE
+
+        def scaled(con):
+            return {"type": con["type"], "fun": lambda u: con["fun"](at(u)),
+                    "jac": lambda u: con["jac"](at(u)) * STEP_SCALE}
+
+        bounds = [(None if lo is None else (lo - th0) / STEP_SCALE, None if hi is None else (hi - th0) / STEP_SCALE)
+                  for (lo, hi), th0 in zip(self.problem.bounds(), origin)]
+        res = scipy.optimize.minimize(cost, np.zeros_like(origin), jac=True, method="SLSQP", bounds=bounds,
+            constraints=[scaled(con) for con in self._constraints(scale)],
+            options={"maxiter": self.max_iter, "ftol": 1e-9}, callback=lambda u: track(at(u)))
         self.nit += int(res.nit)
         self.nfev += int(res.nfev)
         self.message = str(res.message)
         if np.all(np.isfinite(res.x)):
-            track(res.x)
+            track(at(res.x))
         self.theta = best["theta"]
 
     def _refine_at_peak(self, exact, refinement: int) -> None:

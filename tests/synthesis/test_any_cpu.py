@@ -17,9 +17,9 @@ from offline_opt.synthesis.warm_start import shipped_reference_cost
 pytestmark = pytest.mark.slow
 
 #: xi_log_ratio theta each design is held to: OmniSens the goal of 3 (gamma_theta 10: the grid's worst 2.21 on
-#: 2026-12-18); BRS-T360, at gamma_theta 30, misses it: the grid's worst, 5.32 (docs/optimiser.md, the search
-#: that hops; 6.45 before), and 5 % more
-XI_THETA_HELD = {"omnisens": 3.0, "brs_t360": 5.32 * 1.05}
+#: 2026-12-25); BRS-T360, at gamma_theta 30, misses it: the grid's worst, 5.11 (docs/optimiser.md, scaled steps
+#: and 4 % of room; 5.32 with 1 %, 6.45 before the hops), and 5 % more
+XI_THETA_HELD = {"omnisens": 3.0, "brs_t360": 5.11 * 1.05}
 
 #: two core types other than a current x86 machine's own (AVX2 or newer): SSE3 and AVX kernels
 OTHER_CORES = ("Sandybridge", "Prescott")

@@ -119,6 +119,27 @@ def test_a_design_on_the_rules_bound_is_outside_it_as_the_search_holds_it(omnise
     assert search._violation(theta, 1.0) == pytest.approx(-multistart.RULE_ROOM_LOG, abs=1e-9)
 
 
+def test_a_local_search_from_a_design_on_its_room_never_ends_above_it():
+    """A shipped design was polished onto the room of the high-frequency rule and sits on it to SLSQP's
+    tolerance (omnisens_chain's: a violation of 5.6e-7 under Haswell, 2026-12-25).  The search ranks its
+    iterates by (violation, cost), so without VIOLATION_TOLERANCE the first iterate strictly inside the room
+    beat the start at any cost: polishing omnisens_chain's best design (23.87) that way ended at 93.3.  A
+    local search from it keeps it, or something of lower cost that holds the rooms as well."""
+    from offline_opt.models.configuration import load_configuration
+    from offline_opt.plant.genplant import design_plants
+
+    gp = design_plants(load_configuration("omnisens_chain"), 1024.0)[0]
+    sp = gp.config.synthesis
+    centre = warm_start.shipped_start("omnisens_chain", Orders(**dataclasses.asdict(sp.orders)))
+    problem = problem_for(gp, sp.gamma_theta, Constraints.of(sp, fs=1024.0), centre)
+    theta = problem.pack()
+    search = multistart._LocalSearch(problem, theta, max_iter=25)
+    scale = (problem.gamma / search.gamma_grid) ** 2  # the H-infinity grid bound as _round holds it
+    search._round()
+    assert search._violation(search.theta, scale) == 0.0
+    assert search.evals.grid(search.theta)[0] <= search.evals.grid(theta)[0]
+
+
 def test_a_loop_drawn_with_two_low_poles_boosts_below_its_crossover_and_crosses_where_asked():
     p = lambda f: 1.0 / (2j * np.pi * f) ** 2  # the unit-inertia plant above the platform modes
     rng = np.random.default_rng(0)

@@ -2,7 +2,6 @@
 import dataclasses
 
 import numpy as np
-import pytest
 
 from conftest import plant_for
 from offline_opt.synthesis import multistart
@@ -62,16 +61,13 @@ def test_the_merge_keeps_the_better_of_screen_and_polish_and_counts_both():
     assert multistart._merged(dataclasses.replace(screen, feasible=False), worse).h2_sq == 11.0
 
 
-@pytest.mark.xfail(strict=False, reason="a known defect, found 2026-12-17 on the plant with the noise fits to 512 Hz: "
-                   "from the feasible screens of seed 0 (1.38e9 and 3.76e7) SLSQP reaches its 31-iteration limit "
-                   "without moving at all, while the infeasible one goes to 1.32e7, with OpenBLAS's default (Haswell) "
-                   "kernels; with its Sandybridge and Prescott kernels the polish moves and the test passes "
-                   "(2026-12-18), so it cannot be strict: which path stalls is the kernel's")
 def test_a_polish_lowers_the_cost_of_a_screen_stopped_far_from_its_optimum():
     """A screen of one iteration is far from any optimum, on any machine's arithmetic: of the two best of three
     such screens, polished with 30 iterations each, at least one ends below half its screen's cost.  (Which screens a polish
     moves, and how far, is a property of the path, not of the search: another BLAS kernel gives another path,
-    and on the plant with the noise fits to 512 Hz one of seed 0's two draws, at 1.4e9, does not move.)"""
+    and on the plant with the noise fits to 512 Hz one of seed 0's two draws, at 1.4e9, did not move under
+    OpenBLAS's Haswell kernels while SLSQP worked on theta itself; on its scaled variables, STEP_SCALE, it moves
+    under Haswell, Sandybridge and Prescott, 2026-12-25, so the test is no longer an expected failure.)"""
     gp = plant_for("omnisens")
     screen = synthesise(gp, **_kw(gp, starts=3, screen_iter=1, polish=0, seed=0, hops=0))
     both = synthesise(gp, **_kw(gp, starts=3, screen_iter=1, polish=2, seed=0, max_iter=31, hops=0))

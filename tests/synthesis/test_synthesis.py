@@ -24,10 +24,11 @@ def test_every_start_carries_the_filters_it_was_scored_with():
     check and failed the export's, stop 8 of this project)."""
     gp = plant_for("omnisens")
     orders = Orders(K_x=4, K_theta=3, H_x=3, H_theta=1)
-    res = synthesise(gp, orders, gamma=1e6, starts=3, jobs=1, seed=4, max_iter=3, hops=0,
+    res = synthesise(gp, orders, gamma=1e6, starts=3, jobs=1, seed=4, max_iter=1, hops=0,
                      constraints=_constraints(gp, stability_margin=3e-4))
-    # Seed 4, three iterations: starts 1 and 2 end on stable loops, start 0 on an unstable one (abscissa +1.2),
-    # which must then carry no finite cost and not be feasible.
+    # Seed 4, one iteration: starts 1 and 2 end on stable loops, start 0 (drawn once, unstable: +1.2) on an
+    # unstable one, which must then carry no finite cost and not be feasible.  With three iterations SLSQP on
+    # its scaled variables (STEP_SCALE) stabilises start 0 too.
     finite = [r for r in res.starts if np.isfinite(r.h2_sq)]
     assert len(finite) == 2 and res.best is not None and res.best in finite
     for r in res.starts:
