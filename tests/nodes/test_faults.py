@@ -87,7 +87,7 @@ class _Rig:
         self.pubs[topic].publish(self.common.make_block(self.SampleBlock, index, FS, ("x", "theta"), ("m", "rad"),
                                                         values, "rig"))
 
-    def grant(self, k: int, complete_before=None) -> None:
+    def grant(self, k: int, complete_before=None, whole_wait_s: float | None = None) -> None:
         """Grant sample k; the command of sample k - 2 is then in (60 s at most: the deadline turns a hang into a
         failure, it paces nothing).
 
@@ -95,10 +95,16 @@ class _Rig:
         complete.  So when ``complete_before(k - 2)`` says sample k - 2 was sent whole, its command (which its
         data alone brings) is awaited *before* grant k: a late retransmit on a busy machine can then never
         turn a whole sample into a missing one.  A sample sent incomplete gets its command from grant k.
+        With ``whole_wait_s``, "sent whole" is only what the rig heard (another node's output), which may have
+        reached the rig and not yet the controller: discovery matches each pair of endpoints on its own, and a
+        clean clone's run waited 60 s for the command of a restarted node's first sample, 2026-12-25.  Then a
+        whole sample's command is awaited that long, and after it the grant goes out and brings it as missing.
         """
         whole = k >= 2 and complete_before is not None and complete_before(k - 2)
-        if whole:
+        if whole and whole_wait_s is None:
             self._await(k - 2)
+        elif whole:
+            whole = self._await(k - 2, timeout=whole_wait_s, required=False)
         s = self.Step()
         s.index = k
         self.step_pub.publish(s)
@@ -112,11 +118,12 @@ class _Rig:
             self.spin(0.005)
         assert j in self.heard[topic], f"no sample {j} on {topic} within 60 s"
 
-    def _await(self, j: int) -> None:
-        until = time.monotonic() + 60
+    def _await(self, j: int, timeout: float = 60.0, required: bool = True) -> bool:
+        until = time.monotonic() + timeout
         while j not in self.commands and time.monotonic() < until:
             self.spin(0.005)
-        assert j in self.commands, f"no command for sample {j} within 60 s"
+        assert j in self.commands or not required, f"no command for sample {j} within {timeout:g} s"
+        return j in self.commands
 
     def drain(self, n: int) -> np.ndarray:
         """Wait for the commands of samples 0..n-1; all of them, as an array."""
@@ -251,7 +258,7 @@ def test_a_killed_sensor_node_is_seen_stale_and_a_restarted_one_is_ramped_back_i
             rig.publish(common.HOQI, k, (x, 0.0))
             if k >= RESTART + 2:
                 rig.await_heard(common.OMNISENS, k - 2)
-            rig.grant(k, complete_before=lambda j: j >= RESTART and j in rig.heard[common.OMNISENS])
+            rig.grant(k, complete_before=lambda j: j >= RESTART and j in rig.heard[common.OMNISENS], whole_wait_s=5.0)
         cmd = rig.drain(N_KILL - 2)
         statuses = rig.statuses
     finally:
