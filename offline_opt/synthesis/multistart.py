@@ -250,7 +250,7 @@ SENSITIVITY_ROOM_LOG = 2 * np.log(SENSITIVITY_ROOM)
 #: SLSQP works on u = (theta - theta_start) / STEP_SCALE.  Its first quasi-Newton model is the identity, so
 #: its first steps are of order one in what it works on; in theta itself (log-frequencies, gains) that moved a
 #: root by a factor e and sent a screen out of the stable set or into another basin.  OmniSens, 30 starts,
-#: seed 0: feasible 27/30 with the scale against 22/30 without, in half the evaluations.
+#: seed 0, 1 % of room: feasible 27/30 in 28.4 s of synthesis with the scale, 22/30 in 42.7 s without.
 STEP_SCALE = 0.1
 #: A local search ranks its iterates by (violation, cost), with a violation up to this counted as none.  A design
 #: that SLSQP ended on a bound held with its room sits on it to SLSQP's own tolerance: polishing the best
